@@ -1,0 +1,5 @@
+"""Allow ``python -m mgsim``."""
+
+from mgsim.cli import main
+
+main()

@@ -1,0 +1,165 @@
+"""Scenario models of the physical network: per-unit base, DGs, buses with loads, lines."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from mgsim.scenario.base import (
+    Capacitance,
+    Frequency,
+    Identifier,
+    Inductance,
+    Power,
+    Resistance,
+    StrictModel,
+    Voltage,
+)
+
+
+class PerUnitBase(StrictModel):
+    """The per-unit base of the scenario (DESIGN.md section 3).
+
+    ``V_base`` is the phase peak voltage ``sqrt(2/3) * v_ll``, ``I_base = 2 S / (3 V_base)``.
+    """
+
+    s_base: Annotated[
+        Power, Field(gt=0, description="Three-phase apparent power base [VA].")
+    ]
+    v_ll_rms: Annotated[
+        Voltage, Field(gt=0, description="Line-to-line RMS voltage base [V].")
+    ]
+    f_nominal: Annotated[
+        Frequency,
+        Field(
+            gt=0,
+            le=1000,
+            description="Nominal frequency [Hz]; the common dq frame turns at 2 pi f_nominal.",
+        ),
+    ] = 60.0
+
+
+class LCFilter(StrictModel):
+    """The LC output filter of a DG (eqs 1-4)."""
+
+    r: Annotated[
+        Resistance, Field(gt=0, description="Filter inductor resistance r_f [ohm].")
+    ]
+    L: Annotated[Inductance, Field(gt=0, description="Filter inductance L_f [H].")]
+    C: Annotated[Capacitance, Field(gt=0, description="Filter capacitance C_f [F].")]
+
+
+class DG(StrictModel):
+    """A distributed generator: a source behind an LC filter, connected at one bus."""
+
+    id: Annotated[
+        Identifier,
+        Field(
+            description="Unique DG identifier, used by the "
+            "communication graph and the slack choice."
+        ),
+    ]
+    bus: Annotated[
+        Identifier, Field(description="Id of the bus the filter capacitor sits on.")
+    ]
+    source: Annotated[
+        Literal["inverter", "synchronous_generator"],
+        Field(
+            description="Source kind. 'inverter': averaged voltage-source inverter. "
+            "'synchronous_generator' is reserved (not implemented yet)."
+        ),
+    ] = "inverter"
+    filter: Annotated[LCFilter, Field(description="LC output filter.")]
+    P_max: Annotated[
+        float,
+        Field(gt=0, le=100, description="Maximum generation P_max [pu of s_base]."),
+    ]
+    V_set: Annotated[
+        float,
+        Field(
+            gt=0.5,
+            lt=1.5,
+            description="Bus voltage magnitude setpoint V* [pu of the phase peak base].",
+        ),
+    ] = 1.0
+
+
+class Load(StrictModel):
+    """A load at a bus, sized by its power at rated (1 pu) voltage."""
+
+    model: Annotated[
+        Literal["constant_impedance", "constant_current", "constant_power"],
+        Field(
+            description="Load model: constant_impedance (the paper's 'constant load'), "
+            "constant_current, or constant_power."
+        ),
+    ] = "constant_impedance"
+    P: Annotated[
+        float,
+        Field(ge=0, le=100, description="Active power at 1 pu voltage [pu of s_base]."),
+    ]
+    Q: Annotated[
+        float,
+        Field(
+            ge=-100,
+            le=100,
+            description="Reactive power at 1 pu voltage [pu of s_base]; positive is inductive.",
+        ),
+    ] = 0.0
+
+
+class Bus(StrictModel):
+    """A bus of the network; in the averaged model every bus carries one DG's filter capacitor."""
+
+    id: Annotated[Identifier, Field(description="Unique bus identifier.")]
+    load: Annotated[
+        Load | None, Field(description="The load at this bus; none if omitted.")
+    ] = None
+
+
+class Line(StrictModel):
+    """A power line between two buses, modelled as a series RL branch (eqs 5-6)."""
+
+    id: Annotated[Identifier, Field(description="Unique line identifier.")]
+    from_bus: Annotated[
+        Identifier,
+        Field(
+            alias="from",
+            description="Bus at the sending end; positive current leaves it.",
+        ),
+    ]
+    to: Annotated[Identifier, Field(description="Bus at the receiving end.")]
+    r: Annotated[Resistance, Field(gt=0, description="Line resistance r_l [ohm].")]
+    L: Annotated[Inductance, Field(gt=0, description="Line inductance L_l [H].")]
+
+
+class CommEdge(StrictModel):
+    """An undirected communication link between two DG agents."""
+
+    from_dg: Annotated[
+        Identifier, Field(alias="from", description="One end (a DG id).")
+    ]
+    to: Annotated[Identifier, Field(description="The other end (a DG id).")]
+    a_ij: Annotated[
+        float | None,
+        Field(
+            ge=0,
+            le=1e6,
+            description="Consensus weight a_ij of this link in the primary controller "
+            "[1/s]; when omitted, the controller's a_ij applies.",
+        ),
+    ] = None
+
+
+class Communication(StrictModel):
+    """The communication graph of the control agents (one agent per DG)."""
+
+    edges: Annotated[
+        tuple[CommEdge, ...] | None,
+        Field(
+            strict=False,
+            description="Undirected links between DGs. When omitted, the graph of the physical "
+            "lines is used (DGs linked when their buses are joined by a line).",
+        ),
+    ] = None

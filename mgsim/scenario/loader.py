@@ -1,0 +1,285 @@
+"""Load and validate YAML files into models, with errors that point into the file.
+
+Every problem becomes one :class:`Problem`: file, line, column, field path and a message that
+says what to fix, including "did you mean ...?" for misspelled keys and choices.
+"""
+
+from __future__ import annotations
+
+import types
+import typing
+from dataclasses import dataclass
+from difflib import get_close_matches
+from pathlib import Path
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from mgsim.scenario.scenario import Loc, Scenario, cross_field_problems
+from mgsim.scenario.yaml_source import Position, YamlDocument, YamlSourceError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with an input file."""
+
+    file: str
+    line: int
+    column: int
+    path: str
+    message: str
+
+    def __str__(self) -> str:
+        path = f" {self.path}:" if self.path else ""
+        return f"{self.file}:{self.line}:{self.column}:{path} {self.message}"
+
+
+class InputError(Exception):
+    """An input file is invalid; ``problems`` lists every mistake found."""
+
+    def __init__(self, problems: list[Problem]) -> None:
+        super().__init__("\n".join(str(p) for p in problems))
+        self.problems = problems
+
+
+def format_path(loc: Loc) -> str:
+    """Write a field path as ``dgs[0].filter.L``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+def _strip_tags(loc: tuple[Any, ...], data: Any) -> Loc:
+    """Drop the union-tag entries pydantic inserts in error paths (``controller.pi.K_v``)."""
+    out: list[str | int] = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict):
+            if part in node:
+                out.append(part)
+                node = node[part]
+            elif part in node.values() and not isinstance(part, int):
+                continue  # the tag of a tagged union
+            else:
+                out.append(part)
+                node = None
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        else:
+            out.append(part)
+            node = None
+    return tuple(out)
+
+
+def _model_options(tp: Any, node: Any) -> list[type[BaseModel]]:
+    """The model classes a field annotation can hold, narrowed by the data's tag if any."""
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _model_options(typing.get_args(tp)[0], node)
+    if origin in (typing.Union, types.UnionType):
+        found: list[type[BaseModel]] = []
+        for arg in typing.get_args(tp):
+            found.extend(_model_options(arg, node))
+        if isinstance(node, dict) and len(found) > 1:
+            tagged = [m for m in found if _tag_matches(m, node)]
+            return tagged or found
+        return found
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [tp]
+    return []
+
+
+def _tag_matches(model: type[BaseModel], node: dict[str, Any]) -> bool:
+    for tag in ("kind", "policy"):
+        field = model.model_fields.get(tag)
+        if field is not None and tag in node:
+            return node[tag] in typing.get_args(field.annotation)
+    return False
+
+
+def _element_type(tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _element_type(typing.get_args(tp)[0])
+    if origin in (typing.Union, types.UnionType):
+        for arg in typing.get_args(tp):
+            if arg is not type(None):
+                return _element_type(arg)
+    if origin in (tuple, list):
+        return typing.get_args(tp)[0]
+    return None
+
+
+def _field_key(model: type[BaseModel], name: str) -> str:
+    return model.model_fields[name].alias or name
+
+
+def allowed_keys(root: type[BaseModel], loc: Loc, data: Any) -> list[str]:
+    """Return the keys the mapping at ``loc`` accepts (empty if it is not a model)."""
+    models: list[type[BaseModel]] = [root]
+    node = data
+    for part in loc:
+        if isinstance(part, int):
+            node = node[part] if isinstance(node, list) and part < len(node) else None
+            continue
+        next_models: list[type[BaseModel]] = []
+        for model in models:
+            for name, field in model.model_fields.items():
+                if _field_key(model, name) == part:
+                    child = node.get(part) if isinstance(node, dict) else None
+                    element = _element_type(field.annotation)
+                    if element is not None and isinstance(child, list):
+                        next_models.extend(_model_options(element, None))
+                    else:
+                        next_models.extend(_model_options(field.annotation, child))
+        models = next_models
+        node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, list):
+            continue
+    if isinstance(node, dict):
+        models = [m for m in models if _tag_matches(m, node)] or models
+    keys: list[str] = []
+    for model in models:
+        keys.extend(_field_key(model, n) for n in model.model_fields)
+    return sorted(set(keys))
+
+
+def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
+    kind = error["type"]
+    msg = str(error["msg"])
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, ") :]
+    if kind == "extra_forbidden":
+        key = str(loc[-1])
+        options = allowed_keys(root, loc[:-1], data)
+        close = get_close_matches(key, options, n=1, cutoff=0.5)
+        if close:
+            return f"unknown field {key!r}; did you mean {close[0]!r}?"
+        return f"unknown field {key!r}; allowed here: {', '.join(options)}"
+    if kind in ("missing", "union_tag_not_found"):
+        return f"missing required field {str(loc[-1])!r}"
+    if kind in ("literal_error", "union_tag_invalid"):
+        given = error.get("input")
+        if kind == "union_tag_invalid":
+            given = error.get("ctx", {}).get("tag")
+            expected = error.get("ctx", {}).get("expected_tags", "")
+        else:
+            expected = error.get("ctx", {}).get("expected", "")
+        choices = [
+            c.strip(" '\"") for c in str(expected).replace(" or ", ",").split(",")
+        ]
+        if isinstance(given, str):
+            close = get_close_matches(given, [c for c in choices if c], n=1, cutoff=0.5)
+            if close:
+                return (
+                    f"{given!r} is not a valid choice; did you mean {close[0]!r}? "
+                    f"(choices: {', '.join(c for c in choices if c)})"
+                )
+        return f"{given!r} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
+    given = error.get("input")
+    if not isinstance(given, dict | list | tuple) and kind != "value_error":
+        return f"{msg} (got {given!r})"
+    return msg
+
+
+def validate_document(
+    model: type[M], doc: YamlDocument, file: str, context: dict[str, Any] | None = None
+) -> M:
+    """Validate a parsed YAML document against ``model``, raising :class:`InputError`."""
+    try:
+        return model.model_validate(doc.data, context=context)
+    except ValidationError as exc:
+        problems = []
+        for error in exc.errors():
+            loc = _strip_tags(tuple(error["loc"]), doc.data)
+            if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+                loc = (*loc, str(error.get("ctx", {}).get("discriminator", "kind")).strip("'"))
+            if error["type"] in ("missing", "union_tag_not_found"):
+                pos = doc.locate(loc[:-1])
+            else:
+                pos = doc.locate(loc, key=error["type"] == "extra_forbidden")
+            problems.append(
+                Problem(
+                    file,
+                    pos.line,
+                    pos.column,
+                    format_path(loc),
+                    _message(error, model, loc, doc.data),
+                )
+            )
+        raise InputError(_sorted(problems)) from None
+
+
+def _sorted(problems: list[Problem]) -> list[Problem]:
+    return sorted(problems, key=lambda p: (p.line, p.column, p.path))
+
+
+def read_document(path: Path, text: str | None = None) -> YamlDocument:
+    """Read and parse a YAML file, raising :class:`InputError` for every reading problem."""
+    file = str(path)
+    if text is None:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError([Problem(file, 1, 1, "", "no such file")]) from None
+        except IsADirectoryError:
+            raise InputError(
+                [Problem(file, 1, 1, "", "is a directory, not a file")]
+            ) from None
+        except UnicodeDecodeError as exc:
+            raise InputError(
+                [Problem(file, 1, 1, "", f"not UTF-8 text ({exc.reason})")]
+            ) from None
+        except OSError as exc:
+            raise InputError(
+                [Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]
+            ) from None
+    try:
+        return YamlDocument(text)
+    except YamlSourceError as exc:
+        raise InputError(
+            [
+                Problem(file, p.position.line, p.position.column, "", p.message)
+                for p in exc.problems
+            ]
+        ) from None
+
+
+def scenario_from_document(doc: YamlDocument, file: str) -> Scenario:
+    """Validate a parsed document as a :class:`Scenario`, structure first, then cross-field."""
+    scenario = validate_document(
+        Scenario, doc, file, context={"defer_cross_checks": True}
+    )
+    problems = []
+    for loc, message in cross_field_problems(scenario):
+        pos: Position = doc.locate(loc)
+        problems.append(Problem(file, pos.line, pos.column, format_path(loc), message))
+    if problems:
+        raise InputError(_sorted(problems))
+    return scenario
+
+
+def load_scenario(path: str | Path, text: str | None = None) -> Scenario:
+    """Read, parse and validate a scenario file.
+
+    Parameters
+    ----------
+    path
+        The YAML file. With ``text`` given, only names the source in messages.
+    text
+        The file's contents, when already read.
+
+    Raises
+    ------
+    InputError
+        With one :class:`Problem` per mistake, each pointing at a line and column.
+    """
+    path = Path(path)
+    return scenario_from_document(read_document(path, text), str(path))
