@@ -1,0 +1,1 @@
+"""Model assembly: state layout and plant matrices built from a validated scenario."""

@@ -1,0 +1,81 @@
+"""Index the scenario's components: DG, bus and line order, incidence and communication graph.
+
+DG ``k`` sits at bus ``bus_of_dg[k]``; since the averaged model has one DG per bus, buses are
+ordered like the DGs that sit on them, so DG index == bus index everywhere downstream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.physics.graph import incidence_matrix, weighted_adjacency
+from mgsim.physics.per_unit import PerUnit, per_unit_base
+from mgsim.scenario.control import ConsensusFBL
+from mgsim.scenario.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Component order and graphs of a scenario (arrays indexed by DG = bus, and by line).
+
+    Attributes
+    ----------
+    dg_ids, bus_ids, line_ids
+        Names in model order; ``bus_ids[k]`` is the bus of ``dg_ids[k]``.
+    line_from, line_to
+        Bus index at each end of each line.
+    incidence
+        Bus-by-line incidence matrix (+1 at the sending bus).
+    comm_adjacency
+        Symmetric 0/1 adjacency of the communication graph between DGs.
+    a_ij
+        Symmetric matrix of primary-consensus weights a_ij on the communication links
+        [1/s, before the controller's a_ij_scale]; zero off the links.
+    pu
+        The per-unit base.
+    """
+
+    dg_ids: tuple[str, ...]
+    bus_ids: tuple[str, ...]
+    line_ids: tuple[str, ...]
+    line_from: NDArray[np.intp]
+    line_to: NDArray[np.intp]
+    incidence: NDArray[np.float64]
+    comm_adjacency: NDArray[np.float64]
+    a_ij: NDArray[np.float64]
+    pu: PerUnit
+
+
+def build_topology(sc: Scenario) -> Topology:
+    """Index a validated scenario's components and build its graphs."""
+    dg_ids = tuple(dg.id for dg in sc.dgs)
+    bus_ids = tuple(dg.bus for dg in sc.dgs)
+    bus_index = {bus: k for k, bus in enumerate(bus_ids)}
+    dg_index = {dg: k for k, dg in enumerate(dg_ids)}
+    line_from = np.array([bus_index[ln.from_bus] for ln in sc.lines], dtype=np.intp)
+    line_to = np.array([bus_index[ln.to] for ln in sc.lines], dtype=np.intp)
+    n = len(dg_ids)
+
+    default_a = sc.controller.a_ij if isinstance(sc.controller, ConsensusFBL) else 0.0
+    if sc.communication.edges is None:
+        ca, cb = line_from, line_to
+        weights = np.full(len(ca), default_a)
+    else:
+        edges = sc.communication.edges
+        ca = np.array([dg_index[e.from_dg] for e in edges], dtype=np.intp)
+        cb = np.array([dg_index[e.to] for e in edges], dtype=np.intp)
+        weights = np.array([default_a if e.a_ij is None else e.a_ij for e in edges])
+    return Topology(
+        dg_ids=dg_ids,
+        bus_ids=bus_ids,
+        line_ids=tuple(ln.id for ln in sc.lines),
+        line_from=line_from,
+        line_to=line_to,
+        incidence=incidence_matrix(n, line_from, line_to),
+        comm_adjacency=weighted_adjacency(n, ca, cb, np.ones(len(ca))),
+        a_ij=weighted_adjacency(n, ca, cb, weights),
+        pu=per_unit_base(sc.base.s_base, sc.base.v_ll_rms, sc.base.f_nominal),
+    )

@@ -1,0 +1,39 @@
+"""Graphs of the network: the bus-line incidence matrix and the communication graph."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+def incidence_matrix(n_nodes: int, from_idx: NDArray[np.intp], to_idx: NDArray[np.intp]) -> (
+    NDArray[np.float64]
+):
+    """Node-by-branch incidence matrix ``E`` with ``E[from, k] = +1`` and ``E[to, k] = -1``.
+
+    ``E @ i_branch`` is the net current leaving each node through the branches, and
+    ``E.T @ v_node`` the voltage drop ``v_from - v_to`` along each branch.
+    """
+    m = len(from_idx)
+    e = np.zeros((n_nodes, m))
+    e[from_idx, np.arange(m)] = 1.0
+    e[to_idx, np.arange(m)] = -1.0
+    return e
+
+
+def weighted_adjacency(
+    n_nodes: int,
+    a_idx: NDArray[np.intp],
+    b_idx: NDArray[np.intp],
+    weights: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Symmetric adjacency matrix of an undirected graph with the given edge weights."""
+    adj = np.zeros((n_nodes, n_nodes))
+    adj[a_idx, b_idx] = weights
+    adj[b_idx, a_idx] = weights
+    return adj
+
+
+def laplacian(adjacency: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Graph Laplacian ``L = diag(A 1) - A``."""
+    return np.diag(adjacency.sum(axis=1)) - adjacency
