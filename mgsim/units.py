@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 import re
-from enum import Enum
+from enum import StrEnum
 
 
-class Dimension(str, Enum):
+class Dimension(StrEnum):
     """Dimensions a scenario quantity can have, with their SI unit symbol as value."""
 
     RESISTANCE = "ohm"
@@ -146,9 +146,7 @@ def parse_quantity(value: object, dimension: Dimension) -> float:
                     f"{value!r} is {_NAMES[unit_dim]}, but this field expects "
                     f"{_NAMES[dimension]} [{dimension.value}]"
                 )
-            number = (
-                number * 10**exponent if exponent >= 0 else number / 10 ** (-exponent)
-            )
+            number = number * 10**exponent if exponent >= 0 else number / 10 ** (-exponent)
     else:
         raise UnitError(
             f"expected {_NAMES[dimension]} as a number in {dimension.value} or a string such as "

@@ -6,9 +6,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 
-def incidence_matrix(n_nodes: int, from_idx: NDArray[np.intp], to_idx: NDArray[np.intp]) -> (
-    NDArray[np.float64]
-):
+def incidence_matrix(
+    n_nodes: int, from_idx: NDArray[np.intp], to_idx: NDArray[np.intp]
+) -> NDArray[np.float64]:
     """Node-by-branch incidence matrix ``E`` with ``E[from, k] = +1`` and ``E[to, k] = -1``.
 
     ``E @ i_branch`` is the net current leaving each node through the branches, and

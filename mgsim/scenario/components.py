@@ -24,12 +24,8 @@ class PerUnitBase(StrictModel):
     ``V_base`` is the phase peak voltage ``sqrt(2/3) * v_ll``, ``I_base = 2 S / (3 V_base)``.
     """
 
-    s_base: Annotated[
-        Power, Field(gt=0, description="Three-phase apparent power base [VA].")
-    ]
-    v_ll_rms: Annotated[
-        Voltage, Field(gt=0, description="Line-to-line RMS voltage base [V].")
-    ]
+    s_base: Annotated[Power, Field(gt=0, description="Three-phase apparent power base [VA].")]
+    v_ll_rms: Annotated[Voltage, Field(gt=0, description="Line-to-line RMS voltage base [V].")]
     f_nominal: Annotated[
         Frequency,
         Field(
@@ -43,9 +39,7 @@ class PerUnitBase(StrictModel):
 class LCFilter(StrictModel):
     """The LC output filter of a DG (eqs 1-4)."""
 
-    r: Annotated[
-        Resistance, Field(gt=0, description="Filter inductor resistance r_f [ohm].")
-    ]
+    r: Annotated[Resistance, Field(gt=0, description="Filter inductor resistance r_f [ohm].")]
     L: Annotated[Inductance, Field(gt=0, description="Filter inductance L_f [H].")]
     C: Annotated[Capacitance, Field(gt=0, description="Filter capacitance C_f [F].")]
 
@@ -60,9 +54,7 @@ class DG(StrictModel):
             "communication graph and the slack choice."
         ),
     ]
-    bus: Annotated[
-        Identifier, Field(description="Id of the bus the filter capacitor sits on.")
-    ]
+    bus: Annotated[Identifier, Field(description="Id of the bus the filter capacitor sits on.")]
     source: Annotated[
         Literal["inverter", "synchronous_generator"],
         Field(
@@ -113,9 +105,7 @@ class Bus(StrictModel):
     """A bus of the network; in the averaged model every bus carries one DG's filter capacitor."""
 
     id: Annotated[Identifier, Field(description="Unique bus identifier.")]
-    load: Annotated[
-        Load | None, Field(description="The load at this bus; none if omitted.")
-    ] = None
+    load: Annotated[Load | None, Field(description="The load at this bus; none if omitted.")] = None
 
 
 class Line(StrictModel):
@@ -137,9 +127,7 @@ class Line(StrictModel):
 class CommEdge(StrictModel):
     """An undirected communication link between two DG agents."""
 
-    from_dg: Annotated[
-        Identifier, Field(alias="from", description="One end (a DG id).")
-    ]
+    from_dg: Annotated[Identifier, Field(alias="from", description="One end (a DG id).")]
     to: Annotated[Identifier, Field(description="The other end (a DG id).")]
     a_ij: Annotated[
         float | None,

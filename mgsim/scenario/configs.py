@@ -36,10 +36,11 @@ class SweepConfig(StrictModel):
         dict[str, str],
         Field(
             strict=False,
+            default_factory=dict,
             description="Other fields to sweep: field path -> 'start:stop:step' or 'a,b,c'. "
             "The sweep is the cartesian product of all lists.",
         ),
-    ] = {}
+    ]
 
 
 class ControllerPreset(StrictModel):
@@ -50,7 +51,5 @@ class ControllerPreset(StrictModel):
         str,
         Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$", description="Preset name."),
     ]
-    description: Annotated[str, Field(description="Free text; cite the source of the gains.")] = (
-        ""
-    )
+    description: Annotated[str, Field(description="Free text; cite the source of the gains.")] = ""
     controller: Annotated[PrimaryControl, Field(description="The primary controller.")]

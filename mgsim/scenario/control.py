@@ -68,12 +68,8 @@ class ConsensusFBL(StrictModel):
 class PIGains(StrictModel):
     """Proportional and integral gains of one PI loop."""
 
-    kp: Annotated[
-        float, Field(ge=0, le=1e7, description="Proportional gain [see gain_units].")
-    ]
-    ki: Annotated[
-        float, Field(ge=0, le=1e9, description="Integral gain [see gain_units, /s].")
-    ]
+    kp: Annotated[float, Field(ge=0, le=1e7, description="Proportional gain [see gain_units].")]
+    ki: Annotated[float, Field(ge=0, le=1e9, description="Integral gain [see gain_units, /s].")]
 
 
 class PIControl(StrictModel):
@@ -86,15 +82,11 @@ class PIControl(StrictModel):
     kind: Literal["pi"]
     voltage: Annotated[
         PIGains,
-        Field(
-            description="Voltage-loop PI: error [V or pu] -> current reference [A or pu]."
-        ),
+        Field(description="Voltage-loop PI: error [V or pu] -> current reference [A or pu]."),
     ] = PIGains(kp=0.5, ki=10.0)
     current: Annotated[
         PIGains,
-        Field(
-            description="Current-loop PI: error [A or pu] -> inverter voltage [V or pu]."
-        ),
+        Field(description="Current-loop PI: error [A or pu] -> inverter voltage [V or pu]."),
     ] = PIGains(kp=1.0, ki=25.0)
     gain_units: Annotated[
         Literal["pu", "si"],
@@ -114,9 +106,7 @@ class PIControl(StrictModel):
     ] = 1.0
     decoupling: Annotated[
         bool,
-        Field(
-            description="Cancel the dq cross-coupling terms (omega_n C_f v_o, omega_n L_f i_a)."
-        ),
+        Field(description="Cancel the dq cross-coupling terms (omega_n C_f v_o, omega_n L_f i_a)."),
     ] = True
 
 
@@ -152,9 +142,7 @@ class PowerFlow(StrictModel):
 
     kind: Annotated[
         Literal["dc", "ac"],
-        Field(
-            description="'dc' power flow (the paper's). 'ac' is reserved (not implemented yet)."
-        ),
+        Field(description="'dc' power flow (the paper's). 'ac' is reserved (not implemented yet)."),
     ] = "dc"
     line_model: Annotated[
         Literal["reactance_only", "susceptance"],
@@ -184,12 +172,10 @@ UpdatePolicy = Annotated[OnEvents | Periodic, Field(discriminator="policy")]
 class SecondaryControl(StrictModel):
     """Secondary control: consensus on a common utilization level, then power flow (eq 7)."""
 
-    consensus: Annotated[
-        ConsensusSettings, Field(description="Average consensus settings.")
-    ] = ConsensusSettings()
-    power_flow: Annotated[PowerFlow, Field(description="Power flow settings.")] = (
-        PowerFlow()
+    consensus: Annotated[ConsensusSettings, Field(description="Average consensus settings.")] = (
+        ConsensusSettings()
     )
+    power_flow: Annotated[PowerFlow, Field(description="Power flow settings.")] = PowerFlow()
     slack: Annotated[
         Literal["auto"] | Identifier,
         Field(
@@ -197,9 +183,9 @@ class SecondaryControl(StrictModel):
             "first in file order on a tie) or a DG id."
         ),
     ] = "auto"
-    update: Annotated[
-        UpdatePolicy, Field(description="When the secondary control runs.")
-    ] = OnEvents(policy="on_events")
+    update: Annotated[UpdatePolicy, Field(description="When the secondary control runs.")] = (
+        OnEvents(policy="on_events")
+    )
     delay: Annotated[
         Time,
         Field(

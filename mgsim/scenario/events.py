@@ -33,12 +33,8 @@ class LoadRamp(StrictModel):
     start: Annotated[Time, Field(ge=0, description="When the ramp starts [s].")]
     end: Annotated[Time, Field(ge=0, description="When the ramp ends [s].")]
     bus: Annotated[Identifier, Field(description="Bus whose load ramps.")]
-    P_from: Annotated[
-        float, Field(ge=0, le=100, description="Active power at the start [pu].")
-    ]
-    P_to: Annotated[
-        float, Field(ge=0, le=100, description="Active power at the end [pu].")
-    ]
+    P_from: Annotated[float, Field(ge=0, le=100, description="Active power at the start [pu].")]
+    P_to: Annotated[float, Field(ge=0, le=100, description="Active power at the end [pu].")]
 
 
 Event = Annotated[LoadStep | LoadRamp, Field(discriminator="kind")]

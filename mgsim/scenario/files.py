@@ -10,6 +10,7 @@ from mgsim.scenario.configs import ControllerPreset, SweepConfig
 from mgsim.scenario.loader import (
     InputError,
     Problem,
+    explain,
     format_path,
     read_document,
     scenario_from_document,
@@ -56,7 +57,10 @@ def validate_file(path: str | Path) -> str:
     raise InputError(
         [
             Problem(
-                str(path), pos.line, pos.column, "kind",
+                str(path),
+                pos.line,
+                pos.column,
+                "kind",
                 f"unknown file kind {kind!r}; a scenario has no 'kind' key, and files under "
                 f"configs/ use one of: {', '.join(CONFIG_KINDS)}",
             )
@@ -98,10 +102,12 @@ def _validate_sweep(path: Path, doc: YamlDocument) -> str:
             problem(loc, str(exc))
             continue
         except ValidationError as exc:
-            err = exc.errors()[0]
-            where = format_path(tuple(err["loc"]))
-            problem(loc, f"setting {field} = {value:g} gives an invalid scenario: "
-                         f"{where}: {err['msg']}")
+            where, message = explain(exc, Scenario, data)[0]
+            problem(
+                loc,
+                f"setting {field} = {value:g} gives an invalid scenario: "
+                f"{format_path(where)}: {message}",
+            )
             continue
         sizes.append(len(values))
     if problems:

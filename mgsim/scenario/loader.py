@@ -172,9 +172,7 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
             expected = error.get("ctx", {}).get("expected_tags", "")
         else:
             expected = error.get("ctx", {}).get("expected", "")
-        choices = [
-            c.strip(" '\"") for c in str(expected).replace(" or ", ",").split(",")
-        ]
+        choices = [c.strip(" '\"") for c in str(expected).replace(" or ", ",").split(",")]
         if isinstance(given, str):
             close = get_close_matches(given, [c for c in choices if c], n=1, cutoff=0.5)
             if close:
@@ -189,6 +187,20 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
     return msg
 
 
+def explain(exc: ValidationError, model: type[BaseModel], data: Any) -> list[tuple[Loc, str]]:
+    """Turn a pydantic error into ``(field path, message)`` pairs written for users.
+
+    Union tags are dropped from the paths; a misspelled key or choice gets a suggestion.
+    """
+    out = []
+    for error in exc.errors():
+        loc = _strip_tags(tuple(error["loc"]), data)
+        if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            loc = (*loc, str(error.get("ctx", {}).get("discriminator", "kind")).strip("'"))
+        out.append((loc, _message(error, model, loc, data)))
+    return out
+
+
 def validate_document(
     model: type[M], doc: YamlDocument, file: str, context: dict[str, Any] | None = None
 ) -> M:
@@ -197,23 +209,12 @@ def validate_document(
         return model.model_validate(doc.data, context=context)
     except ValidationError as exc:
         problems = []
-        for error in exc.errors():
-            loc = _strip_tags(tuple(error["loc"]), doc.data)
-            if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
-                loc = (*loc, str(error.get("ctx", {}).get("discriminator", "kind")).strip("'"))
+        for (loc, message), error in zip(explain(exc, model, doc.data), exc.errors(), strict=True):
             if error["type"] in ("missing", "union_tag_not_found"):
                 pos = doc.locate(loc[:-1])
             else:
                 pos = doc.locate(loc, key=error["type"] == "extra_forbidden")
-            problems.append(
-                Problem(
-                    file,
-                    pos.line,
-                    pos.column,
-                    format_path(loc),
-                    _message(error, model, loc, doc.data),
-                )
-            )
+            problems.append(Problem(file, pos.line, pos.column, format_path(loc), message))
         raise InputError(_sorted(problems)) from None
 
 
@@ -230,33 +231,22 @@ def read_document(path: Path, text: str | None = None) -> YamlDocument:
         except FileNotFoundError:
             raise InputError([Problem(file, 1, 1, "", "no such file")]) from None
         except IsADirectoryError:
-            raise InputError(
-                [Problem(file, 1, 1, "", "is a directory, not a file")]
-            ) from None
+            raise InputError([Problem(file, 1, 1, "", "is a directory, not a file")]) from None
         except UnicodeDecodeError as exc:
-            raise InputError(
-                [Problem(file, 1, 1, "", f"not UTF-8 text ({exc.reason})")]
-            ) from None
+            raise InputError([Problem(file, 1, 1, "", f"not UTF-8 text ({exc.reason})")]) from None
         except OSError as exc:
-            raise InputError(
-                [Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]
-            ) from None
+            raise InputError([Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]) from None
     try:
         return YamlDocument(text)
     except YamlSourceError as exc:
         raise InputError(
-            [
-                Problem(file, p.position.line, p.position.column, "", p.message)
-                for p in exc.problems
-            ]
+            [Problem(file, p.position.line, p.position.column, "", p.message) for p in exc.problems]
         ) from None
 
 
 def scenario_from_document(doc: YamlDocument, file: str) -> Scenario:
     """Validate a parsed document as a :class:`Scenario`, structure first, then cross-field."""
-    scenario = validate_document(
-        Scenario, doc, file, context={"defer_cross_checks": True}
-    )
+    scenario = validate_document(Scenario, doc, file, context={"defer_cross_checks": True})
     problems = []
     for loc, message in cross_field_problems(scenario):
         pos: Position = doc.locate(loc)

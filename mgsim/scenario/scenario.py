@@ -22,9 +22,7 @@ Loc = tuple[str | int, ...]
 class Simulation(StrictModel):
     """Horizon, sampling and model kind of the run."""
 
-    horizon: Annotated[
-        Time, Field(gt=0, le=3600, description="Simulated time span [s].")
-    ]
+    horizon: Annotated[Time, Field(gt=0, le=3600, description="Simulated time span [s].")]
     T_s: Annotated[
         Time,
         Field(gt=0, le=1, description="Control sample time T_s [s] (Table I: 1e-4 s)."),
@@ -90,9 +88,7 @@ class Scenario(StrictModel):
         tuple[Bus, ...],
         Field(strict=False, min_length=1, description="Buses and their loads."),
     ]
-    lines: Annotated[
-        tuple[Line, ...], Field(strict=False, description="Power lines.")
-    ] = ()
+    lines: Annotated[tuple[Line, ...], Field(strict=False, description="Power lines.")] = ()
     communication: Annotated[
         Communication, Field(description="Communication graph of the control agents.")
     ] = Communication()
@@ -103,9 +99,7 @@ class Scenario(StrictModel):
     events: Annotated[
         tuple[Event, ...], Field(strict=False, description="Load steps and ramps.")
     ] = ()
-    outputs: Annotated[Outputs, Field(description="Figures and file settings.")] = (
-        Outputs()
-    )
+    outputs: Annotated[Outputs, Field(description="Figures and file settings.")] = Outputs()
 
     @model_validator(mode="after")
     def _cross_field_checks(self, info: ValidationInfo) -> Scenario:
@@ -113,18 +107,14 @@ class Scenario(StrictModel):
             return self
         problems = list(cross_field_problems(self))
         if problems:
-            raise ValueError(
-                "; ".join(f"{_dotted(loc)}: {msg}" for loc, msg in problems)
-            )
+            raise ValueError("; ".join(f"{_dotted(loc)}: {msg}" for loc, msg in problems))
         return self
 
 
 def _dotted(loc: Loc) -> str:
     out = ""
     for part in loc:
-        out += (
-            f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-        )
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
     return out
 
 
@@ -151,8 +141,7 @@ def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     if sc.simulation.model != "averaged":
         yield (
             ("simulation", "model"),
-            f"model {sc.simulation.model!r} is reserved and not implemented yet; "
-            "use 'averaged'",
+            f"model {sc.simulation.model!r} is reserved and not implemented yet; use 'averaged'",
         )
     for i, dg in enumerate(sc.dgs):
         if dg.source != "inverter":
@@ -181,18 +170,12 @@ def _unique_ids(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             yield ((group, i, "id"), f"duplicate id {ident!r}")
 
 
-def _references(
-    sc: Scenario, bus_ids: set[str], dg_ids: set[str]
-) -> Iterator[tuple[Loc, str]]:
+def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
     def unknown(kind: str, ident: str, known: set[str]) -> str:
         from difflib import get_close_matches
 
         close = get_close_matches(ident, sorted(known), n=1)
-        hint = (
-            f"; did you mean {close[0]!r}?"
-            if close
-            else f"; known: {', '.join(sorted(known))}"
-        )
+        hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
         return f"unknown {kind} {ident!r}{hint}"
 
     for i, dg in enumerate(sc.dgs):
@@ -234,9 +217,7 @@ def _is_connected(nodes: set[str], edges: list[tuple[str, str]]) -> bool:
     return seen == nodes
 
 
-def _network_shape(
-    sc: Scenario, bus_ids: set[str], dg_ids: set[str]
-) -> Iterator[tuple[Loc, str]]:
+def _network_shape(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
     dgs_at: dict[str, list[str]] = {b: [] for b in bus_ids}
     for i, dg in enumerate(sc.dgs):
         if dg.bus in dgs_at:
@@ -248,11 +229,7 @@ def _network_shape(
                 )
             dgs_at[dg.bus].append(dg.id)
     for j, bus in enumerate(sc.buses):
-        if (
-            bus.id in dgs_at
-            and not dgs_at[bus.id]
-            and bus.id not in {b.id for b in sc.buses[:j]}
-        ):
+        if bus.id in dgs_at and not dgs_at[bus.id] and bus.id not in {b.id for b in sc.buses[:j]}:
             yield (
                 ("buses", j, "id"),
                 f"bus {bus.id!r} has no DG; the averaged model (eqs 1-6) needs a DG filter "
@@ -286,9 +263,7 @@ def _network_shape(
     bus_of = {dg.id: dg.bus for dg in sc.dgs}
     if sc.communication.edges is None:
         dg_of_bus = {dg.bus: dg.id for dg in sc.dgs}
-        comm_edges = [
-            (dg_of_bus.get(a, ""), dg_of_bus.get(b, "")) for a, b in line_edges
-        ]
+        comm_edges = [(dg_of_bus.get(a, ""), dg_of_bus.get(b, "")) for a, b in line_edges]
         comm_loc: Loc = ("communication",)
     else:
         comm_edges = []
@@ -309,11 +284,7 @@ def _network_shape(
             links.setdefault(pair, i)
             comm_edges.append((edge.from_dg, edge.to))
         comm_loc = ("communication", "edges")
-    if (
-        len(dg_ids) > 1
-        and set(bus_of) == dg_ids
-        and not _is_connected(dg_ids, comm_edges)
-    ):
+    if len(dg_ids) > 1 and set(bus_of) == dg_ids and not _is_connected(dg_ids, comm_edges):
         yield (
             comm_loc,
             "the communication graph is not connected: every DG must be reachable "
@@ -362,12 +333,7 @@ def _timing(sc: Scenario) -> Iterator[tuple[Loc, str]]:
         t0, t1 = _event_span(event)
         for j, other in enumerate(sc.events[:i]):
             o0, o1 = _event_span(other)
-            if (
-                other.bus == event.bus
-                and t0 <= o1
-                and o0 <= t1
-                and (t0 < t1 or o0 < o1)
-            ):
+            if other.bus == event.bus and t0 <= o1 and o0 <= t1 and (t0 < t1 or o0 < o1):
                 yield (
                     ("events", i),
                     f"overlaps event {j} on bus {event.bus!r}: one load cannot step and ramp "

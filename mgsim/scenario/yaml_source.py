@@ -69,19 +69,13 @@ class YamlDocument:
                 root = loader.get_single_node()
                 if root is None:
                     raise YamlSourceError(
-                        [
-                            SourceProblem(
-                                Position(1, 1), "the file is empty; expected a mapping"
-                            )
-                        ]
+                        [SourceProblem(Position(1, 1), "the file is empty; expected a mapping")]
                     )
                 problems = list(_duplicate_keys(root))
                 if problems:
                     raise YamlSourceError(problems)
                 if not isinstance(root, MappingNode):
-                    kind = (
-                        "a list" if isinstance(root, SequenceNode) else "a single value"
-                    )
+                    kind = "a list" if isinstance(root, SequenceNode) else "a single value"
                     raise YamlSourceError(
                         [
                             SourceProblem(
@@ -98,13 +92,9 @@ class YamlDocument:
             mark = exc.problem_mark or exc.context_mark
             where = Position(mark.line + 1, mark.column + 1) if mark else Position(1, 1)
             what = " ".join(s for s in (exc.context, exc.problem) if s)
-            raise YamlSourceError(
-                [SourceProblem(where, f"YAML syntax error: {what}")]
-            ) from None
+            raise YamlSourceError([SourceProblem(where, f"YAML syntax error: {what}")]) from None
         except yaml.YAMLError as exc:
-            raise YamlSourceError(
-                [SourceProblem(Position(1, 1), f"YAML error: {exc}")]
-            ) from None
+            raise YamlSourceError([SourceProblem(Position(1, 1), f"YAML error: {exc}")]) from None
         self.root: MappingNode = root
         self.data: dict[str, Any] = data
 
@@ -149,8 +139,7 @@ def _duplicate_keys(node: Node) -> list[SourceProblem]:
                         problems.append(
                             SourceProblem(
                                 _pos(k),
-                                f"duplicate key {k.value!r}: each key may "
-                                "appear once in a mapping",
+                                f"duplicate key {k.value!r}: each key may appear once in a mapping",
                             )
                         )
                     seen.add(k.value)
@@ -162,4 +151,4 @@ def _duplicate_keys(node: Node) -> list[SourceProblem]:
 
 def parse_scalar(text: str) -> Any:
     """Read one YAML value (as written after ``key:``), with the same number rules as files."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    return yaml.load(text, Loader=_Loader)  # _Loader derives from SafeLoader

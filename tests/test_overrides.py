@@ -1,0 +1,63 @@
+"""Field-path overrides and value lists used by sweeps (and later `--set`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mgsim.scenario.overrides import OverrideError, apply_override, parse_path, parse_values
+
+
+def test_parse_path_accepts_brackets_and_dotted_indices() -> None:
+    assert parse_path("dgs[0].filter.L") == ("dgs", 0, "filter", "L")
+    assert parse_path("dgs.0.filter.L") == ("dgs", 0, "filter", "L")
+    assert parse_path("controller.K_v") == ("controller", "K_v")
+
+
+@pytest.mark.parametrize("bad", ["", ".a", "a..b", "0.a", "a[x]", "a-b"])
+def test_parse_path_rejects_malformed(bad: str) -> None:
+    with pytest.raises(OverrideError):
+        parse_path(bad)
+
+
+def test_apply_override_copies_and_creates_mappings() -> None:
+    data: dict[str, Any] = {"controller": {"kind": "pi"}, "dgs": [{"P_max": 1.0}]}
+    out = apply_override(data, "dgs[0].P_max", 2.0)
+    assert out["dgs"][0]["P_max"] == 2.0 and data["dgs"][0]["P_max"] == 1.0
+    out = apply_override(data, "secondary.update.period", 0.2)
+    assert out["secondary"] == {"update": {"period": 0.2}}
+    with pytest.raises(OverrideError):
+        apply_override(data, "dgs[3].P_max", 1.0)
+    with pytest.raises(OverrideError):
+        apply_override(data, "lines[0].r", 1.0)
+
+
+def test_range_includes_stop_and_is_exact_decimal() -> None:
+    assert parse_values("0:1:0.1") == [round(0.1 * k, 12) for k in range(11)]
+    assert parse_values("0:1:0.1")[3] == 0.3
+    assert len(parse_values("0:1:0.001")) == 1001
+    assert parse_values("0.3,0.5, 0.7") == [0.3, 0.5, 0.7]
+    assert parse_values("5:5:1") == [5.0]
+
+
+@pytest.mark.parametrize("bad", ["0:1", "0:1:0", "1:0:0.1", "a,b", "", "0:1:x"])
+def test_bad_value_lists_are_errors(bad: str) -> None:
+    with pytest.raises(OverrideError):
+        parse_values(bad)
+
+
+@given(
+    start=st.integers(-1000, 1000),
+    count=st.integers(1, 500),
+    step=st.sampled_from([0.001, 0.01, 0.1, 0.25, 1.0, 3.0]),
+)
+def test_range_count_and_spacing(start: int, count: int, step: float) -> None:
+    lo = start * step
+    hi = lo + (count - 1) * step
+    values = parse_values(f"{lo!r}:{hi!r}:{step!r}")
+    assert len(values) == count
+    assert values[0] == pytest.approx(lo, abs=1e-9)
+    assert values[-1] == pytest.approx(hi, rel=1e-9, abs=1e-9)
