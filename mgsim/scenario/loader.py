@@ -181,6 +181,7 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
                     f"(choices: {', '.join(c for c in choices if c)})"
                 )
         return f"{given!r} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
+    msg = msg.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
     given = error.get("input")
     if not isinstance(given, dict | list | tuple) and kind != "value_error":
         return f"{msg} (got {given!r})"
@@ -215,7 +216,21 @@ def validate_document(
             else:
                 pos = doc.locate(loc, key=error["type"] == "extra_forbidden")
             problems.append(Problem(file, pos.line, pos.column, format_path(loc), message))
-        raise InputError(_sorted(problems)) from None
+        raise InputError(_sorted(_merge_misspellings(problems))) from None
+
+
+def _merge_misspellings(problems: list[Problem]) -> list[Problem]:
+    """Drop "missing 'x'" when the same mapping has an unknown key that suggests 'x'."""
+    suggested = set()
+    for p in problems:
+        if "; did you mean " in p.message and p.message.startswith("unknown field"):
+            parent = p.path.rsplit(".", 1)[0] if "." in p.path else ""
+            name = p.message.split("; did you mean ", 1)[1].strip("'?")
+            suggested.add(f"{parent}.{name}" if parent else name)
+    return [
+        p for p in problems
+        if not (p.message.startswith("missing required field") and p.path in suggested)
+    ]
 
 
 def _sorted(problems: list[Problem]) -> list[Problem]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import yaml
+from yaml.constructor import ConstructorError
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 
@@ -92,7 +93,8 @@ class YamlDocument:
             mark = exc.problem_mark or exc.context_mark
             where = Position(mark.line + 1, mark.column + 1) if mark else Position(1, 1)
             what = " ".join(s for s in (exc.context, exc.problem) if s)
-            raise YamlSourceError([SourceProblem(where, f"YAML syntax error: {what}")]) from None
+            label = "YAML error" if isinstance(exc, ConstructorError) else "YAML syntax error"
+            raise YamlSourceError([SourceProblem(where, f"{label}: {what}")]) from None
         except yaml.YAMLError as exc:
             raise YamlSourceError([SourceProblem(Position(1, 1), f"YAML error: {exc}")]) from None
         self.root: MappingNode = root
