@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from mgsim.scenario import InputError, Scenario, load_scenario
+from mgsim.scenario.loader import parse_override
 from mgsim.scenario.overrides import OverrideError, apply_override, parse_path, parse_values
 
 
@@ -61,3 +64,43 @@ def test_range_count_and_spacing(start: int, count: int, step: float) -> None:
     assert len(values) == count
     assert values[0] == pytest.approx(lo, abs=1e-9)
     assert values[-1] == pytest.approx(hi, rel=1e-9, abs=1e-9)
+
+
+def _load(root: Path, *sets: str) -> Scenario:
+    return load_scenario(
+        root / "scenarios" / "three_dg.yaml", overrides=tuple(parse_override(s) for s in sets)
+    )
+
+
+def test_set_overrides_are_validated_like_the_file(root: Path) -> None:
+    sc = _load(root, "controller.K_v=300", "simulation.T_s=50 us", "dgs[1].P_max=0.7")
+    assert sc.controller.kind == "consensus_fbl" and sc.controller.K_v == 300.0
+    assert sc.simulation.T_s == 50e-6
+    assert sc.dgs[1].P_max == 0.7
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("controller.K_v=abc", "valid number"),
+        ("controller.Kv=3", "did you mean 'K_v'"),
+        ("dgs[9].P_max=1", "no item [9]"),
+        ("nonsense", "expected PATH=VALUE"),
+        ("controller.K_v=-3", "greater than 0"),
+    ],
+)
+def test_bad_set_is_reported_against_the_option(root: Path, text: str, needle: str) -> None:
+    with pytest.raises(InputError) as info:
+        _load(root, text)
+    problem = info.value.problems[0]
+    assert problem.file == f"--set {text}"
+    assert needle in problem.message
+    assert str(problem).startswith(f"--set {text}: ")
+
+
+def test_a_set_that_breaks_a_cross_field_rule_points_into_the_file(root: Path) -> None:
+    with pytest.raises(InputError) as info:
+        _load(root, "simulation.horizon=0.1")
+    problem = info.value.problems[0]
+    assert problem.path == "events[0].time"
+    assert problem.file.endswith("three_dg.yaml") and problem.line > 1

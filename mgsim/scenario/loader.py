@@ -13,10 +13,12 @@ from difflib import get_close_matches
 from pathlib import Path
 from typing import Any, TypeVar
 
+import yaml
 from pydantic import BaseModel, ValidationError
 
+from mgsim.scenario.overrides import OverrideError, apply_override, parse_path
 from mgsim.scenario.scenario import Loc, Scenario, cross_field_problems
-from mgsim.scenario.yaml_source import Position, YamlDocument, YamlSourceError
+from mgsim.scenario.yaml_source import YamlDocument, YamlSourceError, parse_scalar
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -33,7 +35,8 @@ class Problem:
 
     def __str__(self) -> str:
         path = f" {self.path}:" if self.path else ""
-        return f"{self.file}:{self.line}:{self.column}:{path} {self.message}"
+        where = f"{self.file}:{self.line}:{self.column}:" if self.line else f"{self.file}:"
+        return f"{where}{path} {self.message}"
 
 
 class InputError(Exception):
@@ -202,21 +205,78 @@ def explain(exc: ValidationError, model: type[BaseModel], data: Any) -> list[tup
     return out
 
 
+@dataclass(frozen=True)
+class Override:
+    """One ``--set PATH=VALUE`` given on the command line."""
+
+    text: str
+    loc: Loc
+    value: Any
+
+
+def parse_override(text: str) -> Override:
+    """Read ``PATH=VALUE`` (the value as YAML: ``300``, ``1e-4``, ``"4.2 mH"``, ``[a, b]``).
+
+    Raises
+    ------
+    InputError
+        When the text is not of the form ``PATH=VALUE`` or the path or value cannot be read.
+    """
+    label = f"--set {text}"
+    if "=" not in text:
+        raise InputError([Problem(label, 0, 0, "", "expected PATH=VALUE, e.g. controller.K_v=300")])
+    path, raw = text.split("=", 1)
+    try:
+        loc = parse_path(path.strip())
+        value = parse_scalar(raw) if raw.strip() else None
+    except (OverrideError, YamlSourceError, yaml.YAMLError) as exc:
+        raise InputError([Problem(label, 0, 0, path.strip(), str(exc))]) from None
+    return Override(text, loc, value)
+
+
+class _SourceMap:
+    """Where each field path comes from: a ``--set`` override or a node of the YAML file."""
+
+    def __init__(self, doc: YamlDocument, file: str, overrides: tuple[Override, ...]) -> None:
+        self.doc = doc
+        self.file = file
+        self.overrides = overrides
+
+    def problem(
+        self, loc: Loc, message: str, *, key: bool = False, parent: bool = False
+    ) -> Problem:
+        for override in reversed(self.overrides):
+            if loc[: len(override.loc)] == override.loc:
+                return Problem(f"--set {override.text}", 0, 0, format_path(loc), message)
+        pos = self.doc.locate(loc[:-1] if parent else loc, key=key)
+        return Problem(self.file, pos.line, pos.column, format_path(loc), message)
+
+
+def _validate(
+    model: type[M], data: Any, source: _SourceMap, context: dict[str, Any] | None = None
+) -> M:
+    try:
+        return model.model_validate(data, context=context)
+    except ValidationError as exc:
+        problems = []
+        for (loc, message), error in zip(explain(exc, model, data), exc.errors(), strict=True):
+            kind = error["type"]
+            problems.append(
+                source.problem(
+                    loc,
+                    message,
+                    key=kind == "extra_forbidden",
+                    parent=kind in ("missing", "union_tag_not_found"),
+                )
+            )
+        raise InputError(_sorted(_merge_misspellings(problems))) from None
+
+
 def validate_document(
     model: type[M], doc: YamlDocument, file: str, context: dict[str, Any] | None = None
 ) -> M:
     """Validate a parsed YAML document against ``model``, raising :class:`InputError`."""
-    try:
-        return model.model_validate(doc.data, context=context)
-    except ValidationError as exc:
-        problems = []
-        for (loc, message), error in zip(explain(exc, model, doc.data), exc.errors(), strict=True):
-            if error["type"] in ("missing", "union_tag_not_found"):
-                pos = doc.locate(loc[:-1])
-            else:
-                pos = doc.locate(loc, key=error["type"] == "extra_forbidden")
-            problems.append(Problem(file, pos.line, pos.column, format_path(loc), message))
-        raise InputError(_sorted(_merge_misspellings(problems))) from None
+    return _validate(model, doc.data, _SourceMap(doc, file, ()), context)
 
 
 def _merge_misspellings(problems: list[Problem]) -> list[Problem]:
@@ -228,7 +288,8 @@ def _merge_misspellings(problems: list[Problem]) -> list[Problem]:
             name = p.message.split("; did you mean ", 1)[1].strip("'?")
             suggested.add(f"{parent}.{name}" if parent else name)
     return [
-        p for p in problems
+        p
+        for p in problems
         if not (p.message.startswith("missing required field") and p.path in suggested)
     ]
 
@@ -259,19 +320,31 @@ def read_document(path: Path, text: str | None = None) -> YamlDocument:
         ) from None
 
 
-def scenario_from_document(doc: YamlDocument, file: str) -> Scenario:
-    """Validate a parsed document as a :class:`Scenario`, structure first, then cross-field."""
-    scenario = validate_document(Scenario, doc, file, context={"defer_cross_checks": True})
-    problems = []
-    for loc, message in cross_field_problems(scenario):
-        pos: Position = doc.locate(loc)
-        problems.append(Problem(file, pos.line, pos.column, format_path(loc), message))
+def scenario_from_document(
+    doc: YamlDocument, file: str, overrides: tuple[Override, ...] = ()
+) -> Scenario:
+    """Validate a parsed document as a :class:`Scenario`, structure first, then cross-field.
+
+    ``overrides`` are applied to the document's data first; problems they cause are reported
+    against the ``--set`` that caused them.
+    """
+    source = _SourceMap(doc, file, overrides)
+    data = doc.data
+    for override in overrides:
+        try:
+            data = apply_override(data, format_path(override.loc), override.value)
+        except OverrideError as exc:
+            raise InputError([source.problem(override.loc, str(exc))]) from None
+    scenario = _validate(Scenario, data, source, context={"defer_cross_checks": True})
+    problems = [source.problem(loc, message) for loc, message in cross_field_problems(scenario)]
     if problems:
         raise InputError(_sorted(problems))
     return scenario
 
 
-def load_scenario(path: str | Path, text: str | None = None) -> Scenario:
+def load_scenario(
+    path: str | Path, text: str | None = None, overrides: tuple[Override, ...] = ()
+) -> Scenario:
     """Read, parse and validate a scenario file.
 
     Parameters
@@ -280,11 +353,14 @@ def load_scenario(path: str | Path, text: str | None = None) -> Scenario:
         The YAML file. With ``text`` given, only names the source in messages.
     text
         The file's contents, when already read.
+    overrides
+        Field overrides (from ``--set``, see :func:`parse_override`), applied in order.
 
     Raises
     ------
     InputError
-        With one :class:`Problem` per mistake, each pointing at a line and column.
+        With one :class:`Problem` per mistake, each pointing at a line and column of the file
+        or at the ``--set`` that caused it.
     """
     path = Path(path)
-    return scenario_from_document(read_document(path, text), str(path))
+    return scenario_from_document(read_document(path, text), str(path), overrides)

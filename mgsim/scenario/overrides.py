@@ -52,22 +52,22 @@ def apply_override(data: dict[str, Any], path: str, value: Any) -> dict[str, Any
         nxt = parts[depth + 1]
         if isinstance(part, int):
             if not isinstance(node, list) or not 0 <= part < len(node):
-                raise OverrideError(f"{path}: no item [{part}] here")
+                raise OverrideError(f"no item [{part}] here")
             node = node[part]
         else:
             if not isinstance(node, dict):
-                raise OverrideError(f"{path}: {part!r} is not inside a mapping")
+                raise OverrideError(f"{part!r} is not inside a mapping")
             if part not in node or node[part] is None:
                 if isinstance(nxt, int):
-                    raise OverrideError(f"{path}: there is no list {part!r} to index")
+                    raise OverrideError(f"there is no list {part!r} to index")
                 node[part] = {}
             node = node[part]
     last = parts[-1]
     if isinstance(last, int):
         if not isinstance(node, list) or not 0 <= last < len(node):
-            raise OverrideError(f"{path}: no item [{last}] here")
+            raise OverrideError(f"no item [{last}] here")
     elif not isinstance(node, dict):
-        raise OverrideError(f"{path}: {last!r} is not inside a mapping")
+        raise OverrideError(f"{last!r} is not inside a mapping")
     node[last] = value
     return out
 

@@ -1,0 +1,153 @@
+"""Table III metrics and beyond: pure functions on result arrays.
+
+Every function takes plain arrays (time first) and returns plain numbers or arrays, so the
+metrics can be checked against closed-form signals and computed from a results file alone.
+
+Definitions
+-----------
+transient window
+    From an event (load step or ramp start) to the next event, or to the end of the run.
+    The "overall" window is the whole run.
+peak line current
+    ``max_t |i_l(t)|`` over the window, per line and over all lines [pu].
+voltage deviation
+    In magnitude, ``max_t | |v_o(t)| - |v_o*(t)| |``; as a dq vector,
+    ``max_t |v_o(t) - v_o*(t)|`` [pu].
+overshoot
+    How far a signal goes past its final value, relative to the change across the window:
+    ``max(0, extreme beyond final) / |final - initial|`` [-]; zero when the change is below
+    ``1e-9`` of the signal's scale.
+settling time
+    Time from the window's start until the signal stays within a band of ``band`` times the
+    change ``|final - initial|`` around its final value (2 % by default) [s]. When the change
+    is negligible, the band is ``band`` times ``max(|final|, 1e-6)``. The final value is the
+    last sample of the window, so a signal still moving at the end "settles" just before it:
+    a settling time in the last 5 % of the window is reported as ``nan`` (not settled).
+sharing error
+    ``|P_G - P_G*|`` per DG at the end of the window [pu].
+overcurrent
+    The first time each line's current magnitude reaches the instantaneous pickup [s], or
+    ``nan`` if it never does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Window:
+    """A time window of a run [s], labelled for tables (``"overall"``, ``"event 0 @ 0.5 s"``)."""
+
+    label: str
+    start: float
+    end: float
+
+
+def event_windows(event_times: list[float], t_end: float) -> list[Window]:
+    """Windows from each event to the next one (or to ``t_end``), after the overall window.
+
+    Parameters
+    ----------
+    event_times
+        Times at which events start [s], in any order; duplicates are merged.
+    t_end
+        End of the run [s].
+    """
+    windows = [Window("overall", 0.0, t_end)]
+    times = sorted({t for t in event_times if t < t_end})
+    for k, start in enumerate(times):
+        end = times[k + 1] if k + 1 < len(times) else t_end
+        windows.append(Window(f"event {k} @ {start:g} s", start, end))
+    return windows
+
+
+def window_mask(time: FloatArray, window: Window) -> NDArray[np.bool_]:
+    """Samples inside ``[start, end]`` of the window."""
+    return (time >= window.start) & (time <= window.end)
+
+
+def peak(time: FloatArray, values: FloatArray, window: Window) -> tuple[FloatArray, FloatArray]:
+    """Per-column maximum of ``values`` (time, k) in the window and the time it occurs [s]."""
+    mask = window_mask(time, window)
+    t = time[mask]
+    v = values[mask]
+    idx = np.argmax(v, axis=0)
+    return v[idx, np.arange(v.shape[1])], t[idx]
+
+
+def voltage_deviation(v_dq: FloatArray, v_ref_dq: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Deviation of bus voltages (time, bus, 2) from their references [pu].
+
+    Returns
+    -------
+    magnitude, vector
+        ``| |v| - |v*| |`` and ``|v - v*|``, each (time, bus).
+    """
+    v_mag = np.hypot(v_dq[..., 0], v_dq[..., 1])
+    mag = np.abs(v_mag - np.hypot(v_ref_dq[..., 0], v_ref_dq[..., 1]))
+    vec = np.hypot(v_dq[..., 0] - v_ref_dq[..., 0], v_dq[..., 1] - v_ref_dq[..., 1])
+    return mag, vec
+
+
+def _change(values: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    initial = values[0]
+    final = values[-1]
+    return initial, final, final - initial
+
+
+def overshoot(time: FloatArray, values: FloatArray, window: Window) -> FloatArray:
+    """Overshoot of each column of ``values`` (time, k) past its final value in the window [-].
+
+    Relative to the change across the window; see the module docstring.
+    """
+    v = values[window_mask(time, window)]
+    _, final, change = _change(v)
+    scale = np.maximum(np.max(np.abs(v), axis=0), 1e-300)
+    beyond = np.where(change >= 0, np.max(v, axis=0) - final, final - np.min(v, axis=0))
+    significant = np.abs(change) > 1e-9 * scale
+    safe_change = np.where(significant, np.abs(change), 1.0)
+    return np.where(significant, np.maximum(beyond, 0.0) / safe_change, 0.0)
+
+
+def settling_time(
+    time: FloatArray, values: FloatArray, window: Window, band: float = 0.02
+) -> FloatArray:
+    """Settling time of each column of ``values`` (time, k) in the window [s].
+
+    See the module docstring for the band. ``nan`` where the signal has not settled.
+    """
+    mask = window_mask(time, window)
+    t = time[mask]
+    v = values[mask]
+    _, final, change = _change(v)
+    scale = np.maximum(np.max(np.abs(v), axis=0), 1e-300)
+    tolerance = np.where(
+        np.abs(change) > 1e-9 * scale, band * np.abs(change), band * np.maximum(np.abs(final), 1e-6)
+    )
+    outside = np.abs(v - final) > tolerance
+    out = np.zeros(v.shape[1])
+    for k in range(v.shape[1]):
+        idx = np.flatnonzero(outside[:, k])
+        if idx.size:
+            out[k] = t[idx[-1] + 1] - window.start
+    length = window.end - window.start
+    return np.where(out > 0.95 * length, np.nan, out)
+
+
+def sharing_error(time: FloatArray, p: FloatArray, p_ref: FloatArray, window: Window) -> FloatArray:
+    """``|P_G - P_G*|`` per DG at the last sample of the window [pu]."""
+    idx = np.flatnonzero(window_mask(time, window))[-1]
+    return np.asarray(np.abs(p[idx] - p_ref[idx]), dtype=np.float64)
+
+
+def overcurrent_times(time: FloatArray, i_mag: FloatArray, pickup: float) -> FloatArray:
+    """First time each line's current magnitude (time, line) reaches ``pickup`` [s], else nan."""
+    hit = i_mag >= pickup
+    first = np.argmax(hit, axis=0)
+    return np.where(hit.any(axis=0), time[first], np.nan)
