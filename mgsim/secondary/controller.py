@@ -1,0 +1,220 @@
+"""The secondary control of a scenario: consensus on the utilization level, then eq (7).
+
+This is the one module of :mod:`mgsim.secondary` that reads the pydantic scenario; the
+algorithms themselves (:mod:`~mgsim.secondary.consensus`, :mod:`~mgsim.secondary.power_flow`)
+take plain arrays.
+
+One update (section III-A, DESIGN.md section 5):
+
+1. agent ``i`` holds ``P_L,i + loss_estimate / n`` (its local load plus an equal share of the
+   estimated losses) and ``P_max,i``;
+2. average consensus on both over the communication graph gives every agent the averages,
+   hence ``K_u,i = avg(P_L)_i / avg(P_max)_i`` (equal to ``(sum P_L + losses) / sum P_max``
+   once converged) and ``P_G,i* = K_u,i P_max,i``;
+3. a DC power flow with injections ``P_G* - P_L`` and the slack DG's bus as angle reference
+   gives ``delta*`` (the slack absorbs the mismatch, i.e. the loss estimate); the voltage
+   magnitudes in its products ``V_i V_j b_ij`` are the DGs' ``V_set``;
+4. eq (7) turns ``V_set`` and ``delta*`` into the dq voltage references.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.model.topology import Topology, build_topology
+from mgsim.scenario import Scenario
+from mgsim.scenario.control import Periodic
+from mgsim.scenario.events import LoadStep
+from mgsim.secondary.consensus import average_consensus, consensus_weights
+from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
+
+
+@dataclass(frozen=True)
+class SecondaryUpdate:
+    """The references computed by one run of the secondary control.
+
+    Attributes
+    ----------
+    time
+        When the update was computed [s].
+    apply_time
+        When the new references take effect, ``time + delay`` [s].
+    iterations
+        Consensus updates performed [-].
+    converged
+        Whether the consensus settled within its iteration limit.
+    K_u
+        ``(n_dg,)`` each agent's estimate of the utilization level [-].
+    P_ref
+        ``(n_dg,)`` generation references ``P_G,i*`` [pu of s_base].
+    delta
+        ``(n_dg,)`` bus phase-angle references ``delta_i*`` [rad], zero at the slack.
+    v_ref_dq
+        ``(n_dg, 2)`` bus-voltage references ``(v_od*, v_oq*)`` of eq (7) [pu of the phase peak
+        base].
+    """
+
+    time: float
+    apply_time: float
+    iterations: int
+    converged: bool
+    K_u: NDArray[np.float64]
+    P_ref: NDArray[np.float64]
+    delta: NDArray[np.float64]
+    v_ref_dq: NDArray[np.float64]
+
+
+def slack_index(scenario: Scenario) -> int:
+    """Index (DG order of :func:`~mgsim.model.topology.build_topology`) of the slack DG.
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario; ``secondary.slack`` is ``"auto"`` or a DG id.
+
+    Returns
+    -------
+    int
+        For ``"auto"``, the DG with the largest ``P_max`` (the first in file order on a tie);
+        otherwise the named DG [-].
+    """
+    slack = scenario.secondary.slack
+    ids = [dg.id for dg in scenario.dgs]
+    if slack == "auto":
+        p_max = [dg.P_max for dg in scenario.dgs]
+        return p_max.index(max(p_max))
+    if slack not in ids:
+        raise ValueError(f"slack DG {slack!r} is not one of {ids}")
+    return ids.index(slack)
+
+
+def _line_susceptance(scenario: Scenario, topology: Topology) -> NDArray[np.float64]:
+    """Branch weights of the scenario's lines [pu], with ``x = omega L`` in pu of z_base."""
+    z_base = topology.pu.z_base
+    r_pu = np.array([ln.r for ln in scenario.lines], dtype=float) / z_base
+    x_pu = np.array([topology.pu.omega * ln.L for ln in scenario.lines], dtype=float) / z_base
+    return branch_susceptance(r_pu, x_pu, scenario.secondary.power_flow.line_model)
+
+
+class SecondaryController:
+    """Secondary control of one scenario, arrays in DG order of ``build_topology``.
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario; its ``secondary`` section sets the consensus weights rule,
+        tolerance and iteration limit, the DC line model, the slack, the delay and the loss
+        estimate.
+
+    Attributes
+    ----------
+    topology
+        Component order and graphs of the scenario.
+    weights
+        ``(n_dg, n_dg)`` consensus weights over the communication graph [-].
+    p_max
+        ``(n_dg,)`` maximum generation ``P_max,i`` [pu of s_base].
+    v_set
+        ``(n_dg,)`` voltage setpoints ``V*`` [pu of the phase peak base].
+    b
+        ``(n_lines,)`` DC power-flow branch weights [pu].
+    slack
+        Index of the slack DG (and bus) [-].
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.topology = build_topology(scenario)
+        settings = scenario.secondary
+        self.weights = consensus_weights(self.topology.comm_adjacency, settings.consensus.weights)
+        self.p_max = np.array([dg.P_max for dg in scenario.dgs], dtype=float)
+        self.v_set = np.array([dg.V_set for dg in scenario.dgs], dtype=float)
+        self.b = _line_susceptance(scenario, self.topology)
+        self.slack = slack_index(scenario)
+        self._tolerance = settings.consensus.tolerance
+        self._max_iterations = settings.consensus.max_iterations
+        self._delay = settings.delay
+        self._loss_estimate = settings.loss_estimate
+
+    def update(self, time: float, p_load: NDArray[np.float64]) -> SecondaryUpdate:
+        """Compute new references from the present loads.
+
+        Parameters
+        ----------
+        time
+            When the update runs [s].
+        p_load
+            ``(n_dg,)`` load setting at the bus of each DG [pu of s_base].
+
+        Returns
+        -------
+        SecondaryUpdate
+            Utilization estimates, generation, angle and dq voltage references, applied at
+            ``time + delay``.
+
+        Raises
+        ------
+        ValueError
+            If ``p_load`` has the wrong shape or is not finite.
+        """
+        n = self.p_max.shape[0]
+        load = np.asarray(p_load, dtype=float)
+        if load.shape != (n,):
+            raise ValueError(f"p_load must have shape ({n},), got {load.shape}")
+        if not np.all(np.isfinite(load)):
+            raise ValueError("p_load must be finite")
+        local = np.column_stack((load + self._loss_estimate / n, self.p_max))
+        result = average_consensus(local, self.weights, self._tolerance, self._max_iterations)
+        k_u = result.estimates[:, 0] / result.estimates[:, 1]
+        p_ref = k_u * self.p_max
+        delta = dc_power_flow(
+            p_ref - load,
+            self.topology.line_from,
+            self.topology.line_to,
+            self.b,
+            self.slack,
+            v_mag=self.v_set,
+        )
+        return SecondaryUpdate(
+            time=float(time),
+            apply_time=float(time) + self._delay,
+            iterations=result.iterations,
+            converged=result.converged,
+            K_u=k_u,
+            P_ref=p_ref,
+            delta=delta,
+            v_ref_dq=voltage_references(self.v_set, delta),
+        )
+
+
+def update_times(scenario: Scenario) -> NDArray[np.float64]:
+    """When the secondary control runs, always including ``t = 0`` (the initial references).
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario.
+
+    Returns
+    -------
+    NDArray
+        Sorted, unique times [s]. ``on_events``: 0 and every event time (a load step's time,
+        a load ramp's start and end) below the horizon. ``periodic``: ``0, T, 2T, ...``
+        strictly below the horizon (a multiple within ``1e-9 T`` of the horizon counts as
+        the horizon), and nothing else.
+    """
+    horizon = scenario.simulation.horizon
+    update = scenario.secondary.update
+    if isinstance(update, Periodic):
+        count = max(1, math.ceil(horizon / update.period - 1e-9))
+        return np.arange(count, dtype=float) * update.period
+    times = [0.0]
+    for event in scenario.events:
+        if isinstance(event, LoadStep):
+            times.append(event.time)
+        else:
+            times.extend((event.start, event.end))
+    return np.unique(np.array([t for t in times if t < horizon], dtype=float))
