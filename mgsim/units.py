@@ -124,7 +124,10 @@ def parse_quantity(value: object, dimension: Dimension) -> float:
     if isinstance(value, bool):
         raise UnitError(f"expected {_NAMES[dimension]}, got a boolean")
     if isinstance(value, int | float):
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            raise UnitError("the number is not a finite float (too large)") from None
     elif isinstance(value, str):
         match = _QUANTITY.match(value)
         if match is None:

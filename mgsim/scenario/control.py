@@ -177,7 +177,7 @@ class SecondaryControl(StrictModel):
     )
     power_flow: Annotated[PowerFlow, Field(description="Power flow settings.")] = PowerFlow()
     slack: Annotated[
-        Literal["auto"] | Identifier,
+        Identifier,
         Field(
             description="Slack DG of the power flow: 'auto' (the DG with the largest P_max, "
             "first in file order on a tie) or a DG id."

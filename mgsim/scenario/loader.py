@@ -6,6 +6,8 @@ says what to fix, including "did you mean ...?" for misspelled keys and choices.
 
 from __future__ import annotations
 
+import json
+import re
 import types
 import typing
 from dataclasses import dataclass
@@ -47,28 +49,40 @@ class InputError(Exception):
         self.problems = problems
 
 
+_PLAIN_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
 def format_path(loc: Loc) -> str:
-    """Write a field path as ``dgs[0].filter.L``."""
+    """Write a field path as ``dgs[0].filter.L``; unusual keys are quoted: ``["a b"]``."""
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
+        elif not isinstance(part, str) or not _PLAIN_KEY.match(part):
+            out += f"[{json.dumps(part if isinstance(part, str) else str(part))}]"
         else:
-            out += f".{part}" if out else str(part)
+            out += f".{part}" if out else part
     return out
+
+
+_TAG_KEYS = ("kind", "policy")
+"""Keys that tag the unions of the format."""
 
 
 def _strip_tags(loc: tuple[Any, ...], data: Any) -> Loc:
     """Drop the union-tag entries pydantic inserts in error paths (``controller.pi.K_v``)."""
     out: list[str | int] = []
     node = data
+    skipped_tag_of: Any = None
     for part in loc:
         if isinstance(node, dict):
+            tags = [node.get(key) for key in _TAG_KEYS]
+            if isinstance(part, str) and part in tags and skipped_tag_of is not node:
+                skipped_tag_of = node  # the tag pydantic inserts after a tagged union
+                continue
             if part in node:
                 out.append(part)
                 node = node[part]
-            elif part in node.values() and not isinstance(part, int):
-                continue  # the tag of a tagged union
             else:
                 out.append(part)
                 node = None
@@ -100,7 +114,7 @@ def _model_options(tp: Any, node: Any) -> list[type[BaseModel]]:
 
 
 def _tag_matches(model: type[BaseModel], node: dict[str, Any]) -> bool:
-    for tag in ("kind", "policy"):
+    for tag in _TAG_KEYS:
         field = model.model_fields.get(tag)
         if field is not None and tag in node:
             return node[tag] in typing.get_args(field.annotation)
@@ -185,6 +199,13 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
                 )
         return f"{given!r} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
     msg = msg.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
+    msg = re.sub(r" or instance of \w+", "", msg)
+    msg = msg.replace("Tuple should have", "List should have").replace(" after validation", "")
+    if kind == "string_pattern_mismatch":
+        return (
+            f"{error.get('input')!r} is not allowed here: use letters, digits and _ . - "
+            "(starting with a letter or digit)"
+        )
     given = error.get("input")
     if not isinstance(given, dict | list | tuple) and kind != "value_error":
         return f"{msg} (got {given!r})"
@@ -309,7 +330,10 @@ def read_document(path: Path, text: str | None = None) -> YamlDocument:
         except IsADirectoryError:
             raise InputError([Problem(file, 1, 1, "", "is a directory, not a file")]) from None
         except UnicodeDecodeError as exc:
-            raise InputError([Problem(file, 1, 1, "", f"not UTF-8 text ({exc.reason})")]) from None
+            line = exc.object[: exc.start].count(b"\n") + 1
+            column = exc.start - (exc.object.rfind(b"\n", 0, exc.start) + 1) + 1
+            message = f"not UTF-8 text: byte {exc.object[exc.start]:#04x} ({exc.reason})"
+            raise InputError([Problem(file, line, column, "", message)]) from None
         except OSError as exc:
             raise InputError([Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]) from None
     try:

@@ -260,33 +260,34 @@ def _network_shape(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterato
             "from every other through lines",
         )
 
-    bus_of = {dg.id: dg.bus for dg in sc.dgs}
+    yield from _communication_shape(sc, dg_ids)
+
+
+def _communication_shape(sc: Scenario, dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
     if sc.communication.edges is None:
-        dg_of_bus = {dg.bus: dg.id for dg in sc.dgs}
-        comm_edges = [(dg_of_bus.get(a, ""), dg_of_bus.get(b, "")) for a, b in line_edges]
-        comm_loc: Loc = ("communication",)
-    else:
-        comm_edges = []
-        links: dict[frozenset[str], int] = {}
-        for i, edge in enumerate(sc.communication.edges):
-            if edge.from_dg == edge.to:
-                yield (
-                    ("communication", "edges", i, "to"),
-                    f"communication link joins DG {edge.to!r} to itself",
-                )
-                continue
-            pair = frozenset((edge.from_dg, edge.to))
-            if pair in links:
-                yield (
-                    ("communication", "edges", i),
-                    f"duplicate communication link between {edge.from_dg!r} and {edge.to!r}",
-                )
-            links.setdefault(pair, i)
-            comm_edges.append((edge.from_dg, edge.to))
-        comm_loc = ("communication", "edges")
-    if len(dg_ids) > 1 and set(bus_of) == dg_ids and not _is_connected(dg_ids, comm_edges):
+        # The default graph is the line graph between the DGs' buses: connected whenever the
+        # network is and every bus has its DG, which _network_shape already checks.
+        return
+    comm_edges = []
+    links: dict[frozenset[str], int] = {}
+    for i, edge in enumerate(sc.communication.edges):
+        if edge.from_dg == edge.to:
+            yield (
+                ("communication", "edges", i, "to"),
+                f"communication link joins DG {edge.to!r} to itself",
+            )
+            continue
+        pair = frozenset((edge.from_dg, edge.to))
+        if pair in links:
+            yield (
+                ("communication", "edges", i),
+                f"duplicate communication link between {edge.from_dg!r} and {edge.to!r}",
+            )
+        links.setdefault(pair, i)
+        comm_edges.append((edge.from_dg, edge.to))
+    if len(dg_ids) > 1 and not _is_connected(dg_ids, comm_edges):
         yield (
-            comm_loc,
+            ("communication", "edges"),
             "the communication graph is not connected: every DG must be reachable "
             "from every other through links",
         )

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import yaml
-from yaml.constructor import ConstructorError
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 
@@ -45,6 +44,7 @@ class SourceProblem:
 
     position: Position
     message: str
+    path: tuple[str | int, ...] = ()
 
 
 class YamlSourceError(Exception):
@@ -65,40 +65,45 @@ class YamlDocument:
 
     def __init__(self, text: str) -> None:
         try:
-            loader = _Loader(text)
-            try:
-                root = loader.get_single_node()
-                if root is None:
-                    raise YamlSourceError(
-                        [SourceProblem(Position(1, 1), "the file is empty; expected a mapping")]
-                    )
-                problems = list(_duplicate_keys(root))
-                if problems:
-                    raise YamlSourceError(problems)
-                if not isinstance(root, MappingNode):
-                    kind = "a list" if isinstance(root, SequenceNode) else "a single value"
-                    raise YamlSourceError(
-                        [
-                            SourceProblem(
-                                _pos(root),
-                                f"the document is {kind}; expected a "
-                                "mapping of fields (key: value)",
-                            )
-                        ]
-                    )
-                data = loader.construct_document(root)
-            finally:
-                loader.dispose()
+            loader = _Loader(text)  # the reader checks every character here
+        except yaml.reader.ReaderError as exc:
+            raise _reader_problem(exc, text) from None
+        try:
+            root = self._compose(loader, text)
+            if root is None:
+                raise YamlSourceError(
+                    [SourceProblem(Position(1, 1), "the file is empty; expected a mapping")]
+                )
+            problems = _duplicate_keys(root)
+            if problems:
+                raise YamlSourceError(problems)
+            if not isinstance(root, MappingNode):
+                kind = "a list" if isinstance(root, SequenceNode) else "a single value"
+                message = f"the document is {kind}; expected a mapping of fields (key: value)"
+                raise YamlSourceError([SourceProblem(_pos(root), message)])
+            data = _construct(loader, root)
+        finally:
+            loader.dispose()
+        self.root: MappingNode = root
+        self.data: dict[str, Any] = data
+
+    @staticmethod
+    def _compose(loader: _Loader, text: str) -> Node | None:
+        try:
+            return loader.get_single_node()
+        except yaml.reader.ReaderError as exc:
+            raise _reader_problem(exc, text) from None
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             where = Position(mark.line + 1, mark.column + 1) if mark else Position(1, 1)
-            what = " ".join(s for s in (exc.context, exc.problem) if s)
-            label = "YAML error" if isinstance(exc, ConstructorError) else "YAML syntax error"
-            raise YamlSourceError([SourceProblem(where, f"{label}: {what}")]) from None
+            what = "; ".join(s for s in (exc.context, exc.problem) if s)
+            started = exc.context_mark
+            if started is not None and mark is not None and started.line != mark.line:
+                what += f" (the construct started at line {started.line + 1})"
+            raise YamlSourceError([SourceProblem(where, f"YAML syntax error: {what}")]) from None
         except yaml.YAMLError as exc:
-            raise YamlSourceError([SourceProblem(Position(1, 1), f"YAML error: {exc}")]) from None
-        self.root: MappingNode = root
-        self.data: dict[str, Any] = data
+            message = f"YAML error: {' '.join(str(exc).split())}"
+            raise YamlSourceError([SourceProblem(Position(1, 1), message)]) from None
 
     def locate(self, loc: tuple[str | int, ...], key: bool = False) -> Position:
         """Return the position of the node at ``loc``, or of its deepest existing ancestor.
@@ -128,26 +133,65 @@ class YamlDocument:
         return _pos(node)
 
 
-def _duplicate_keys(node: Node) -> list[SourceProblem]:
-    problems: list[SourceProblem] = []
-    stack = [node]
+def _reader_problem(exc: yaml.reader.ReaderError, text: str) -> YamlSourceError:
+    line = text[: exc.position].count("\n") + 1
+    column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+    message = f"YAML error: unacceptable character {exc.character!r} in YAML text"
+    return YamlSourceError([SourceProblem(Position(line, column), message)])
+
+
+def _construct(loader: _Loader, root: MappingNode) -> dict[str, Any]:
+    """Build Python data from the node tree; a value that cannot be built is located."""
+    try:
+        data: dict[str, Any] = loader.construct_document(root)
+        return data
+    except Exception:  # PyYAML raises many types here, e.g. for "!!int abc"
+        pass
+    stack: list[Node] = [root]
     while stack:
-        current = stack.pop()
-        if isinstance(current, MappingNode):
+        node = stack.pop()
+        if isinstance(node, ScalarNode):
+            try:
+                loader.construct_object(node, deep=True)
+            except Exception as exc:
+                reason = exc.problem if isinstance(exc, yaml.MarkedYAMLError) else str(exc)
+                message = (
+                    f"YAML error: cannot read {node.value!r} as {node.tag.rsplit(':', 1)[-1]}"
+                    f" ({' '.join(str(reason).split())})"
+                )
+                raise YamlSourceError([SourceProblem(_pos(node), message)]) from None
+        elif isinstance(node, MappingNode):
+            stack.extend(v for pair in reversed(node.value) for v in reversed(pair))
+        elif isinstance(node, SequenceNode):
+            stack.extend(reversed(node.value))
+        else:  # pragma: no cover - PyYAML has only these three node kinds
+            break
+    message = "YAML error: the document could not be read"
+    raise YamlSourceError([SourceProblem(_pos(root), message)])
+
+
+def _duplicate_keys(root: Node) -> list[SourceProblem]:
+    problems: list[SourceProblem] = []
+    stack: list[tuple[Node, tuple[str | int, ...]]] = [(root, ())]
+    while stack:
+        node, path = stack.pop()
+        if isinstance(node, MappingNode):
             seen: set[str] = set()
-            for k, v in current.value:
-                if isinstance(k, ScalarNode):
-                    if k.value in seen:
+            for k, v in node.value:
+                key = k.value if isinstance(k, ScalarNode) else None
+                if key is not None:
+                    if key in seen:
                         problems.append(
                             SourceProblem(
                                 _pos(k),
-                                f"duplicate key {k.value!r}: each key may appear once in a mapping",
+                                f"duplicate key {key!r}: each key may appear once in a mapping",
+                                (*path, key),
                             )
                         )
-                    seen.add(k.value)
-                stack.append(v)
-        elif isinstance(current, SequenceNode):
-            stack.extend(current.value)
+                    seen.add(key)
+                stack.append((v, (*path, key) if key is not None else path))
+        elif isinstance(node, SequenceNode):
+            stack.extend((item, (*path, i)) for i, item in enumerate(node.value))
     return sorted(problems, key=lambda p: (p.position.line, p.position.column))
 
 

@@ -1,0 +1,3 @@
+# a scenario file with nothing but comments
+
+# still nothing

@@ -1,0 +1,3 @@
+# a list is not a scenario
+- schema_version: 1
+- name: raw

@@ -1,0 +1,3 @@
+# a single value is not a scenario
+
+three_dg

@@ -1,0 +1,5 @@
+schema_version: 1
+name: one
+---
+schema_version: 1
+name: two
