@@ -65,8 +65,7 @@ def test_unknown_file_kind(tmp_path: Path) -> None:
 def test_preset_with_a_bad_gain(tmp_path: Path) -> None:
     path = tmp_path / "p.yaml"
     path.write_text(
-        "kind: controller_preset\nname: p\ncontroller:\n  kind: pi\n"
-        "  voltage: {kp: -1, ki: 1}\n"
+        "kind: controller_preset\nname: p\ncontroller:\n  kind: pi\n  voltage: {kp: -1, ki: 1}\n"
     )
     with pytest.raises(InputError) as info:
         validate_file(path)
