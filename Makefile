@@ -27,7 +27,7 @@ test: lint
 	$(BIN)/pytest -q
 
 run: setup
-	$(BIN)/mgsim validate $(SCENARIO)
+	$(BIN)/mgsim run $(SCENARIO) -o $(OUT)
 
 bench: setup
 	@if [ -d benchmarks ] && ls benchmarks/bench_*.py >/dev/null 2>&1; then \

@@ -24,7 +24,8 @@
 #   * the communication graph: the paper does not draw it; the default (the line graph, here
 #     the full triangle) is used.
 #   * the PI structure: the paper cites [12] without giving it. Gains are read as per unit of
-#     the base above, with dq decoupling and full feed-forward (see docs/scenario.md).
+#     the base above, with dq decoupling and a feed-forward factor of 0.95: full feed-forward
+#     makes this loop unstable (see docs/controllers.md).
 #   * secondary-control settings (consensus weights rule, tolerance, DC line model, slack
 #     rule "auto" = largest P_max, which is DG3 here as the paper says).
 #   * output stride and figure list.
@@ -80,7 +81,8 @@ controller:
   voltage: {kp: 0.50, ki: 10.0}
   current: {kp: 1.00, ki: 25.0}
   gain_units: pu          # NOT from the paper
-  feedforward: 1.0        # NOT from the paper
+  feedforward: 0.95       # NOT from the paper: full feed-forward (1.0) is unstable on this
+                          # plant (a +0.99/s mode, docs/controllers.md); 0.95 is stable
   decoupling: true        # NOT from the paper
 
 secondary:

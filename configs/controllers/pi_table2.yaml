@@ -1,5 +1,5 @@
 # The conventional cascaded PI controller with the gains of the paper's Table II.
-# Gain units and structure (per unit, dq decoupling, full feed-forward) are mgsim's reading:
+# Gain units and structure (per unit, dq decoupling, feed-forward 0.95) are mgsim's reading:
 # the paper cites its reference [12] for the structure without giving it.
 kind: controller_preset
 name: pi_table2
@@ -9,5 +9,5 @@ controller:
   voltage: {kp: 0.50, ki: 10.0}
   current: {kp: 1.00, ki: 25.0}
   gain_units: pu
-  feedforward: 1.0
+  feedforward: 0.95      # full feed-forward is unstable on the 3-DG plant (docs/controllers.md)
   decoupling: true

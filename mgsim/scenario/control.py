@@ -44,25 +44,35 @@ class ConsensusFBL(StrictModel):
     consensus_sign: Annotated[
         Literal["plus", "minus"],
         Field(
-            description="Sign of the consensus sum in eq (14). 'plus' is the paper as printed; "
-            "'minus' is the usual consensus law (errors pulled toward the neighbours')."
+            description="Sign of the consensus sum in eq (14). 'minus' (default) is the usual "
+            "consensus law: each voltage error is pulled toward its neighbours', which is what "
+            "the paper says the term does and is stable for every a_ij >= 0. 'plus' is the "
+            "paper as printed: it pushes the errors apart and makes the sampled closed loop "
+            "unstable once the Laplacian's largest eigenvalue nears K_v (docs/controllers.md)."
         ),
-    ] = "plus"
+    ] = "minus"
     di_ref_dt: Annotated[
         Literal["analytic", "backward_difference", "omit"],
         Field(
             description="How the sampled controller obtains d i_a*/dt in eq (17): 'analytic' "
-            "differentiates eq (14) along the model, 'backward_difference' uses the last two "
-            "samples, 'omit' drops the term."
+            "(default) differentiates eq (14) along the model (1)-(6); it is stable in every "
+            "shipped scenario but blind to steps of the reference and of measured load "
+            "currents, which the slow current loop (K_i = 25/s) then tracks slowly. "
+            "'backward_difference' uses (i*_k - i*_(k-1))/T_s: it tracks such steps within "
+            "one sample, but at T_s = 1e-4 s it destabilizes networks with short lines "
+            "(six_dg: a Nyquist-frequency mode, |lambda| = 1.12). 'omit' drops the term "
+            "(docs/controllers.md)."
         ),
     ] = "analytic"
     a_ij_scale: Annotated[
         Literal["absolute", "relative_to_K_v"],
         Field(
-            description="How a_ij enters eq (14): 'absolute' uses it as printed [1/s]; "
-            "'relative_to_K_v' multiplies it by K_v, so a_ij is a fraction of the voltage gain."
+            description="How a_ij enters eq (14): 'relative_to_K_v' (default) multiplies it by "
+            "K_v, so a_ij is a fraction of the voltage gain and Table III's a_ij = 0.3-1.0 "
+            "are comparable to the local feedback; 'absolute' uses it as printed [1/s], "
+            "where a_ij <= 1 against K_v = 250 changes the response by under 1 %."
         ),
-    ] = "absolute"
+    ] = "relative_to_K_v"
 
 
 class PIGains(StrictModel):

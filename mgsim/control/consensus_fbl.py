@@ -1,0 +1,98 @@
+"""The proposed controller, eqs (12)-(17): feedback linearization plus a consensus term.
+
+Voltage loop, eq (14), with ``e = v_o - v_o*`` (eq 12) and ``s = +1`` ('plus', as printed)
+or ``-1`` ('minus', the usual consensus law)::
+
+    i_a* = E i_l + i_L - C w J v_o - C K_v e + s C (Lap(a) e)
+
+where ``Lap(a)`` is the Laplacian of the consensus weights ``a_ij`` (``(Lap e)_i =
+sum_j a_ij (e_i - e_j)``), times ``K_v`` when ``a_ij_scale`` is 'relative_to_K_v'.
+Current loop, eq (17)::
+
+    v_a = r_f i_a + v_o - w L_f J i_a + L_f di_a*/dt - L_f K_i (i_a - i_a*)
+
+``di_a*/dt`` per ``di_ref_dt``:
+
+* 'analytic': eq (14) differentiated along the model (1)-(6) at the sample instant. Every
+  quantity is measured, so this is ``K (A x + B_L i_L) + di_L/dt`` with constant matrices;
+  between reference updates ``v_o*`` is constant (the paper's assumption).
+* 'backward_difference': ``(i*_k - i*_{k-1}) / T_s``; the controller stores ``i*_{k-1}``
+  (blocks ``iref_d_prev``, ``iref_q_prev``).
+* 'omit': the term is dropped, so ``i_a`` follows ``i_a*`` through a first-order lag 1/K_i.
+
+The matrices act on the measurement vector of :mod:`mgsim.control.base`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mgsim.control.base import (
+    Array,
+    ControlLaw,
+    MeasurementIndex,
+    register,
+    selectors,
+)
+from mgsim.model.plant import Plant
+from mgsim.physics.graph import laplacian
+from mgsim.scenario.control import ConsensusFBL, PIControl
+
+
+def consensus_laplacian(plant: Plant, spec: ConsensusFBL) -> Array:
+    """``Lap(a) (x) I_2`` on dq vectors, after ``a_ij_scale`` [1/s], shape ``(2n, 2n)``."""
+    factor = spec.K_v if spec.a_ij_scale == "relative_to_K_v" else 1.0
+    lap = laplacian(np.asarray(plant.topology.a_ij * factor, dtype=np.float64))
+    out: Array = np.asarray(np.kron(np.eye(2), lap), dtype=np.float64)
+    return out
+
+
+@register("consensus_fbl")
+def build_consensus_fbl(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> ControlLaw:
+    """Control law of eqs (12)-(17) (see the module docstring for the exact form)."""
+    assert isinstance(spec, ConsensusFBL)
+    n, nx = plant.n, plant.nx
+    mi = MeasurementIndex(nx, n)
+    s = selectors(plant)
+    w = plant.pu.omega
+    sign = 1.0 if spec.consensus_sign == "plus" else -1.0
+    M_e = -spec.K_v * np.eye(2 * n) + sign * consensus_laplacian(plant, spec)
+
+    # i* = K_star y  (eq 14)
+    K_x = s.S_lb - w * s.C @ s.J @ s.S_v + s.C @ M_e @ s.S_v
+    K_star = np.zeros((2 * n, mi.size))
+    K_star[:, mi.x] = K_x
+    K_star[:, mi.i_load] = np.eye(2 * n)
+    K_star[:, mi.ref] = -s.C @ M_e
+
+    # v_a without the d i*/dt term (eq 17)
+    D = np.zeros((2 * n, mi.size))
+    D[:, mi.x] = (s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v
+    D += spec.K_i * s.L @ K_star
+
+    if spec.di_ref_dt == "analytic":
+        # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt
+        K_dot = np.zeros((2 * n, mi.size))
+        K_dot[:, mi.x] = K_x @ plant.net.A
+        K_dot[:, mi.i_load] = K_x @ plant.net.B_L
+        K_dot[:, mi.di_load] = np.eye(2 * n)
+        D += s.L @ K_dot
+        return ControlLaw(
+            "consensus_fbl", D, np.zeros((2 * n, 0)), np.zeros((0, mi.size)), np.zeros((0, 0)), ()
+        )
+    if spec.di_ref_dt == "omit":
+        return ControlLaw(
+            "consensus_fbl", D, np.zeros((2 * n, 0)), np.zeros((0, mi.size)), np.zeros((0, 0)), ()
+        )
+    # backward difference: z = i*_{k-1}
+    D += s.L @ K_star / T_s
+    D_z = -s.L / T_s
+    return ControlLaw(
+        "consensus_fbl",
+        D,
+        D_z,
+        K_star.copy(),
+        np.zeros((2 * n, 2 * n)),
+        ("iref_d_prev", "iref_q_prev"),
+        ("i", "i"),
+    )

@@ -1,0 +1,113 @@
+"""Measurements and the sampled closed-loop map of plant + loads + control law.
+
+With linear loads (constant impedance or constant current) the closed loop over one sample
+is the affine map ``X_{k+1} = Phi X_k + c`` of ``X = [x; z]``, written homogeneously as
+``[X; 1] -> Phi~ [X; 1]`` with ``Phi~ = [[Phi, c], [0, 1]]``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.control.base import MeasurementIndex
+from mgsim.model.model import Model
+from mgsim.physics.discretize import zoh
+
+Array = NDArray[np.float64]
+
+
+def ref_angle(model: Model, ref: Array) -> Array:
+    """Reference angles [rad] from references ``[v_d*; v_q*]`` (phase of constant-current
+    loads), batched over leading axes."""
+    n = model.plant.n
+    out: Array = np.arctan2(ref[..., n:], ref[..., :n])
+    return out
+
+
+def measure(model: Model, x: Array, p: Array, q: Array, ref: Array) -> Array:
+    """Measurement vectors ``y = [x; i_L; di_L/dt; r]`` for plant states ``x`` (batched).
+
+    Parameters
+    ----------
+    model
+        The model.
+    x
+        Plant states [SI], shape ``(k, nx)``.
+    p, q
+        Load settings [pu], shape ``(k, n)``.
+    ref
+        References ``[v_d*; v_q*]`` [V], shape ``(k, 2n)``.
+    """
+    pl, n = model.plant, model.plant.n
+    sv = slice(2 * n, 4 * n)  # [v_od; v_oq] are contiguous in the plant layout
+    v = x[:, sv]
+    angle = ref_angle(model, ref)
+    i_l = model.loads.current(v, p, q, angle)
+    xdot = x @ pl.net.A.T + i_l @ pl.net.B_L.T
+    vdot = xdot[:, sv]
+    di = model.loads.current_rate(v, vdot, p, q)
+    y: Array = np.concatenate([x, i_l, di, ref], axis=1)
+    return y
+
+
+def control_output(model: Model, y: Array, z: Array) -> Array:
+    """Inverter voltages ``u = D y + D_z z`` [V], batched."""
+    out: Array = y @ model.law.D.T + z @ model.law.D_z.T
+    return out
+
+
+def closed_loop_map(model: Model, p: Array, q: Array, ref: Array) -> Array:
+    """``Phi~`` of the sampled closed loop for one set of loads and references.
+
+    Parameters
+    ----------
+    model
+        A model without constant-power loads.
+    p, q
+        Load settings [pu], shape ``(n,)``, held over the sample.
+    ref
+        References ``[v_d*; v_q*]`` [V], shape ``(2n,)``.
+
+    Returns
+    -------
+    NDArray
+        ``(N+1, N+1)`` with ``N = nx + nz``.
+    """
+    Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
+    return affine_load_map(model, Y, i0, ref)
+
+
+def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
+    """``Phi~`` of the sampled closed loop with the loads ``i_L = Y v + i_0`` [S, A] (see
+    :func:`closed_loop_map`); also used with the linearization of constant-power loads."""
+    pl, law, n, nx = model.plant, model.law, model.plant.n, model.plant.nx
+    mi = MeasurementIndex(nx, n)
+    nz = law.nz
+    S_v = np.zeros((2 * n, nx))
+    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    Yx = Y @ S_v
+    A_cl = pl.net.A + pl.net.B_L @ Yx
+    e = pl.net.B_L @ i0
+    My = np.zeros((mi.size, nx))
+    my = np.zeros(mi.size)
+    My[mi.x] = np.eye(nx)
+    My[mi.i_load] = Yx
+    My[mi.di_load] = Yx @ A_cl
+    my[mi.i_load] = i0
+    my[mi.di_load] = Yx @ e
+    my[mi.ref] = ref
+    B = np.hstack([pl.net.B_u, e[:, None]])
+    Ad, Bd = zoh(A_cl, B, model.T_s)
+    Bu, bd = Bd[:, :-1], Bd[:, -1]
+    N = nx + nz
+    out = np.zeros((N + 1, N + 1))
+    DM = law.D @ My
+    out[:nx, :nx] = Ad + Bu @ DM
+    out[:nx, nx:N] = Bu @ law.D_z
+    out[:nx, N] = Bu @ (law.D @ my) + bd
+    out[nx:N, :nx] = law.F @ My
+    out[nx:N, nx:N] = law.F_z
+    out[nx:N, N] = law.F @ my
+    out[N, N] = 1.0
+    return out

@@ -1,0 +1,128 @@
+"""Advance homogeneous affine recurrences ``X~_{k+1} = Phi~_k X~_k`` with strided storage.
+
+Pure array code shared by the linear engine: constant maps are advanced by cached matrix
+powers (one product per stored sample), sample-varying maps one product per sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def advance_constant(
+    phi: Array, X0: Array, k0: int, k1: int, stored: NDArray[np.int64]
+) -> tuple[Array, Array]:
+    """Advance ``X~`` from sample ``k0`` to ``k1`` under one constant map.
+
+    Parameters
+    ----------
+    phi
+        ``(N+1, N+1)`` homogeneous map.
+    X0
+        ``(N+1,)`` state at ``k0``.
+    k0, k1
+        First and last sample of the segment.
+    stored
+        Sorted sample indices to record; those in ``(k0, k1]`` are returned.
+
+    Returns
+    -------
+    tuple
+        ``(X at the stored samples in (k0, k1], shape (len, N+1); X at k1)``.
+    """
+    lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
+    targets = stored[lo:hi]
+    powers: dict[int, Array] = {}
+    out = np.empty((len(targets), len(X0)))
+    X, k = X0, k0
+    for j, t in enumerate(targets):
+        steps = int(t - k)
+        P = powers.get(steps)
+        if P is None:
+            P = powers[steps] = np.linalg.matrix_power(phi, steps)
+        X = P @ X
+        out[j] = X
+        k = int(t)
+    if k != k1:
+        X = np.linalg.matrix_power(phi, k1 - k) @ X
+    return out, X
+
+
+def advance_varying(
+    maps: Callable[[int, int], Array],
+    X0: Array,
+    k0: int,
+    k1: int,
+    stored: NDArray[np.int64],
+    chunk: int = 1024,
+) -> tuple[Array, Array]:
+    """Advance ``X~`` from ``k0`` to ``k1`` with a different map at every sample.
+
+    ``maps(a, b)`` returns the maps of samples ``a .. b-1``, shape ``(b-a, N+1, N+1)``; it is
+    called in chunks of at most ``chunk`` samples to bound memory.
+    """
+    lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
+    targets = set(int(t) for t in stored[lo:hi])
+    out = np.empty((hi - lo, len(X0)))
+    X, j = X0, 0
+    for a in range(k0, k1, chunk):
+        b = min(a + chunk, k1)
+        phis = maps(a, b)
+        for i in range(b - a):
+            X = phis[i] @ X
+            if a + i + 1 in targets:
+                out[j] = X
+                j += 1
+    return out, X
+
+
+def chebyshev_family(
+    f: Callable[[float], Array], tol: float = 1e-14, m0: int = 8, m_max: int = 64
+) -> Callable[[Array], Array]:
+    """Chebyshev interpolant of a smooth matrix-valued ``f(s)`` on ``s`` in ``[0, 1]``.
+
+    The number of nodes doubles from ``m0`` until the two last coefficients are below
+    ``tol`` times the largest entry of ``f`` (use scaled, per-unit maps), so the interpolant
+    matches ``f`` to round-off for the analytic families the engine uses (matrix exponentials of
+    matrices affine in ``s``). Returns ``g(s_array) -> (len, *shape)``.
+
+    Raises
+    ------
+    ValueError
+        If ``m_max`` nodes do not reach the tolerance.
+    """
+    m = m0
+    while True:
+        j = np.arange(m)
+        t = np.cos(np.pi * (j + 0.5) / m)
+        vals = np.stack([f(0.5 * (tj + 1.0)) for tj in t])
+        shape = vals.shape[1:]
+        flat = vals.reshape(m, -1)
+        T = np.cos(np.outer(np.arange(m), np.pi * (j + 0.5) / m))
+        coef = (2.0 / m) * (T @ flat)
+        coef[0] *= 0.5
+        tail = float(np.abs(coef[-2:]).max()) / (float(np.abs(flat).max()) + 1e-300)
+        if tail <= tol:
+            break
+        if m >= m_max:
+            raise ValueError(f"Chebyshev interpolation did not converge (tail {tail:.1e})")
+        m *= 2
+    coef_final = coef
+
+    def evaluate(s: Array) -> Array:
+        x = 2.0 * np.asarray(s, dtype=float) - 1.0
+        Tk = np.empty((len(x), len(coef_final)))
+        Tk[:, 0] = 1.0
+        if len(coef_final) > 1:
+            Tk[:, 1] = x
+        for i in range(2, len(coef_final)):
+            Tk[:, i] = 2.0 * x * Tk[:, i - 1] - Tk[:, i - 2]
+        res: Array = (Tk @ coef_final).reshape(len(x), *shape)
+        return res
+
+    return evaluate

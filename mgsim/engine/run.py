@@ -1,0 +1,117 @@
+"""``simulate``: initial steady state, then the linear or the general path, then outputs."""
+
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.engine.closed_loop import control_output, measure
+from mgsim.engine.linear import run_linear
+from mgsim.engine.nonlinear import ConvergenceError, run_nonlinear
+from mgsim.engine.steady import steady_state
+from mgsim.model.model import Model
+from mgsim.results import Results
+
+Array = NDArray[np.float64]
+
+BOUND_PU = 1e3
+"""A plant state beyond this many per unit is a numerical failure, not physics."""
+
+
+class SimulationError(ArithmeticError):
+    """The run failed numerically; ``time`` [s] and ``component`` say where."""
+
+    def __init__(self, message: str, time: float, component: str) -> None:
+        super().__init__(message)
+        self.time = time
+        self.component = component
+
+
+def stored_samples(model: Model) -> NDArray[np.int64]:
+    """Samples kept in the results: ``0, stride, 2 stride, ...`` and the last one."""
+    k: NDArray[np.int64] = np.arange(0, model.n_samples + 1, model.stride, dtype=np.int64)
+    if k[-1] != model.n_samples:
+        k = np.append(k, np.int64(model.n_samples))
+    return k
+
+
+def _checker(model: Model, stored: NDArray[np.int64], bound: float) -> object:
+    nx = model.plant.nx
+
+    def check(a: int, b: int, Xs: Array) -> None:
+        if b <= a:
+            return
+        bad_finite = ~np.isfinite(Xs)
+        bad = bad_finite.copy()
+        bad[:, :nx] |= np.abs(np.where(bad_finite[:, :nx], 0.0, Xs[:, :nx])) > bound
+        if not bad.any():
+            return
+        row = int(np.argmax(bad.any(axis=1)))
+        col = int(np.argmax(bad[row]))
+        t = float(stored[a + row] * model.T_s)
+        name = model.layout.describe(col)
+        value = Xs[row, col]
+        what = (
+            "is not finite" if not np.isfinite(value) else f"= {value:.3g} pu exceeds {bound:g} pu"
+        )
+        raise SimulationError(f"numerical failure at t = {t:.6g} s: {name} {what}", t, name)
+
+    return check
+
+
+def simulate(model: Model, bound_pu: float = BOUND_PU, scenario_text: str | None = None) -> Results:
+    """Run a model from its steady state to its horizon.
+
+    Parameters
+    ----------
+    model
+        From :func:`mgsim.model.model.build_model`.
+    bound_pu
+        Physical bound on every plant state [pu]; exceeding it stops the run.
+    scenario_text
+        The scenario file's text, stored with the results.
+
+    Raises
+    ------
+    SimulationError
+        If the state becomes non-finite or exceeds ``bound_pu`` (checked at every stored
+        sample), or the constant-power iteration fails.
+    """
+    t0 = _time.perf_counter()
+    stored = stored_samples(model)
+    check = _checker(model, stored, bound_pu)
+    X0 = steady_state(model)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if model.loads.nonlinear:
+            try:
+                X = run_nonlinear(model, X0, stored, check)  # type: ignore[arg-type]
+            except ConvergenceError as exc:
+                t = exc.k * model.T_s
+                raise SimulationError(
+                    f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
+                ) from None
+        else:
+            X = run_linear(model, X0 / model.scale, stored, check) * model.scale  # type: ignore[arg-type]
+    engine_s = _time.perf_counter() - t0
+    nx = model.plant.nx
+    p, q = model.loads.powers(stored)
+    ref = model.references(stored)
+    y = measure(model, X[:, :nx], p, q, ref)
+    u = control_output(model, y, X[:, nx:])
+    n = model.plant.n
+    return Results(
+        model=model,
+        sample=stored,
+        x=X[:, :nx],
+        z=X[:, nx:],
+        u=u,
+        i_load=y[:, nx : nx + 2 * n],
+        v_ref=ref,
+        p_set=p,
+        q_set=q,
+        ref_index=model.reference_index(stored),
+        scenario_text=scenario_text,
+        engine_seconds=engine_s,
+    )

@@ -1,0 +1,117 @@
+"""The initial state: the operating point of plant + controllers for the references and loads
+at ``t = 0`` (the paper's runs "start from the steady state").
+
+Linear loads: the fixed point of the sampled closed loop, ``(I - Phi) X = c``, solved
+directly. Constant-power loads: Newton's method on the equilibrium of the plant with the
+control held, ``A x + B_u u + B_L i_L(v) = 0`` together with ``u = D y + D_z z`` and
+``z = F y + F_z z`` (at a fixed point ``di_L/dt = 0``), started from the solution with the
+constant-power loads replaced by constant impedances of the same rating. At a fixed point the
+state does not move within a sample, so this equilibrium is also the fixed point of the
+sampled map.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.control.base import MeasurementIndex
+from mgsim.engine.closed_loop import affine_load_map, ref_angle
+from mgsim.engine.linear import scaled_map
+from mgsim.model.model import Model
+
+Array = NDArray[np.float64]
+
+
+class SteadyStateError(ArithmeticError):
+    """No operating point was found for the initial loads and references."""
+
+
+def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
+    """Closed-loop steady state ``[x; z]`` [SI] at sample 0.
+
+    Raises
+    ------
+    SteadyStateError
+        If the sampled closed loop has an eigenvalue at 1 (no unique fixed point) or the
+        Newton iteration for constant-power loads does not converge.
+    """
+    ref = model.references(np.array([0]))[0]
+    if not model.loads.nonlinear:
+        return _linear_fixed_point(model, ref)
+    linear = dataclasses.replace(
+        model,
+        loads=dataclasses.replace(
+            model.loads, model=np.where(model.loads.model == 2, 0, model.loads.model)
+        ),
+    )
+    X = _linear_fixed_point(linear, ref)
+    pl, law, n, nx = model.plant, model.law, model.plant.n, model.plant.nx
+    mi = MeasurementIndex(nx, n)
+    p, q = model.loads.powers(np.array([0]))
+    p0, q0 = p[0], q[0]
+    ang = ref_angle(model, ref)
+    N = nx + law.nz
+    sc = model.scale
+    last = np.inf
+    for _ in range(max_iter):
+        x, z = X[:nx], X[nx:]
+        v = x[2 * n : 4 * n]
+        iL = model.loads.current(v, p0, q0, ang)
+        Jg = model.loads.jacobian(v, p0, q0)
+        y = np.concatenate([x, iL, np.zeros(2 * n), ref])
+        dy = np.zeros((mi.size, nx))
+        dy[mi.x] = np.eye(nx)
+        dy[mi.i_load, 2 * n : 4 * n] = Jg
+        u = law.D @ y + law.D_z @ z
+        res = np.concatenate(
+            [pl.net.A @ x + pl.net.B_u @ u + pl.net.B_L @ iL, law.F @ y + law.F_z @ z - z]
+        )
+        jac = np.zeros((N, N))
+        jac[:nx, :nx] = pl.net.A + pl.net.B_u @ law.D @ dy
+        jac[:nx, 2 * n : 4 * n] += pl.net.B_L @ Jg
+        jac[:nx, nx:] = pl.net.B_u @ law.D_z
+        jac[nx:, :nx] = law.F @ dy
+        jac[nx:, nx:] = law.F_z - np.eye(law.nz)
+        # Newton step on the per-unit scaled system (far better conditioned than SI)
+        step = np.linalg.solve(jac * (sc[None, :] / sc[:, None]), -res / sc) * sc
+        X = X + step
+        size = float(np.max(np.abs(step) / sc))
+        if size <= tol or (size <= 1e-8 and size >= 0.5 * last):
+            return _polish(model, X, ref, p0, q0)
+        last = size
+    raise SteadyStateError("Newton's method found no steady state for the constant-power loads")
+
+
+def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int = 2) -> Array:
+    """Newton steps on the sampled map itself: linearize the loads at the current voltages
+    (``i_L ~ g(v0) + J (v - v0)``, exact at the fixed point) and solve ``(I - Phi) X = c``,
+    which is far better conditioned than the continuous-time equations."""
+    n, nx = model.plant.n, model.plant.nx
+    ang = ref_angle(model, ref)
+    sc = np.append(model.scale, 1.0)
+    for _ in range(steps):
+        v = X[2 * n : 4 * n]
+        J = model.loads.jacobian(v, p, q)
+        i0 = model.loads.current(v, p, q, ang) - J @ v
+        phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])
+        N = len(X)
+        X = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]) * model.scale
+    del nx
+    return X
+
+
+def _linear_fixed_point(model: Model, ref: Array) -> Array:
+    phi = scaled_map(model, 0, ref)
+    N = phi.shape[0] - 1
+    lhs = np.eye(N) - phi[:N, :N]
+    try:
+        Xs = np.linalg.solve(lhs, phi[:N, N])
+    except np.linalg.LinAlgError:
+        raise SteadyStateError(
+            "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
+        ) from None
+    out: Array = Xs * model.scale
+    return out

@@ -1,0 +1,234 @@
+"""The exact sampled-data engine against scipy's solve_ivp (Radau, rtol 1e-10).
+
+Errors are compared in per unit of the scenario base.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from test_engine_support import (
+    PI,
+    fake_secondary,
+    fbl_inverter_voltage,
+    fbl_reference_current,
+    load_current,
+    pi_step,
+    plant_rhs,
+    scenario,
+)
+
+from mgsim.control.base import MeasurementIndex
+from mgsim.engine.closed_loop import closed_loop_map
+from mgsim.engine.linear import scaled_map
+from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
+from mgsim.engine.run import simulate
+from mgsim.model.model import build_model
+from mgsim.physics.discretize import zoh
+
+Array = NDArray[np.float64]
+RTOL = 1e-10
+
+
+def _radau(f: object, x0: Array, T: float, scale: Array) -> Array:
+    sol = solve_ivp(f, (0.0, T), x0, method="Radau", rtol=RTOL, atol=RTOL * scale)
+    assert sol.success
+    out: Array = sol.y[:, -1]
+    return out
+
+
+def test_open_loop_plant_with_held_inputs() -> None:
+    sc = scenario()
+    model = build_model(sc, secondary=fake_secondary())
+    pl = model.plant
+    f = plant_rhs(sc)
+    rng = np.random.default_rng(3)
+    K = 40
+    u = rng.normal(size=(K, 2 * pl.n)) * 0.2 * pl.pu.v_base
+    p, q = np.array([0.51, 0.51, 0.60]), np.zeros(3)
+    Y, _ = model.loads.linear_terms(p, q, np.zeros(3))
+    A = pl.net.A.copy()
+    A[:, 2 * pl.n : 4 * pl.n] += pl.net.B_L @ Y
+    Ad, Bd = zoh(A, pl.net.B_u, model.T_s)
+    phis = np.zeros((K, pl.nx + 1, pl.nx + 1))
+    phis[:, : pl.nx, : pl.nx] = Ad
+    phis[:, : pl.nx, -1] = u @ Bd.T
+    phis[:, -1, -1] = 1.0
+    x0 = rng.normal(size=pl.nx) * 0.3 * pl.scale
+    stored = np.arange(K + 1, dtype=np.int64)
+    ours, _ = advance_varying(lambda a, b: phis[a:b], np.append(x0, 1.0), 0, K, stored, chunk=16)
+    x = x0
+    worst = 0.0
+    for k in range(K):
+        x = _radau(lambda t, y, k=k: f(y, u[k], load_current(sc, y, p, q)), x, model.T_s, pl.scale)
+        worst = max(worst, float(np.max(np.abs(ours[k, :-1] - x) / pl.scale)))
+    assert worst < 1e-7, worst
+
+
+def test_closed_loop_with_continuous_time_controller() -> None:
+    """Eqs (14)/(17) applied continuously (analytic d i*/dt): the engine's exact propagator
+    on the composed matrix against Radau on the per-component implementation."""
+    ctl = (
+        "{kind: consensus_fbl, a_ij: 0.7, di_ref_dt: analytic, consensus_sign: minus,"
+        " a_ij_scale: relative_to_K_v}"
+    )
+    sc = scenario(controller=ctl)
+    model = build_model(sc, secondary=fake_secondary())
+    pl, law = model.plant, model.law
+    n, nx = pl.n, pl.nx
+    mi = MeasurementIndex(nx, n)
+    p, q = np.array([0.51, 0.51, 0.60]), np.zeros(3)
+    ref = model.references(np.array([0]))[0]
+    Y, _ = model.loads.linear_terms(p, q, np.zeros(3))
+    S_v = np.zeros((2 * n, nx))
+    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    A_cl = pl.net.A + pl.net.B_L @ Y @ S_v
+    My = np.zeros((mi.size, nx))
+    My[mi.x] = np.eye(nx)
+    My[mi.i_load] = Y @ S_v
+    My[mi.di_load] = Y @ S_v @ A_cl
+    Dr = law.D[:, mi.ref] @ ref
+    Ac = A_cl + pl.net.B_u @ law.D @ My
+    bc = pl.net.B_u @ Dr
+    import scipy.linalg
+
+    M = np.zeros((nx + 1, nx + 1))
+    M[:nx, :nx], M[:nx, nx] = Ac, bc
+    phi = scipy.linalg.expm(M * model.T_s)
+
+    f = plant_rhs(sc)
+    a = pl.topology.a_ij * sc.controller.K_v  # type: ignore[union-attr]
+
+    def closed(t: float, x: Array) -> Array:
+        iL = load_current(sc, x, p, q)
+        i_star = fbl_reference_current(sc, x, iL, ref, a)
+        # d i*/dt along the model: i* is affine in x, so a central difference is exact
+        fx = f(x, np.zeros(2 * n), iL)  # v_a does not enter the rows i* depends on
+        h = 1e-6
+        xp, xm = x + h * fx, x - h * fx
+        dis = (
+            fbl_reference_current(sc, xp, load_current(sc, xp, p, q), ref, a)
+            - fbl_reference_current(sc, xm, load_current(sc, xm, p, q), ref, a)
+        ) / (2 * h)
+        return f(x, fbl_inverter_voltage(sc, x, i_star, dis), iL)
+
+    # start from the closed loop's equilibrium, perturbed by 0.02 pu
+    xe = np.linalg.solve(Ac, -bc)
+    rng = np.random.default_rng(4)
+    x0 = xe + rng.normal(size=nx) * 0.02 * pl.scale
+    K, stride = 200, 7
+    stored = np.arange(0, K + 1, stride, dtype=np.int64)
+    ours, _ = advance_constant(phi, np.append(x0, 1.0), 0, K, stored)
+    sol = solve_ivp(
+        closed,
+        (0.0, K * model.T_s),
+        x0,
+        method="Radau",
+        rtol=RTOL,
+        atol=RTOL * pl.scale,
+        t_eval=stored[1:] * model.T_s,
+    )
+    assert sol.success
+    err = np.max(np.abs(ours[:, :-1] - sol.y.T) / pl.scale)
+    assert err < 1e-7, err
+
+
+def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
+    events = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
+    sc = scenario(events=events, horizon=0.008)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    pl = model.plant
+    n = pl.n
+    f = plant_rhs(sc)
+    a = pl.topology.a_ij * sc.controller.K_v  # type: ignore[union-attr]
+    x = res.x[0].copy()
+    iL0 = load_current(sc, x, np.array([0.51, 0.51, 0.6]), np.zeros(3))
+    prev = fbl_reference_current(sc, x, iL0, model.references(np.array([0]))[0], a)
+    worst_x = worst_u = 0.0
+    for k in range(model.n_samples):
+        p = np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6])
+        ref = model.references(np.array([k]))[0]
+        iL = load_current(sc, x, p, np.zeros(3))
+        i_star = fbl_reference_current(sc, x, iL, ref, a)
+        va = fbl_inverter_voltage(sc, x, i_star, (i_star - prev) / model.T_s)
+        prev = i_star
+        worst_u = max(worst_u, float(np.max(np.abs(va - res.u[k])) / pl.pu.v_base))
+        x = _radau(
+            lambda t, y, va=va, p=p: f(y, va, load_current(sc, y, p, np.zeros(3))),
+            x,
+            model.T_s,
+            pl.scale,
+        )
+        worst_x = max(worst_x, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    assert n == 3
+    assert worst_x < 1e-7, worst_x
+    assert worst_u < 1e-7, worst_u
+
+
+def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
+    events = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
+    sc = scenario(controller=PI, events=events, horizon=0.008)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    pl = model.plant
+    n = pl.n
+    f = plant_rhs(sc)
+    x = res.x[0].copy()
+    zv = res.z[0, : 2 * n].copy()
+    zi = res.z[0, 2 * n :].copy()
+    worst = 0.0
+    for k in range(model.n_samples):
+        p = np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6])
+        ref = model.references(np.array([k]))[0]
+        iL = load_current(sc, x, p, np.zeros(3))
+        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
+        x = _radau(
+            lambda t, y, va=va, p=p: f(y, va, load_current(sc, y, p, np.zeros(3))),
+            x,
+            model.T_s,
+            pl.scale,
+        )
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    assert worst < 1e-7, worst
+
+
+def test_ramp_interpolant_matches_direct_exponentials() -> None:
+    events = "[{kind: load_ramp, start: 1 ms, end: 6 ms, bus: B2, P_from: 0.51, P_to: 0.9}]"
+    sc = scenario(events=events, horizon=0.008)
+    model = build_model(sc, secondary=fake_secondary())
+    ref = model.references(np.array([10]))[0]
+    k0, k1 = 10, 60
+    fam = chebyshev_family(lambda s: scaled_map(model, k0 + s * (k1 - k0), ref))
+    ks = np.arange(k0, k1)
+    got = fam((ks - k0) / (k1 - k0))
+    worst = 0.0
+    for j, k in enumerate(ks):
+        direct = scaled_map(model, float(k), ref)
+        worst = max(worst, float(np.max(np.abs(got[j] - direct))))
+    assert worst < 1e-12, worst
+    # and the whole run against a per-sample loop of direct maps
+    res = simulate(model)
+    X = np.append(np.concatenate([res.x[0], res.z[0]]) / model.scale, 1.0)
+    sc_full = np.append(model.scale, 1.0)
+    worst_run = 0.0
+    for kk in range(model.n_samples):
+        p, q = model.loads.powers(np.array([kk]))
+        phi = closed_loop_map(model, p[0], q[0], model.references(np.array([kk]))[0])
+        X = (phi * (sc_full[None, :] / sc_full[:, None])) @ X
+        err = np.max(np.abs(X[: model.plant.nx] - res.x[kk + 1] / model.plant.scale))
+        worst_run = max(worst_run, float(err))
+    assert worst_run < 1e-11, worst_run
+
+
+def test_no_events_stays_put() -> None:
+    for ctl in (scenario().controller, None):
+        sc = (
+            scenario(horizon=0.5, stride=10)
+            if ctl is not None
+            else scenario(controller=PI, horizon=0.5, stride=10)
+        )
+        res = simulate(build_model(sc, secondary=fake_secondary()))
+        dev = np.max(np.abs(res.x - res.x[0]) / res.model.plant.scale)
+        assert dev < 1e-10, dev

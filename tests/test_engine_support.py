@@ -1,0 +1,232 @@
+"""Shared helpers of the engine tests: small scenarios, a stand-in secondary control, and an
+independent right-hand side of eqs (1)-(6) written out component by component."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.scenario.loader import load_scenario
+from mgsim.scenario.scenario import Scenario
+
+Array = NDArray[np.float64]
+
+THREE_DG = """
+schema_version: 1
+name: t3
+base: {{s_base: 10 kVA, v_ll_rms: 380 V, f_nominal: 60 Hz}}
+simulation: {{horizon: {horizon} s, T_s: 100 us, output_stride: {stride}}}
+dgs:
+  - {{id: DG1, bus: B1, P_max: 0.9, filter: {{r: 0.50 ohm, L: 4.21 mH, C: 20 uF}}}}
+  - {{id: DG2, bus: B2, P_max: 0.8, filter: {{r: 0.51 ohm, L: 4.20 mH, C: 20 uF}}}}
+  - {{id: DG3, bus: B3, P_max: 1.0, filter: {{r: 0.52 ohm, L: 4.215 mH, C: 20 uF}}}}
+buses:
+  - {{id: B1, load: {{model: {m1}, P: 0.51, Q: {q1}}}}}
+  - {{id: B2, load: {{model: {m2}, P: 0.51}}}}
+  - {{id: B3, load: {{model: {m3}, P: 0.60, Q: {q3}}}}}
+lines:
+  - {{id: L12, from: B1, to: B2, r: 0.151 ohm, L: 0.42 mH}}
+  - {{id: L23, from: B2, to: B3, r: 0.152 ohm, L: 0.41 mH}}
+  - {{id: L31, from: B3, to: B1, r: 0.154 ohm, L: 0.414 mH}}
+controller: {controller}
+events: {events}
+"""
+
+FBL = (
+    "{kind: consensus_fbl, a_ij: 0.7, di_ref_dt: backward_difference, consensus_sign: minus, "
+    "a_ij_scale: relative_to_K_v}"
+)
+PI = "{kind: pi}"
+
+
+def scenario(
+    controller: str = FBL,
+    events: str = "[]",
+    horizon: float = 0.01,
+    stride: int = 1,
+    models: Sequence[str] = ("constant_impedance",) * 3,
+    q: Sequence[float] = (0.0, 0.0),
+) -> Scenario:
+    """The 3-DG scenario of Table I with the given controller, events and load models."""
+    text = THREE_DG.format(
+        horizon=horizon,
+        stride=stride,
+        controller=controller,
+        events=events,
+        m1=models[0],
+        m2=models[1],
+        m3=models[2],
+        q1=q[0],
+        q3=q[1],
+    )
+    return load_scenario("test.yaml", text)
+
+
+def fake_secondary(angles: Sequence[float] = (0.01, -0.02, 0.0)) -> Callable[[Scenario], Any]:
+    """A stand-in secondary control: fixed references ``V* = V_set`` at the given angles,
+    updated at t = 0 and at every event time."""
+
+    def factory(sc: Scenario) -> tuple[Any, list[float]]:
+        delta = np.asarray(angles, dtype=float)
+        v_set = np.array([dg.V_set for dg in sc.dgs])
+
+        class Fake:
+            def update(self, time: float, p_load: Array) -> Any:
+                d = delta * (1.0 + time)  # a different reference after each event
+                return SimpleNamespace(
+                    time=time,
+                    apply_time=time,
+                    iterations=1,
+                    converged=True,
+                    K_u=np.full(len(p_load), p_load.sum() / 2.7),
+                    P_ref=p_load.copy(),
+                    delta=d,
+                    v_ref_dq=np.column_stack([v_set * np.cos(d), v_set * np.sin(d)]),
+                )
+
+        times = [0.0]
+        for e in sc.events:
+            times.extend([e.time] if e.kind == "load_step" else [e.start, e.end])
+        return Fake(), sorted(set(times))
+
+    return factory
+
+
+def plant_rhs(sc: Scenario) -> Callable[[Array, Array, Array], Array]:
+    """``f(x, v_a, i_L)`` of eqs (1)-(6) written per component (independent of
+    ``mgsim.physics.network``), in the state order of the plant layout, SI."""
+    n, m = len(sc.dgs), len(sc.lines)
+    w = 2 * np.pi * sc.base.f_nominal
+    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+
+    def f(x: Array, va: Array, iL: Array) -> Array:
+        dx = np.zeros_like(x)
+        iad, iaq = x[:n], x[n : 2 * n]
+        vod, voq = x[2 * n : 3 * n], x[3 * n : 4 * n]
+        ild, ilq = x[4 * n : 4 * n + m], x[4 * n + m :]
+        out_d, out_q = np.zeros(n), np.zeros(n)
+        for j, ln in enumerate(sc.lines):
+            a, b = bus[ln.from_bus], bus[ln.to]
+            out_d[a] += ild[j]
+            out_q[a] += ilq[j]
+            out_d[b] -= ild[j]
+            out_q[b] -= ilq[j]
+            dx[4 * n + j] = (-ln.r * ild[j] + vod[a] - vod[b]) / ln.L + w * ilq[j]
+            dx[4 * n + m + j] = (-ln.r * ilq[j] + voq[a] - voq[b]) / ln.L - w * ild[j]
+        for k, dg in enumerate(sc.dgs):
+            r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
+            dx[k] = (-r * iad[k] - vod[k] + va[k]) / L + w * iaq[k]
+            dx[n + k] = (-r * iaq[k] - voq[k] + va[n + k]) / L - w * iad[k]
+            dx[2 * n + k] = (iad[k] - out_d[k] - iL[k]) / C + w * voq[k]
+            dx[3 * n + k] = (iaq[k] - out_q[k] - iL[n + k]) / C - w * vod[k]
+        return dx
+
+    return f
+
+
+def load_current(sc: Scenario, x: Array, p: Array, q: Array) -> Array:
+    """Constant-impedance or constant-power load currents [A], from P = 3/2 v.i directly."""
+    n = len(sc.dgs)
+    vb2 = (np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms) ** 2
+    vd, vq = x[2 * n : 3 * n], x[3 * n : 4 * n]
+    out = np.zeros(2 * n)
+    for k, b in enumerate(sc.buses):
+        sp, sq = p[k] * sc.base.s_base, q[k] * sc.base.s_base
+        assert b.load is not None
+        if b.load.model == "constant_impedance":
+            mag2 = vb2
+        elif b.load.model == "constant_power":
+            mag2 = vd[k] ** 2 + vq[k] ** 2
+        else:
+            raise NotImplementedError
+        # S = 3/2 v conj(i)  =>  i = (2/3) conj(S) v / |v|^2 at the rated (or actual) |v|
+        i = (2.0 / 3.0) * (sp - 1j * sq) * (vd[k] + 1j * vq[k]) / mag2
+        out[k], out[n + k] = i.real, i.imag
+    return out
+
+
+def fbl_reference_current(sc: Scenario, x: Array, iL: Array, ref: Array, a: Array) -> Array:
+    """Eq (14) per DG with the '-' consensus sign, written out per component [A]."""
+    n = len(sc.dgs)
+    w = 2 * np.pi * sc.base.f_nominal
+    ctl = sc.controller
+    assert ctl.kind == "consensus_fbl"
+    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+    m = len(sc.lines)
+    ild, ilq = x[4 * n : 4 * n + m], x[4 * n + m :]
+    out_d, out_q = np.zeros(n), np.zeros(n)
+    for j, ln in enumerate(sc.lines):
+        out_d[bus[ln.from_bus]] += ild[j]
+        out_q[bus[ln.from_bus]] += ilq[j]
+        out_d[bus[ln.to]] -= ild[j]
+        out_q[bus[ln.to]] -= ilq[j]
+    vod, voq = x[2 * n : 3 * n], x[3 * n : 4 * n]
+    ed, eq = vod - ref[:n], voq - ref[n:]
+    i_star = np.zeros(2 * n)
+    for k, dg in enumerate(sc.dgs):
+        C = dg.filter.C
+        f_d = (-out_d[k] - iL[k]) / C + w * voq[k]
+        f_q = (-out_q[k] - iL[n + k]) / C - w * vod[k]
+        cons_d = sum(a[k, j] * (ed[k] - ed[j]) for j in range(n))
+        cons_q = sum(a[k, j] * (eq[k] - eq[j]) for j in range(n))
+        i_star[k] = C * (-f_d - ctl.K_v * ed[k] - cons_d)
+        i_star[n + k] = C * (-f_q - ctl.K_v * eq[k] - cons_q)
+    return i_star
+
+
+def fbl_inverter_voltage(sc: Scenario, x: Array, i_star: Array, di_star: Array) -> Array:
+    """Eq (17) per DG [V]."""
+    n = len(sc.dgs)
+    w = 2 * np.pi * sc.base.f_nominal
+    ctl = sc.controller
+    assert ctl.kind == "consensus_fbl"
+    out = np.zeros(2 * n)
+    for k, dg in enumerate(sc.dgs):
+        r, L = dg.filter.r, dg.filter.L
+        iad, iaq, vod, voq = x[k], x[n + k], x[2 * n + k], x[3 * n + k]
+        f_d = (-r * iad - vod) / L + w * iaq - di_star[k]
+        f_q = (-r * iaq - voq) / L - w * iad - di_star[n + k]
+        out[k] = L * (-f_d - ctl.K_i * (iad - i_star[k]))
+        out[n + k] = L * (-f_q - ctl.K_i * (iaq - i_star[n + k]))
+    return out
+
+
+def pi_step(
+    sc: Scenario, x: Array, iL: Array, ref: Array, zv: Array, zi: Array, T_s: float
+) -> tuple[Array, Array, Array]:
+    """One sample of the cascaded PI written out per DG: ``(v_a, z_v next, z_i next)``."""
+    n = len(sc.dgs)
+    w = 2 * np.pi * sc.base.f_nominal
+    ctl = sc.controller
+    assert ctl.kind == "pi"
+    vb = np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms
+    ib = 2.0 * sc.base.s_base / (3.0 * vb)
+    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+    m = len(sc.lines)
+    out_l = np.zeros(2 * n)
+    for j, ln in enumerate(sc.lines):
+        for axis in (0, 1):
+            out_l[axis * n + bus[ln.from_bus]] += x[4 * n + axis * m + j]
+            out_l[axis * n + bus[ln.to]] -= x[4 * n + axis * m + j]
+    va, zv1, zi1 = np.zeros(2 * n), zv.copy(), zi.copy()
+    for k, dg in enumerate(sc.dgs):
+        C, L = dg.filter.C, dg.filter.L
+        ia = np.array([x[k], x[n + k]])
+        vo = np.array([x[2 * n + k], x[3 * n + k]])
+        ev = np.array([ref[k], ref[n + k]]) - vo
+        zvk = np.array([zv[k], zv[n + k]])
+        zik = np.array([zi[k], zi[n + k]])
+        ff = ctl.feedforward * (np.array([out_l[k], out_l[n + k]]) + np.array([iL[k], iL[n + k]]))
+        dec_v = np.array([-w * C * vo[1], w * C * vo[0]])
+        i_star = (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v
+        ei = i_star - ia
+        dec_i = np.array([-w * L * ia[1], w * L * ia[0]])
+        v = (ctl.current.kp * ei + ctl.current.ki * zik) * vb / ib + ctl.feedforward * vo + dec_i
+        va[k], va[n + k] = v
+        zv1[k], zv1[n + k] = zvk + T_s * ev
+        zi1[k], zi1[n + k] = zik + T_s * ei
+    return va, zv1, zi1
