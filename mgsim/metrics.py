@@ -151,3 +151,103 @@ def overcurrent_times(time: FloatArray, i_mag: FloatArray, pickup: float) -> Flo
     hit = i_mag >= pickup
     first = np.argmax(hit, axis=0)
     return np.where(hit.any(axis=0), time[first], np.nan)
+
+
+@dataclass(frozen=True)
+class MetricsReport:
+    """All metrics of one run, per window (row 0 is the whole run).
+
+    Array attributes are ``(window, component)``: components are lines for ``line_*``, buses
+    for ``v_*`` and DGs for ``p_*`` and ``sharing_error``.
+    """
+
+    windows: tuple[Window, ...]
+    line_peak: FloatArray
+    line_peak_time: FloatArray
+    v_dev_mag: FloatArray
+    v_dev_vec: FloatArray
+    line_overshoot: FloatArray
+    v_overshoot: FloatArray
+    p_overshoot: FloatArray
+    line_settling: FloatArray
+    v_settling: FloatArray
+    p_settling: FloatArray
+    sharing_error: FloatArray
+    overcurrent_time: FloatArray
+    pickup: float
+    band: float
+
+    def headline(self) -> dict[str, float]:
+        """Table III numbers: the first event's window (or the whole run without events).
+
+        Keys: ``peak_line_current_pu`` (over all lines), ``peak_voltage_deviation_pu``
+        (``|v - v*|`` over all buses), ``peak_voltage_magnitude_deviation_pu``,
+        ``max_sharing_error_pu`` (end of the run), ``first_trip_s`` (nan if none).
+        """
+        row = 1 if len(self.windows) > 1 else 0
+        trips = self.overcurrent_time[np.isfinite(self.overcurrent_time)]
+        return {
+            "peak_line_current_pu": _max(self.line_peak[row]),
+            "peak_voltage_deviation_pu": _max(self.v_dev_vec[row]),
+            "peak_voltage_magnitude_deviation_pu": _max(self.v_dev_mag[row]),
+            "max_sharing_error_pu": _max(self.sharing_error[0]),
+            "first_trip_s": float(trips.min()) if trips.size else float("nan"),
+        }
+
+
+def _max(values: FloatArray) -> float:
+    return float(values.max()) if values.size else 0.0
+
+
+def compute_metrics(
+    time: FloatArray,
+    line_i_mag: FloatArray,
+    bus_v_dq: FloatArray,
+    bus_v_ref_dq: FloatArray,
+    dg_p: FloatArray,
+    dg_p_ref: FloatArray,
+    event_times: list[float],
+    pickup: float,
+    band: float = 0.02,
+) -> MetricsReport:
+    """Compute every metric of a run from its per-unit time series.
+
+    Parameters
+    ----------
+    time
+        Sample times [s], (T,).
+    line_i_mag
+        Line-current magnitudes [pu], (T, line).
+    bus_v_dq, bus_v_ref_dq
+        Bus voltages and references [pu], (T, bus, 2).
+    dg_p, dg_p_ref
+        Generation and its reference [pu], (T, dg).
+    event_times
+        Start times of the load events [s].
+    pickup
+        Instantaneous overcurrent pickup [pu].
+    band
+        Settling band, a fraction of each signal's change [-].
+    """
+    windows = tuple(event_windows(event_times, float(time[-1])))
+    dev_mag, dev_vec = voltage_deviation(bus_v_dq, bus_v_ref_dq)
+    v_mag = np.hypot(bus_v_dq[..., 0], bus_v_dq[..., 1])
+
+    peaks = [peak(time, line_i_mag, w) for w in windows]
+    return MetricsReport(
+        windows=windows,
+        line_peak=np.array([p[0] for p in peaks]),
+        line_peak_time=np.array([p[1] for p in peaks]),
+        v_dev_mag=np.array([peak(time, dev_mag, w)[0] for w in windows]),
+        v_dev_vec=np.array([peak(time, dev_vec, w)[0] for w in windows]),
+        line_overshoot=np.array([overshoot(time, line_i_mag, w) for w in windows]),
+        v_overshoot=np.array([overshoot(time, v_mag, w) for w in windows]),
+        p_overshoot=np.array([overshoot(time, dg_p, w) for w in windows]),
+        line_settling=np.array([settling_time(time, line_i_mag, w, band) for w in windows]),
+        v_settling=np.array([settling_time(time, v_mag, w, band) for w in windows]),
+        p_settling=np.array([settling_time(time, dg_p, w, band) for w in windows]),
+        sharing_error=np.array([sharing_error(time, dg_p, dg_p_ref, w) for w in windows]),
+        overcurrent_time=overcurrent_times(time, line_i_mag, pickup),
+        pickup=pickup,
+        band=band,
+    )

@@ -29,7 +29,10 @@ from numpy.typing import NDArray
 
 from mgsim import __version__
 from mgsim.atomic import atomic_path
+from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
+from mgsim.scenario.events import LoadStep
+from mgsim.scenario.scenario import Scenario
 
 if TYPE_CHECKING:
     from mgsim.model.model import Model
@@ -265,3 +268,25 @@ def write_results(res: Results, folder: str | Path) -> Path:
             f.attrs["scenario_name"] = sc.name
             _write_datasets(f, res, comp)
     return target
+
+
+def event_start_times(scenario: Scenario) -> list[float]:
+    """Start times of the scenario's load events [s] (a step's time, a ramp's start)."""
+    return [e.time if isinstance(e, LoadStep) else e.start for e in scenario.events]
+
+
+def results_metrics(res: Results) -> MetricsReport:
+    """Every metric of a run (see :mod:`mgsim.metrics`), with the scenario's settings."""
+    settings = res.model.scenario.metrics
+    i = res.line_i_dq
+    return compute_metrics(
+        res.time,
+        magnitude(i[..., 0], i[..., 1]),
+        res.bus_v_dq,
+        res.bus_v_ref_dq,
+        res.dg_p,
+        res.dg_p_ref,
+        event_start_times(res.model.scenario),
+        pickup=settings.overcurrent_pickup,
+        band=settings.settling_band,
+    )

@@ -63,6 +63,30 @@ class Outputs(StrictModel):
     ] = 4
 
 
+class MetricsSettings(StrictModel):
+    """Settings of the transient metrics (Table III and beyond)."""
+
+    overcurrent_pickup: Annotated[
+        float,
+        Field(
+            gt=0,
+            le=1000,
+            description="Instantaneous overcurrent pickup of every line [pu of I_base]: the "
+            "protection check reports when each line current first reaches it. Default 1.0: "
+            "a line carrying one DG's rated (base) current.",
+        ),
+    ] = 1.0
+    settling_band: Annotated[
+        float,
+        Field(
+            gt=0,
+            lt=1,
+            description="Settling band, a fraction of each signal's change across its window "
+            "[-] (0.02: the 2 % settling time).",
+        ),
+    ] = 0.02
+
+
 class Scenario(StrictModel):
     """A complete mgsim scenario: network, controllers, events and outputs."""
 
@@ -100,6 +124,9 @@ class Scenario(StrictModel):
         tuple[Event, ...], Field(strict=False, description="Load steps and ramps.")
     ] = ()
     outputs: Annotated[Outputs, Field(description="Figures and file settings.")] = Outputs()
+    metrics: Annotated[MetricsSettings, Field(description="Settings of the transient metrics.")] = (
+        MetricsSettings()
+    )
 
     @model_validator(mode="after")
     def _cross_field_checks(self, info: ValidationInfo) -> Scenario:
