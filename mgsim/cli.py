@@ -8,12 +8,11 @@ from typing import Annotated
 import typer
 
 from mgsim import __version__
+from mgsim.commands import discover
+from mgsim.commands.common import EXIT_BAD_INPUT, EXIT_FAILED
 from mgsim.scenario.docs import json_schema, markdown_reference
 from mgsim.scenario.files import validate_file
 from mgsim.scenario.loader import InputError
-
-EXIT_BAD_INPUT = 2
-EXIT_FAILED = 1
 
 app = typer.Typer(
     name="mgsim",
@@ -129,6 +128,10 @@ def run(
         for d, p, r in zip(ids, s["final_p_pu"], s["final_p_ref_pu"], strict=True)
     )
     typer.echo(f"  final P_G / P_G* [pu]  {sharing}")
+
+
+for _command in discover():
+    app.command()(_command)
 
 
 def main() -> None:
