@@ -11,6 +11,7 @@ state ``X / scale`` (per unit), which keeps them well conditioned.
 from __future__ import annotations
 
 import itertools
+import itertools
 from collections.abc import Callable
 
 import numpy as np
@@ -55,6 +56,22 @@ def segments(model: Model) -> list[tuple[int, int, bool]]:
     return out
 
 
+CHUNK_SAMPLES = 5000
+"""Constant segments are advanced (and checked, and progress reported) in chunks of at most
+this many samples; the maps and fixed points are shared between chunks."""
+
+
+def _split(segs: list[tuple[int, int, bool]], size: int) -> list[tuple[int, int, bool]]:
+    out: list[tuple[int, int, bool]] = []
+    for k0, k1, ramp in segs:
+        if ramp:
+            out.append((k0, k1, ramp))
+            continue
+        edges = [*range(k0, k1, size), k1]
+        out.extend((a, b, False) for a, b in itertools.pairwise(edges))
+    return out
+
+
 def run_linear(
     model: Model,
     X0: Array,
@@ -80,7 +97,7 @@ def run_linear(
     X = out[0]
     pos = 1
     cache: dict[bytes, tuple[Array, Array | None]] = {}
-    for k0, k1, ramp in segments(model):
+    for k0, k1, ramp in _split(segments(model), CHUNK_SAMPLES):
         ref = model.references(np.array([k0]))[0]
         if not ramp:
             key = model.loads.powers(np.array([k0]))[0].tobytes() + ref.tobytes()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,12 +38,19 @@ def stored_samples(model: Model) -> NDArray[np.int64]:
     return k
 
 
-def _checker(model: Model, stored: NDArray[np.int64], bound: float) -> object:
+def _checker(
+    model: Model,
+    stored: NDArray[np.int64],
+    bound: float,
+    progress: Callable[[float], None] | None = None,
+) -> object:
     nx = model.plant.nx
 
     def check(a: int, b: int, Xs: Array) -> None:
         if b <= a:
             return
+        if progress is not None:
+            progress(float(stored[b - 1]) / max(model.n_samples, 1))
         bad_finite = ~np.isfinite(Xs)
         bad = bad_finite.copy()
         bad[:, :nx] |= np.abs(np.where(bad_finite[:, :nx], 0.0, Xs[:, :nx])) > bound
@@ -61,7 +69,12 @@ def _checker(model: Model, stored: NDArray[np.int64], bound: float) -> object:
     return check
 
 
-def simulate(model: Model, bound_pu: float = BOUND_PU, scenario_text: str | None = None) -> Results:
+def simulate(
+    model: Model,
+    bound_pu: float = BOUND_PU,
+    scenario_text: str | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Results:
     """Run a model from its steady state to its horizon.
 
     Parameters
@@ -72,6 +85,9 @@ def simulate(model: Model, bound_pu: float = BOUND_PU, scenario_text: str | None
         Physical bound on every plant state [pu]; exceeding it stops the run.
     scenario_text
         The scenario file's text, stored with the results.
+    progress
+        Called with the fraction of the horizon done [-] as the run advances (after each
+        checked chunk of samples).
 
     Raises
     ------
@@ -81,7 +97,7 @@ def simulate(model: Model, bound_pu: float = BOUND_PU, scenario_text: str | None
     """
     t0 = _time.perf_counter()
     stored = stored_samples(model)
-    check = _checker(model, stored, bound_pu)
+    check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
     with np.errstate(over="ignore", invalid="ignore"):
         if model.loads.nonlinear:
