@@ -11,7 +11,6 @@ state ``X / scale`` (per unit), which keeps them well conditioned.
 from __future__ import annotations
 
 import itertools
-import itertools
 from collections.abc import Callable
 
 import numpy as np
