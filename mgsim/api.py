@@ -2,16 +2,19 @@
 
 from mgsim.engine.run import SimulationError, simulate
 from mgsim.model.model import Model, build_model
-from mgsim.results import Results, write_results
+from mgsim.results import Results, results_metrics
+from mgsim.results_file import Provenance, write_results
 from mgsim.scenario.loader import InputError, load_scenario
 
 __all__ = [
     "InputError",
     "Model",
+    "Provenance",
     "Results",
     "SimulationError",
     "build_model",
     "load_scenario",
+    "results_metrics",
     "simulate",
     "write_results",
 ]

@@ -9,7 +9,7 @@ import typer
 
 from mgsim import __version__
 from mgsim.commands import discover
-from mgsim.commands.common import EXIT_BAD_INPUT, EXIT_FAILED
+from mgsim.commands.common import EXIT_BAD_INPUT
 from mgsim.scenario.docs import json_schema, markdown_reference
 from mgsim.scenario.files import validate_file
 from mgsim.scenario.loader import InputError
@@ -73,61 +73,6 @@ def schema(
 ) -> None:
     """Print the JSON Schema of the scenario format (or its Markdown reference)."""
     typer.echo(markdown_reference() if markdown else json_schema(), nl=False)
-
-
-@app.command()
-def run(
-    scenario: Annotated[Path, typer.Argument(help="Scenario file (YAML).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for the results file.")] = Path(
-        "results"
-    ),
-) -> None:
-    """Simulate a scenario and write OUT/<scenario name>.h5.
-
-    Prints a short summary: peak line current, peak bus-voltage deviation, final sharing.
-    Invalid input: one FILE:LINE:COL line per problem, exit code 2. Numerical failure: says
-    when and in which component, writes no file, exit code 1.
-    """
-    from mgsim.api import SimulationError, build_model, simulate, write_results
-    from mgsim.engine.steady import SteadyStateError
-    from mgsim.scenario.loader import load_scenario
-
-    try:
-        text = scenario.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        text = None
-    try:
-        sc = load_scenario(scenario, text)
-    except InputError as exc:
-        for problem in exc.problems:
-            typer.echo(str(problem), err=True)
-        raise typer.Exit(EXIT_BAD_INPUT) from None
-    try:
-        results = simulate(build_model(sc), scenario_text=text)
-    except (SimulationError, SteadyStateError) as exc:
-        typer.echo(f"{scenario}: {exc}; no results written", err=True)
-        raise typer.Exit(EXIT_FAILED) from None
-    path = write_results(results, out)
-    s = results.summary()
-    typer.echo(
-        f"{scenario}: wrote {path} ({len(results.time)} samples, "
-        f"engine {1e3 * results.engine_seconds:.1f} ms)"
-    )
-    typer.echo(
-        f"  peak line current      {s['peak_line_current_pu']:.4f} pu "
-        f"({s['peak_line']} at t = {s['peak_line_time_s']:.4f} s; "
-        f"initially {s['initial_line_current_pu']:.4f} pu)"
-    )
-    typer.echo(
-        f"  peak bus-voltage dev.  {s['peak_voltage_deviation_pu']:.4f} pu "
-        f"(|v - v*|; magnitude {s['peak_voltage_magnitude_deviation_pu']:.4f} pu)"
-    )
-    ids = results.model.plant.topology.dg_ids
-    sharing = ", ".join(
-        f"{d} {p:.4f}/{r:.4f}"
-        for d, p, r in zip(ids, s["final_p_pu"], s["final_p_ref_pu"], strict=True)
-    )
-    typer.echo(f"  final P_G / P_G* [pu]  {sharing}")
 
 
 for _command in discover():

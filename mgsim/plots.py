@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -98,11 +99,13 @@ def _mark_events(ax: Axes, event_times: tuple[float, ...]) -> None:
         ax.axvline(t, color="0.4", linestyle=":", linewidth=0.9, label="event" if k == 0 else None)
 
 
-def _finish(ax: Axes, ylabel: str, letter: str, title: str) -> None:
+def _finish(
+    ax: Axes, ylabel: str, letter: str, title: str, loc: Literal["best", "upper left"] = "best"
+) -> None:
     ax.set_ylabel(ylabel)
     ax.set_title(f"({letter}) {title}", loc="left", fontsize=10)
     ax.grid(True, linewidth=0.4, alpha=0.6)
-    ax.legend(fontsize=7, ncol=3, loc="best", framealpha=0.8)
+    ax.legend(fontsize=7, ncol=3, loc=loc, framealpha=0.8)
 
 
 def _colors(n: int) -> list[tuple[float, float, float, float]]:
@@ -173,7 +176,8 @@ def overview_figure(data: OverviewData, zoom: float | None = None) -> Figure:
     ):
         ax.plot(t, data.line_i_mag[:, k], color=color, linewidth=1.0, label=name)
     _mark_events(ax, data.event_times)
-    _finish(ax, "line current [pu]", "c", "Line current magnitudes $|i_l|$")
+    # the zoomed inset takes the right-hand side of this panel
+    _finish(ax, "line current [pu]", "c", "Line current magnitudes $|i_l|$", loc="upper left")
     if data.event_times and data.line_names:
         _inset(ax, data, zoom)
 

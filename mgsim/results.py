@@ -1,34 +1,16 @@
-"""Results of a run: states in memory, per-unit views, and the HDF5 file.
+"""Results of a run in memory: states in SI, per-unit views, and the run's metrics.
 
-The file (written atomically: a temporary file in the target folder, renamed into place when
-complete) holds, each dataset with a ``units`` attribute::
-
-    /time                       s
-    /bus/v_dq, v_mag, v_ref_dq  pu of V_base (phase peak)          (time, bus[, 2])
-    /line/i_dq, i_mag           pu of I_base                        (time, line[, 2])
-    /dg/i_a_dq, v_a_dq          pu (v_a: the inverter voltage applied over the next sample)
-    /dg/p, q, p_ref             pu of s_base (P, Q measured at the bus)
-    /load/p, q                  pu of s_base (drawn);  /load/p_set, q_set (settings)
-    /secondary/...              one row per update: time, apply_time, iterations, converged,
-                                K_u, p_ref, delta
-    /names/bus, line, dg        component ids
-    /scenario                   the YAML text exactly as read
-and root attributes ``mgsim_version``, ``created`` (UTC, ISO 8601), ``scenario_name``.
+Writing and reading the HDF5 file is :mod:`mgsim.results_file`.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim import __version__
-from mgsim.atomic import atomic_path
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
 from mgsim.scenario.events import LoadStep
@@ -196,78 +178,6 @@ class Results:
             "final_p_ref_pu": self.dg_p_ref[-1].tolist(),
             "final_sharing_error_pu": float(np.abs(self.dg_p[-1] - self.dg_p_ref[-1]).max()),
         }
-
-
-def _write_datasets(f: Any, res: Results, comp: dict[str, Any]) -> None:
-    def put(name: str, data: Any, units: str, **kw: Any) -> None:
-        arr = np.asarray(data)
-        opts = comp if arr.ndim > 0 and arr.size > 1 else {}
-        ds = f.create_dataset(name, data=arr, **opts, **kw)
-        ds.attrs["units"] = units
-
-    topo = res.model.plant.topology
-    put("time", res.time, "s")
-    put("bus/v_dq", res.bus_v_dq, "pu")
-    put("bus/v_mag", magnitude(res.bus_v_dq[..., 0], res.bus_v_dq[..., 1]), "pu")
-    put("bus/v_ref_dq", res.bus_v_ref_dq, "pu")
-    put("line/i_dq", res.line_i_dq, "pu")
-    put("line/i_mag", magnitude(res.line_i_dq[..., 0], res.line_i_dq[..., 1]), "pu")
-    put("dg/i_a_dq", res.dg_i_a_dq, "pu")
-    put("dg/v_a_dq", res.dg_v_a_dq, "pu")
-    put("dg/p", res.dg_p, "pu")
-    put("dg/q", res.dg_q, "pu")
-    put("dg/p_ref", res.dg_p_ref, "pu")
-    put("load/p", res.load_p, "pu")
-    put("load/q", res.load_q, "pu")
-    put("load/p_set", res.p_set, "pu")
-    put("load/q_set", res.q_set, "pu")
-    ups = res.model.updates
-    put("secondary/time", [u.time for u in ups], "s")
-    put("secondary/apply_time", [u.apply_time for u in ups], "s")
-    put("secondary/iterations", np.array([u.iterations for u in ups], dtype=np.int64), "1")
-    put("secondary/converged", np.array([u.converged for u in ups], dtype=bool), "1")
-    put("secondary/K_u", np.stack([u.K_u for u in ups]), "1")
-    put("secondary/p_ref", np.stack([u.P_ref for u in ups]), "pu")
-    put("secondary/delta", np.stack([u.delta for u in ups]), "rad")
-    for group, ids in (("bus", topo.bus_ids), ("line", topo.line_ids), ("dg", topo.dg_ids)):
-        put(f"names/{group}", np.array(ids, dtype=object), "1", dtype=_str_dtype())
-    f.create_dataset("scenario", data=res.scenario_text or "", dtype=_str_dtype())
-    f["scenario"].attrs["units"] = "1"
-
-
-def _str_dtype() -> Any:
-    import h5py
-
-    return h5py.string_dtype("utf-8")
-
-
-def write_results(res: Results, folder: str | Path) -> Path:
-    """Write ``folder/<scenario name>.h5`` atomically and return its path.
-
-    The file is written to a temporary name in ``folder`` and renamed into place only when
-    complete, so a failed or interrupted write leaves no partial file.
-    """
-    import h5py
-
-    folder = Path(folder)
-    sc = res.model.scenario
-    target = folder / f"{sc.name}.h5"
-    outputs = sc.outputs
-    comp: dict[str, Any] = {}
-    if outputs.compression == "gzip":
-        comp = {"compression": "gzip", "compression_opts": outputs.compression_level}
-    elif outputs.compression == "lzf":
-        comp = {"compression": "lzf"}
-    with atomic_path(target) as tmp:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with h5py.File(tmp, "w") as f:
-            f.attrs["mgsim_version"] = __version__
-            f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-            f.attrs["scenario_name"] = sc.name
-            _write_datasets(f, res, comp)
-    return target
 
 
 def event_start_times(scenario: Scenario) -> list[float]:

@@ -30,7 +30,7 @@ def test_run_writes_a_self_describing_file(tmp_path: Path) -> None:
     out = CliRunner().invoke(app, ["run", str(path), "-o", str(tmp_path)])
     assert out.exit_code == 0, out.output
     assert "peak line current" in out.output and "final P_G" in out.output
-    assert [p.name for p in tmp_path.iterdir()] == ["three_dg.h5"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["three_dg.h5", "three_dg_overview.png"]
     with h5py.File(tmp_path / "three_dg.h5") as f:
         assert f.attrs["mgsim_version"] and f.attrs["created"]
         assert f["scenario"][()].decode() == path.read_text(encoding="utf-8")

@@ -1,0 +1,88 @@
+"""Terminal rendering of results (rich tables), shared by ``run`` and ``inspect``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from mgsim.results_file import StoredResults
+
+
+def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
+    if not math.isfinite(value):
+        return "—"
+    return f"{value:.{digits}g}{unit}"
+
+
+def _argmax_name(values: np.ndarray, names: tuple[str, ...]) -> tuple[float, str]:
+    if values.size == 0:
+        return float("nan"), ""
+    k = int(np.nanargmax(values)) if np.isfinite(values).any() else 0
+    return float(values[k]), names[k]
+
+
+def metrics_table(stored: StoredResults) -> Table:
+    """Table III metrics and beyond, one row per window (the whole run, then each event)."""
+    m = stored.metrics
+    ov = stored.overview
+    table = Table(title="Transient metrics (pu of the scenario base)", title_justify="left")
+    headers = (
+        "window",
+        "max |i_l|",
+        "line",
+        "max |v-v*|",
+        "max ||v|-|v*||",
+        "i_l overshoot",
+        "P_G settling",
+        "|P_G-P_G*| end",
+    )
+    for header in headers:
+        table.add_column(header, justify="left" if header == "window" else "right")
+    for row, label in enumerate(stored.window_labels):
+        peak, line = _argmax_name(m["line_peak"][row], ov.line_names)
+        settling = m["p_settling"][row]
+        worst_settling = (
+            "unsettled"
+            if np.isnan(settling).any()
+            else _fmt(float(settling.max()), " s")
+            if settling.size
+            else "—"
+        )
+        table.add_row(
+            label,
+            _fmt(peak),
+            line,
+            _fmt(float(m["v_dev_vec"][row].max())),
+            _fmt(float(m["v_dev_mag"][row].max())),
+            _fmt(
+                float(m["line_overshoot"][row].max())
+                if m["line_overshoot"][row].size
+                else float("nan")
+            ),
+            worst_settling,
+            _fmt(float(m["sharing_error"][row].max())),
+        )
+    return table
+
+
+def protection_line(stored: StoredResults) -> str:
+    """One line on the overcurrent check: which lines reach the pickup, and when."""
+    pickup = float(stored.attrs.get("metrics.overcurrent_pickup_pu", float("nan")))
+    times = stored.metrics["overcurrent_time"]
+    hits = [
+        f"{name} at {t:.4g} s"
+        for name, t in zip(stored.overview.line_names, times, strict=True)
+        if math.isfinite(t)
+    ]
+    if not hits:
+        return f"protection: no line current reaches the {pickup:g} pu pickup"
+    return f"protection: line current reaches the {pickup:g} pu pickup on " + ", ".join(hits)
+
+
+def print_metrics(stored: StoredResults, console: Console) -> None:
+    """Print the metrics table and the protection check."""
+    console.print(metrics_table(stored))
+    console.print(protection_line(stored))

@@ -1,0 +1,109 @@
+"""``mgsim inspect`` and ``mgsim plot``: look into a results file without rerunning."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from mgsim.commands.common import bad_option
+from mgsim.commands.common import console as make_console
+
+
+def _read(path: Path) -> object:
+    from mgsim.results_file import ResultsFileError, read_results_file
+
+    try:
+        return read_results_file(path)
+    except ResultsFileError as exc:
+        bad_option(str(path), str(exc).removeprefix(f"{path}: "))
+
+
+def inspect(
+    file: Annotated[Path, typer.Argument(help="Results file (.h5) written by mgsim run.")],
+) -> None:
+    """Show what is in a results file: scenario, horizon, components, metrics, provenance."""
+    from mgsim.commands.report import print_metrics
+    from mgsim.results_file import StoredResults
+
+    stored = _read(file)
+    assert isinstance(stored, StoredResults)
+    a, ov = stored.attrs, stored.overview
+    console = make_console()
+    console.print(f"{file}: mgsim results of scenario {a['scenario_name']!r}")
+    console.print(
+        f"  horizon {float(a.get('horizon_s', ov.time[-1])):g} s, {len(ov.time)} stored samples "
+        f"(every {ov.time[1] - ov.time[0]:.3g} s), controller {a.get('controller', '?')}, "
+        f"secondary {a.get('secondary_update', '?')} ({len(stored.secondary.update_time)} "
+        "updates)"
+    )
+    console.print(f"  DGs   {', '.join(ov.dg_names)}")
+    console.print(f"  buses {', '.join(ov.bus_names)}")
+    console.print(f"  lines {', '.join(ov.line_names) or '(none)'}")
+    events = ", ".join(f"{t:g} s" for t in ov.event_times) or "(none)"
+    console.print(f"  events at {events}")
+    print_metrics(stored, console)
+    console.print("provenance:")
+    for key in (
+        "mgsim_version",
+        "numpy_version",
+        "scipy_version",
+        "created",
+        "command_line",
+        "overrides",
+        "scenario_sha256",
+        "git_commit",
+    ):
+        value = a.get(key, "")
+        console.print(f"  {key:16s} {value if value != '' else '-'}")
+
+
+def plot(
+    file: Annotated[Path, typer.Argument(help="Results file (.h5) written by mgsim run.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("-o", "--out", help="Folder for the PNG files (default: beside FILE)."),
+    ] = None,
+    signals: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--signals",
+            help="Draw these time series instead, one panel each (group/name, repeatable "
+            "or comma-separated), e.g. --signals line/i_mag,dg/p.",
+        ),
+    ] = None,
+    figures: Annotated[
+        str, typer.Option("--figures", help="Standard figures to draw (comma-separated).")
+    ] = "overview,secondary",
+) -> None:
+    """Redraw figures from a results file alone (no rerun)."""
+    from mgsim.figure_set import FIGURE_KINDS, draw_figures, save_figures, signals_figure
+    from mgsim.results_file import StoredResults
+
+    stored = _read(file)
+    assert isinstance(stored, StoredResults)
+    folder = out if out is not None else file.parent
+    name = str(stored.attrs["scenario_name"])
+    if signals:
+        wanted = [s.strip() for item in signals for s in item.split(",") if s.strip()]
+        try:
+            fig = signals_figure(file, wanted, f"{name}: {', '.join(wanted)}")
+        except KeyError as exc:
+            bad_option("--signals", str(exc.args[0]))
+        paths = save_figures({f"{name}_signals": fig}, folder)
+        notes: list[str] = []
+    else:
+        kinds = [k.strip() for k in figures.split(",") if k.strip()]
+        unknown = [k for k in kinds if k not in FIGURE_KINDS]
+        if unknown:
+            bad_option("--figures", f"unknown {unknown}; choose from {', '.join(FIGURE_KINDS)}")
+        drawn, notes = draw_figures(stored, kinds)
+        paths = save_figures(drawn, folder)
+    for path in paths:
+        typer.echo(f"wrote {path}")
+    for note in notes:
+        typer.echo(note)
+
+
+COMMANDS = [inspect, plot]

@@ -1,0 +1,199 @@
+"""``mgsim run``: simulate one scenario, write the results file, figures and metrics."""
+
+from __future__ import annotations
+
+import shlex
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
+
+from mgsim.commands.common import EXIT_FAILED, bad_option, report_input_error
+from mgsim.commands.common import console as make_console
+from mgsim.scenario.loader import InputError
+
+PROGRESS_AFTER_S = 1.0
+"""Show a progress bar once a run has taken this long [s]."""
+EXIT_INTERRUPTED = 130
+
+
+class _LazyProgress:
+    """A progress bar that appears only if the run lasts longer than PROGRESS_AFTER_S."""
+
+    def __init__(self, label: str, enabled: bool) -> None:
+        self.label = label
+        self.enabled = enabled
+        self.start = time.perf_counter()
+        self.bar: Progress | None = None
+        self.task: TaskID | None = None
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            if time.perf_counter() - self.start < PROGRESS_AFTER_S:
+                return
+            self.bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TextColumn("{task.percentage:>3.0f}%"),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
+            )
+            self.bar.start()
+            self.task = self.bar.add_task(self.label, total=1.0)
+        if self.task is not None:
+            self.bar.update(self.task, completed=fraction)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario file (YAML).")],
+    out: Annotated[
+        Path, typer.Option("-o", "--out", help="Folder for the results file and figures.")
+    ] = Path("results"),
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Override a scenario field, PATH=VALUE (repeatable), validated like the "
+            "file: --set controller.K_v=300 --set 'dgs[0].filter.L=4.3 mH'.",
+        ),
+    ] = None,
+    t_end: Annotated[
+        float | None,
+        typer.Option(
+            "--t-end",
+            help="End the run at this time [s]; later events are dropped, a ramp "
+            "still running is cut there.",
+        ),
+    ] = None,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Write no figures.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+) -> None:
+    """Simulate a scenario; write OUT/<name>.h5, its figures (PNG) and print its metrics.
+
+    The results file is written atomically (complete or absent). Invalid input: one
+    FILE:LINE:COL line per problem, exit code 2. Numerical failure: says when and in which
+    component, writes no file, exit code 1. Ctrl-C stops cleanly and leaves no partial file.
+    """
+    from mgsim.api import Provenance, build_model, simulate
+    from mgsim.engine.run import SimulationError
+    from mgsim.engine.steady import SteadyStateError
+    from mgsim.figure_set import draw_figures, save_figures
+    from mgsim.results import results_metrics
+    from mgsim.results_file import read_results_file, write_results
+    from mgsim.scenario.loader import load_scenario, parse_override
+    from mgsim.scenario.truncate import with_horizon
+
+    sets = tuple(set_ or ())
+    try:
+        text = scenario.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        text = None
+    try:
+        sc = load_scenario(scenario, text, tuple(parse_override(s) for s in sets))
+    except InputError as exc:
+        report_input_error(exc)
+    if t_end is not None:
+        if not t_end > 0:
+            bad_option("--t-end", f"must be a positive time in seconds, got {t_end:g}")
+        try:
+            sc = with_horizon(sc, t_end)
+        except ValueError as exc:
+            bad_option("--t-end", " ".join(str(exc).split()))
+    console = make_console(quiet)
+    progress = _LazyProgress(f"simulating {sc.name}", enabled=not quiet)
+    try:
+        try:
+            results = simulate(build_model(sc), scenario_text=text, progress=progress)
+        finally:
+            progress.close()
+        path = write_results(
+            results,
+            results_metrics(results),
+            out,
+            Provenance(_command_line(scenario, out, sets, t_end, no_plots, quiet), sets),
+        )
+        stored = read_results_file(path)
+        figure_paths: list[Path] = []
+        notes: list[str] = []
+        if not no_plots:
+            figures, notes = draw_figures(stored, sc.outputs.figures)
+            figure_paths = save_figures(figures, out)
+    except (SimulationError, SteadyStateError) as exc:
+        typer.echo(f"{scenario}: {exc}; no results written", err=True)
+        raise typer.Exit(EXIT_FAILED) from None
+    except KeyboardInterrupt:
+        typer.echo(f"{scenario}: interrupted; no partial file left behind", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    _print_summary(console, scenario, path, figure_paths, notes, results, stored)
+
+
+def _command_line(
+    scenario: Path,
+    out: Path,
+    sets: tuple[str, ...],
+    t_end: float | None,
+    no_plots: bool,
+    quiet: bool,
+) -> str:
+    """The ``mgsim run`` command line that reproduces this run."""
+    args = ["mgsim", "run", str(scenario), "-o", str(out)]
+    for item in sets:
+        args += ["--set", item]
+    if t_end is not None:
+        args += ["--t-end", f"{t_end:g}"]
+    args += ["--no-plots"] * no_plots + ["--quiet"] * quiet
+    return shlex.join(args)
+
+
+def _print_summary(
+    console: Console,
+    scenario: Path,
+    path: Path,
+    figure_paths: list[Path],
+    notes: list[str],
+    results: object,
+    stored: object,
+) -> None:
+    from mgsim.commands.report import print_metrics
+    from mgsim.results import Results
+    from mgsim.results_file import StoredResults
+
+    assert isinstance(results, Results) and isinstance(stored, StoredResults)
+    s = results.summary()
+    console.print(
+        f"{scenario}: wrote {path} ({len(results.time)} samples, "
+        f"engine {1e3 * results.engine_seconds:.1f} ms)"
+    )
+    for fig in figure_paths:
+        console.print(f"  figure {fig}")
+    for note in notes:
+        console.print(f"  {note}")
+    console.print(
+        f"  peak line current      {s['peak_line_current_pu']:.4f} pu "
+        f"({s['peak_line']} at t = {s['peak_line_time_s']:.4f} s; "
+        f"initially {s['initial_line_current_pu']:.4f} pu)"
+    )
+    console.print(
+        f"  peak bus-voltage dev.  {s['peak_voltage_deviation_pu']:.4f} pu "
+        f"(|v - v*|; magnitude {s['peak_voltage_magnitude_deviation_pu']:.4f} pu)"
+    )
+    ids = results.model.plant.topology.dg_ids
+    sharing = ", ".join(
+        f"{d} {p:.4f}/{r:.4f}"
+        for d, p, r in zip(ids, s["final_p_pu"], s["final_p_ref_pu"], strict=True)
+    )
+    console.print(f"  final P_G / P_G* [pu]  {sharing}")
+    print_metrics(stored, console)
+
+
+COMMANDS = [run]

@@ -1,0 +1,101 @@
+"""Which figures a run gets, drawn from a results file alone (``mgsim run`` and ``mgsim plot``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mgsim.plots import overview_figure, save_figure, secondary_figure
+from mgsim.results_file import StoredResults
+
+FIGURE_KINDS = ("overview", "secondary", "frequency")
+
+
+def draw_figures(
+    stored: StoredResults, kinds: Sequence[str]
+) -> tuple[dict[str, Figure], list[str]]:
+    """Draw the requested figures; return them by file stem and notes on those skipped.
+
+    ``frequency`` (like Fig 9) needs a model with frequency dynamics; the averaged model
+    turns in a fixed 60 Hz frame, so it is skipped with a note.
+    """
+    name = str(stored.attrs["scenario_name"])
+    figures: dict[str, Figure] = {}
+    notes: list[str] = []
+    for kind in kinds:
+        if kind == "overview":
+            figures[f"{name}_overview"] = overview_figure(stored.overview)
+        elif kind == "secondary":
+            figures[f"{name}_secondary"] = secondary_figure(stored.secondary)
+        elif kind == "frequency":
+            notes.append(
+                "figure 'frequency' skipped: the averaged model runs in a fixed-frequency dq "
+                "frame, so there is no frequency signal to draw"
+            )
+        else:
+            notes.append(f"figure {kind!r} is unknown; choose from {', '.join(FIGURE_KINDS)}")
+    return figures, notes
+
+
+def signals_figure(path: Path, signals: Sequence[str], title: str) -> Figure:
+    """One panel per dataset (``group/name``) of a results file, every component drawn.
+
+    Raises
+    ------
+    KeyError
+        With the available dataset names, if a signal is not in the file or is not a time
+        series.
+    """
+    import h5py
+
+    fig = Figure(figsize=(10, 2.6 * len(signals) + 0.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(len(signals), 1, sharex=True))
+    with h5py.File(path, "r") as f:
+        available = time_series_names(f)
+        for ax, signal in zip(axes, signals, strict=True):
+            key = signal.strip("/")
+            if key not in available:
+                raise KeyError(
+                    f"{signal!r} is not a time series of the file; available: "
+                    f"{', '.join(available)}"
+                )
+            ds = f[key]
+            group = key.split("/")[0]
+            time = f[f"{group}/time"][()]
+            data = ds[()].reshape(len(time), -1)
+            names = [s.decode() if isinstance(s, bytes) else str(s) for s in ds.dims[1][0][()]]
+            suffixes = ["_d", "_q"] if ds.ndim == 3 else [""]
+            labels = [f"{n}{sfx}" for n in names for sfx in suffixes]
+            for col in range(data.shape[1]):
+                ax.plot(time, data[:, col], linewidth=1.0, label=labels[col])
+            unit = ds.attrs.get("units", "")
+            unit = unit.decode() if isinstance(unit, bytes) else str(unit)
+            ax.set_ylabel(f"{key} [{unit}]")
+            ax.grid(True, linewidth=0.4, alpha=0.6)
+            ax.legend(fontsize=7, ncol=4, loc="best")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    return fig
+
+
+def time_series_names(f: object) -> list[str]:
+    """Datasets of a results file whose first dimension is time (``group/name``)."""
+    out: list[str] = []
+    for group in ("bus", "line", "dg", "load"):
+        if group in f:  # type: ignore[operator]
+            for name, ds in f[group].items():  # type: ignore[index]
+                if name in ("time", "bus", "line", "dg", "axis"):
+                    continue
+                if ds.ndim >= 2:
+                    out.append(f"{group}/{name}")
+    return out
+
+
+def save_figures(figures: dict[str, Figure], folder: Path) -> list[Path]:
+    """Save figures as ``folder/<stem>.png`` (each atomically); return the paths."""
+    return [save_figure(fig, folder / f"{stem}.png") for stem, fig in figures.items()]

@@ -1,0 +1,329 @@
+"""The HDF5 results file: write it atomically, read it back for ``inspect`` and ``plot``.
+
+Layout (every dataset has a ``units`` attribute; every dimension is an HDF5 dimension scale,
+so each group opens as an xarray Dataset with named dimensions:
+``xarray.open_dataset(path, group="line", engine="h5netcdf")``)::
+
+    /time                         s      (time)
+    /scenario                     the scenario YAML exactly as read (string)
+    /bus    v_dq, v_ref_dq        pu     (time, bus, axis)      axis = d, q
+            v_mag                 pu     (time, bus)
+    /line   i_dq                  pu     (time, line, axis)
+            i_mag                 pu     (time, line)
+    /dg     i_a_dq, v_a_dq        pu     (time, dg, axis)       v_a: the control input
+            p, q, p_ref           pu     (time, dg)
+    /load   p, q, p_set, q_set    pu     (time, bus)
+    /secondary time, apply_time   s      (update)
+            iterations, converged        (update)
+            K_u, p_ref, delta     1, pu, rad  (update, dg)
+    /metrics  see :class:`mgsim.metrics.MetricsReport`   (window[, line | bus | dg])
+    /names  bus, line, dg         component ids
+
+Each group carries its own coordinate scales (``time``, ``bus``, ``line``, ``dg``, ``axis``,
+``update``, ``window``). Root attributes: ``mgsim_version``, ``numpy_version``,
+``scipy_version``, ``created`` (UTC), ``scenario_name``, ``scenario_sha256``,
+``command_line``, ``git_commit`` (when mgsim runs from a checkout), ``overrides``,
+``horizon_s``, ``controller``. Time series are chunked along time (about 1,000 samples
+per chunk) with the scenario's compression.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim import __version__
+from mgsim.atomic import atomic_path
+from mgsim.metrics import MetricsReport
+from mgsim.physics.power import magnitude
+from mgsim.plots import OverviewData, SecondaryData
+from mgsim.results import Results, event_start_times
+
+Array = NDArray[np.float64]
+CHUNK_TIME = 1000
+"""Samples per chunk along time."""
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a result came from: the command line, the overrides and the input's hash."""
+
+    command_line: str
+    overrides: tuple[str, ...] = ()
+
+
+def git_commit() -> str:
+    """The commit of the mgsim checkout this code runs from, or "" if not a checkout."""
+    here = Path(__file__).resolve().parent
+    try:
+        proc = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    if proc.returncode != 0:
+        return ""
+    return proc.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+
+
+class _Writer:
+    """Writes datasets with dimension scales, one set of scales per group."""
+
+    def __init__(self, f: Any, compression: dict[str, Any]) -> None:
+        self.f = f
+        self.compression = compression
+
+    def scale(self, group: str, name: str, values: Any, units: str = "1") -> None:
+        import h5py
+
+        arr = np.asarray(values)
+        kw: dict[str, Any] = {}
+        if arr.dtype.kind in "UO":
+            kw["dtype"] = h5py.string_dtype("utf-8")
+            arr = np.array([str(v) for v in arr], dtype=object)
+        path = f"{group}/{name}" if group else name
+        ds = self.f.create_dataset(path, data=arr, **kw)
+        ds.make_scale(name)
+        ds.attrs["units"] = units
+
+    def data(self, group: str, name: str, values: Any, dims: tuple[str, ...], units: str) -> None:
+        arr = np.asarray(values)
+        kw: dict[str, Any] = {}
+        if arr.ndim and arr.size > 1:
+            chunks = list(arr.shape)
+            if dims and dims[0] == "time":
+                chunks[0] = min(arr.shape[0], CHUNK_TIME)
+            kw = {"chunks": tuple(max(c, 1) for c in chunks), **self.compression}
+        ds = self.f.create_dataset(f"{group}/{name}", data=arr, **kw)
+        ds.attrs["units"] = units
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(self.f[f"{group}/{dim}"])
+
+
+def _compression(res: Results) -> dict[str, Any]:
+    outputs = res.model.scenario.outputs
+    if outputs.compression == "gzip":
+        return {"compression": "gzip", "compression_opts": outputs.compression_level}
+    if outputs.compression == "lzf":
+        return {"compression": "lzf"}
+    return {}
+
+
+def _write_series(w: _Writer, res: Results) -> None:
+    topo = res.model.plant.topology
+    time = res.time
+    groups = {"bus": topo.bus_ids, "line": topo.line_ids, "dg": topo.dg_ids, "load": topo.bus_ids}
+    for group, ids in groups.items():
+        w.scale(group, "time", time, "s")
+        w.scale(group, "bus" if group == "load" else group, list(ids))
+        if group != "load":
+            w.scale(group, "axis", ["d", "q"])
+    v, v_ref, i_l = res.bus_v_dq, res.bus_v_ref_dq, res.line_i_dq
+    w.data("bus", "v_dq", v, ("time", "bus", "axis"), "pu")
+    w.data("bus", "v_ref_dq", v_ref, ("time", "bus", "axis"), "pu")
+    w.data("bus", "v_mag", magnitude(v[..., 0], v[..., 1]), ("time", "bus"), "pu")
+    w.data("line", "i_dq", i_l, ("time", "line", "axis"), "pu")
+    w.data("line", "i_mag", magnitude(i_l[..., 0], i_l[..., 1]), ("time", "line"), "pu")
+    w.data("dg", "i_a_dq", res.dg_i_a_dq, ("time", "dg", "axis"), "pu")
+    w.data("dg", "v_a_dq", res.dg_v_a_dq, ("time", "dg", "axis"), "pu")
+    for name, values in (("p", res.dg_p), ("q", res.dg_q), ("p_ref", res.dg_p_ref)):
+        w.data("dg", name, values, ("time", "dg"), "pu")
+    for name, values in (
+        ("p", res.load_p),
+        ("q", res.load_q),
+        ("p_set", res.p_set),
+        ("q_set", res.q_set),
+    ):
+        w.data("load", name, values, ("time", "bus"), "pu")
+
+
+def _write_secondary(w: _Writer, res: Results) -> None:
+    ups = res.model.updates
+    w.scale("secondary", "update", np.arange(len(ups)))
+    w.scale("secondary", "dg", list(res.model.plant.topology.dg_ids))
+    dims = ("update",)
+    w.data("secondary", "time", [u.time for u in ups], dims, "s")
+    w.data("secondary", "apply_time", [u.apply_time for u in ups], dims, "s")
+    w.data("secondary", "iterations", np.array([u.iterations for u in ups], np.int64), dims, "1")
+    w.data("secondary", "converged", np.array([u.converged for u in ups], np.int8), dims, "1")
+    w.data("secondary", "K_u", np.stack([u.K_u for u in ups]), ("update", "dg"), "1")
+    w.data("secondary", "p_ref", np.stack([u.P_ref for u in ups]), ("update", "dg"), "pu")
+    w.data("secondary", "delta", np.stack([u.delta for u in ups]), ("update", "dg"), "rad")
+
+
+METRIC_DATASETS: tuple[tuple[str, str, str], ...] = (
+    ("line_peak", "line", "pu"),
+    ("line_peak_time", "line", "s"),
+    ("v_dev_mag", "bus", "pu"),
+    ("v_dev_vec", "bus", "pu"),
+    ("line_overshoot", "line", "1"),
+    ("v_overshoot", "bus", "1"),
+    ("p_overshoot", "dg", "1"),
+    ("line_settling", "line", "s"),
+    ("v_settling", "bus", "s"),
+    ("p_settling", "dg", "s"),
+    ("sharing_error", "dg", "pu"),
+)
+"""Per-window metric datasets: name, component dimension, units."""
+
+
+def _write_metrics(w: _Writer, res: Results, report: MetricsReport) -> None:
+    topo = res.model.plant.topology
+    w.scale("metrics", "window", [win.label for win in report.windows])
+    for dim, ids in (("line", topo.line_ids), ("bus", topo.bus_ids), ("dg", topo.dg_ids)):
+        w.scale("metrics", dim, list(ids))
+    w.data("metrics", "window_start", [win.start for win in report.windows], ("window",), "s")
+    w.data("metrics", "window_end", [win.end for win in report.windows], ("window",), "s")
+    for name, dim, units in METRIC_DATASETS:
+        w.data("metrics", name, getattr(report, name), ("window", dim), units)
+    w.data("metrics", "overcurrent_time", report.overcurrent_time, ("line",), "s")
+    group = w.f["metrics"]
+    group.attrs["overcurrent_pickup_pu"] = report.pickup
+    group.attrs["settling_band"] = report.band
+    for key, value in report.headline().items():
+        group.attrs[key] = value
+
+
+def write_results(
+    res: Results, report: MetricsReport, folder: str | Path, provenance: Provenance
+) -> Path:
+    """Write ``folder/<scenario name>.h5`` atomically (complete or absent); return its path."""
+    import h5py
+    import scipy
+
+    sc = res.model.scenario
+    target = Path(folder) / f"{sc.name}.h5"
+    text = res.scenario_text or ""
+    with atomic_path(target) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["mgsim_version"] = __version__
+        f.attrs["numpy_version"] = np.__version__
+        f.attrs["scipy_version"] = scipy.__version__
+        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        f.attrs["scenario_name"] = sc.name
+        f.attrs["scenario_sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        f.attrs["command_line"] = provenance.command_line
+        f.attrs["overrides"] = "\n".join(provenance.overrides)
+        f.attrs["git_commit"] = git_commit()
+        f.attrs["horizon_s"] = sc.simulation.horizon
+        f.attrs["controller"] = sc.controller.kind
+        f.attrs["secondary_update"] = sc.secondary.update.policy
+        f.attrs["event_times_s"] = np.array(event_start_times(sc), dtype=np.float64)
+        w = _Writer(f, _compression(res))
+        w.scale("", "time", res.time, "s")
+        f.create_dataset("scenario", data=text, dtype=h5py.string_dtype("utf-8"))
+        f["scenario"].attrs["units"] = "1"
+        for group, ids in (
+            ("bus", res.model.plant.topology.bus_ids),
+            ("line", res.model.plant.topology.line_ids),
+            ("dg", res.model.plant.topology.dg_ids),
+        ):
+            f.create_dataset(
+                f"names/{group}",
+                data=np.array(list(ids), dtype=object),
+                dtype=h5py.string_dtype("utf-8"),
+            )
+            f[f"names/{group}"].attrs["units"] = "1"
+        _write_series(w, res)
+        _write_secondary(w, res)
+        _write_metrics(w, res, report)
+    return target
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+class ResultsFileError(ValueError):
+    """A file that is not an mgsim results file (or is damaged)."""
+
+
+def _names(f: Any, group: str) -> tuple[str, ...]:
+    return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f[f"names/{group}"][()])
+
+
+@dataclass(frozen=True)
+class StoredResults:
+    """What ``inspect`` and ``plot`` need from a results file."""
+
+    path: Path
+    attrs: dict[str, Any]
+    overview: OverviewData
+    secondary: SecondaryData
+    metrics: dict[str, Array]
+    window_labels: tuple[str, ...]
+    periodic_secondary: bool
+
+
+def read_results_file(path: Path) -> StoredResults:
+    """Read a results file written by :func:`write_results`.
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not HDF5, or lacks the datasets of an mgsim results file.
+    """
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return _read(path, f)
+    except FileNotFoundError:
+        raise ResultsFileError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ResultsFileError(f"{path}: not an HDF5 file ({exc})") from None
+    except KeyError as exc:
+        raise ResultsFileError(f"{path}: not an mgsim results file (missing {exc})") from None
+
+
+def _read(path: Path, f: Any) -> StoredResults:
+    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    events = tuple(float(t) for t in np.atleast_1d(attrs.get("event_times_s", [])))
+    title = f"{attrs['scenario_name']} ({attrs.get('controller', '?')})"
+    dg = _names(f, "dg")
+    overview = OverviewData(
+        time=f["time"][()],
+        bus_names=_names(f, "bus"),
+        line_names=_names(f, "line"),
+        dg_names=dg,
+        bus_v_dq=f["bus/v_dq"][()],
+        bus_v_ref_dq=f["bus/v_ref_dq"][()],
+        line_i_mag=f["line/i_mag"][()],
+        dg_p=f["dg/p"][()],
+        dg_p_ref=f["dg/p_ref"][()],
+        dg_v_a_dq=f["dg/v_a_dq"][()],
+        event_times=events,
+        title=title,
+    )
+    secondary = SecondaryData(
+        update_time=f["secondary/apply_time"][()],
+        K_u=f["secondary/K_u"][()],
+        delta=f["secondary/delta"][()],
+        dg_names=dg,
+        t_end=float(overview.time[-1]),
+        event_times=events,
+        title=title,
+    )
+    metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
+    metrics["overcurrent_time"] = f["metrics/overcurrent_time"][()]
+    labels = tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f["metrics/window"][()])
+    for key, value in f["metrics"].attrs.items():
+        attrs[f"metrics.{key}"] = value
+    periodic = attrs.get("secondary_update") == "periodic"
+    return StoredResults(path, attrs, overview, secondary, metrics, labels, periodic)
