@@ -237,3 +237,21 @@ def test_run_as_a_subprocess(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert "wrote" in proc.stdout and "Traceback" not in proc.stderr
+
+
+def test_progress_bar_appears_only_for_long_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    import mgsim.commands.run as run_cmd
+
+    quick = run_cmd._LazyProgress("x", enabled=True)
+    quick(0.5)
+    assert quick.bar is None  # under a second: no bar
+    monkeypatch.setattr(run_cmd, "PROGRESS_AFTER_S", 0.0)
+    slow = run_cmd._LazyProgress("x", enabled=True)
+    slow(0.25)
+    slow(0.75)
+    assert slow.bar is not None and slow.task is not None
+    assert slow.bar.tasks[0].completed == 0.75
+    slow.close()
+    off = run_cmd._LazyProgress("x", enabled=False)
+    off(0.5)
+    assert off.bar is None
