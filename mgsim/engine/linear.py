@@ -96,6 +96,7 @@ def run_linear(
     X = out[0]
     pos = 1
     cache: dict[bytes, tuple[Array, Array | None]] = {}
+    power_cache: dict[bytes, dict[int, Array]] = {}
     for k0, k1, ramp in _split(segments(model), CHUNK_SAMPLES):
         ref = model.references(np.array([k0]))[0]
         if not ramp:
@@ -105,12 +106,13 @@ def run_linear(
             if entry is None:
                 entry = cache[key] = _with_fixed_point(scaled_map(model, k0, ref))
             phi, xs = entry
+            powers = power_cache.setdefault(key, {})
             if xs is None:
-                rec, X = advance_constant(phi, X, k0, k1, stored)
+                rec, X = advance_constant(phi, X, k0, k1, stored, powers)
             else:
                 # propagate the deviation from the segment's fixed point: a run at rest
                 # stays exactly at rest, and round-off scales with the deviation
-                rec, dX = advance_constant(phi[:-1, :-1], X[:-1] - xs, k0, k1, stored)
+                rec, dX = advance_constant(phi[:-1, :-1], X[:-1] - xs, k0, k1, stored, powers)
                 rec = np.hstack([rec + xs, np.ones((len(rec), 1))])
                 X = np.append(dX + xs, 1.0)
         else:

@@ -15,7 +15,12 @@ Array = NDArray[np.float64]
 
 
 def advance_constant(
-    phi: Array, X0: Array, k0: int, k1: int, stored: NDArray[np.int64]
+    phi: Array,
+    X0: Array,
+    k0: int,
+    k1: int,
+    stored: NDArray[np.int64],
+    powers: dict[int, Array] | None = None,
 ) -> tuple[Array, Array]:
     """Advance ``X~`` from sample ``k0`` to ``k1`` under one constant map.
 
@@ -29,6 +34,9 @@ def advance_constant(
         First and last sample of the segment.
     stored
         Sorted sample indices to record; those in ``(k0, k1]`` are returned.
+    powers
+        Cache of ``phi ** steps`` by ``steps``, shared between calls with the same ``phi``
+        (filled as needed).
 
     Returns
     -------
@@ -37,7 +45,8 @@ def advance_constant(
     """
     lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
     targets = stored[lo:hi]
-    powers: dict[int, Array] = {}
+    if powers is None:
+        powers = {}
     out = np.empty((len(targets), len(X0)))
     X, k = X0, k0
     for j, t in enumerate(targets):
