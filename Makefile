@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 SCENARIO ?= scenarios/three_dg.yaml
 OUT ?= results
 
-.PHONY: setup test lint run bench clean docs
+.PHONY: setup test lint run bench clean docs repro
 
 setup: $(STAMP)
 
@@ -33,6 +33,9 @@ bench: setup
 	@if [ -d benchmarks ] && ls benchmarks/bench_*.py >/dev/null 2>&1; then \
 		for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done; \
 	else echo "no benchmarks yet"; fi
+
+repro: setup
+	$(BIN)/mgsim repro -o $(OUT)/repro
 
 docs: setup
 	$(BIN)/mgsim schema --markdown > docs/scenario.md

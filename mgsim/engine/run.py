@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.engine.closed_loop import control_output, measure
+from mgsim.engine.continuous import run_continuous
 from mgsim.engine.linear import run_linear
 from mgsim.engine.nonlinear import ConvergenceError, run_nonlinear
 from mgsim.engine.steady import steady_state
@@ -100,7 +101,13 @@ def simulate(
     check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
     with np.errstate(over="ignore", invalid="ignore"):
-        if model.loads.nonlinear:
+        if model.scenario.simulation.control == "continuous":
+            if model.loads.nonlinear:
+                raise SimulationError(
+                    "continuous control is not available with constant-power loads", 0.0, "loads"
+                )
+            X = run_continuous(model, X0 / model.scale, stored, check) * model.scale  # type: ignore[arg-type]
+        elif model.loads.nonlinear:
             try:
                 X = run_nonlinear(model, X0, stored, check)  # type: ignore[arg-type]
             except ConvergenceError as exc:

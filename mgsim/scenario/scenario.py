@@ -42,6 +42,18 @@ class Simulation(StrictModel):
             "(not implemented yet)."
         ),
     ] = "averaged"
+    control: Annotated[
+        Literal["sampled", "continuous"],
+        Field(
+            description="How the primary controller acts: 'sampled' (default) evaluates it "
+            "once per T_s with the inverter voltage held (zero-order hold), as Table I's T_s "
+            "implies; 'continuous' applies the same law in continuous time (as a Simulink "
+            "model with continuous blocks would), the engine integrating the LTI closed loop "
+            "exactly. Discrete controller states become their continuous analogues: PI "
+            "integrators integrate, the backward-difference memory becomes a first-order "
+            "filter with time constant T_s. Not available with constant-power loads."
+        ),
+    ] = "sampled"
 
 
 class Outputs(StrictModel):

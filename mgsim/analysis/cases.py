@@ -1,0 +1,165 @@
+"""One reproduction case: a shipped scenario, field overrides and an optional analysis-local
+controller variant, run to plain numbers (:class:`Record`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.analysis.eigen import spectrum
+from mgsim.analysis.variant import with_split_derivative, with_two_sample_derivative
+from mgsim.api import build_model, load_scenario, simulate
+from mgsim.engine.run import SimulationError
+from mgsim.engine.steady import SteadyStateError
+from mgsim.model.model import Model
+from mgsim.physics.power import magnitude
+from mgsim.results import Results, results_metrics
+from mgsim.scenario.loader import parse_override
+from mgsim.scenario.scenario import Scenario
+
+Array = NDArray[np.float64]
+
+SCENARIOS = Path(__file__).resolve().parent.parent.parent / "scenarios"
+"""The shipped scenarios folder."""
+
+VARIANTS = {
+    "two_sample": with_two_sample_derivative,
+    "split": with_split_derivative,
+}
+"""Analysis-local controller variants (see :mod:`mgsim.analysis.variant`); each needs the
+scenario's ``di_ref_dt: backward_difference``, which the case adds."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scenario file, overrides (``PATH=VALUE``) and an optional variant name."""
+
+    label: str
+    scenario: str
+    overrides: tuple[str, ...] = ()
+    variant: str | None = None
+
+    def with_overrides(self, *extra: str, label: str | None = None) -> Case:
+        """A copy with more overrides (applied after the existing ones)."""
+        return Case(label or self.label, self.scenario, self.overrides + extra, self.variant)
+
+
+@dataclass(frozen=True)
+class Record:
+    """Plain numbers of one case (pu of the scenario base unless stated).
+
+    ``peak_line`` and ``peak_v_dev`` are Table III's quantities: the largest line-current
+    magnitude and the largest ``|v - v*|`` in the first event's window. ``steady_line`` is
+    the largest line current at the final operating point (the fixed point of the last
+    segment), so ``peak_line - steady_line`` is the surge above where the currents go.
+    ``error`` is set (and the numbers are nan) when the run failed numerically.
+    """
+
+    label: str
+    overrides: tuple[str, ...]
+    variant: str | None
+    peak_line: float
+    peak_v_dev: float
+    initial_line: float
+    steady_line: float
+    sharing_error: float
+    radius: float
+    slowest: float
+    stable: bool
+    error: str | None = None
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+def build_case(case: Case, horizon: float | None = None) -> Model:
+    """Load, override and assemble a case's model (``horizon`` [s] shortens the run)."""
+    ov = list(case.overrides)
+    if case.variant is not None:
+        ov.append("controller.di_ref_dt=backward_difference")
+    sc = load_scenario(SCENARIOS / case.scenario, overrides=tuple(parse_override(o) for o in ov))
+    if horizon is not None:
+        sc = _shortened(sc, horizon)
+    model = build_model(sc)
+    if case.variant is not None:
+        model = VARIANTS[case.variant](model)
+    return model
+
+
+def _shortened(sc: Scenario, horizon: float) -> Scenario:
+    """The scenario cut at ``horizon`` [s]: events starting later dropped (a ramp still
+    running keeps its schedule, of which the run sees the part before the horizon)."""
+    from mgsim.scenario.events import LoadStep
+
+    events = tuple(
+        e for e in sc.events if (e.time if isinstance(e, LoadStep) else e.start) < horizon
+    )
+    sim = sc.simulation.model_copy(update={"horizon": float(horizon)})
+    return sc.model_copy(update={"simulation": sim, "events": events})
+
+
+def steady_line_current(model: Model) -> float:
+    """Largest line flow that any operating point of the first event's window asks for [pu].
+
+    For every breakpoint in the window (from the first event to the next one, or to the end)
+    the fixed point of the closed loop with that sample's loads and references; the largest
+    line-current magnitude over them. ``peak_line`` above it is a surge.
+    """
+    from mgsim.engine.continuous import continuous_scaled_map
+    from mgsim.engine.linear import scaled_map
+    from mgsim.results import event_start_times
+
+    if model.loads.nonlinear or not model.plant.m:
+        return float("nan")
+    starts = sorted(round(t / model.T_s) for t in event_start_times(model.scenario))
+    k0 = starts[0] if starts else 0
+    k1 = next((k for k in starts if k > k0), model.n_samples)
+    ks = [k for k in model.breakpoints() if k0 <= k < k1] + [k1 - 1]
+    cont = model.scenario.simulation.control == "continuous"
+    lay = model.plant.layout
+    best = 0.0
+    for k in ks:
+        ref = model.references(np.array([k]))[0]
+        phi = (continuous_scaled_map if cont else scaled_map)(model, k, ref)
+        N = phi.shape[0] - 1
+        X = np.asarray(np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]), dtype=np.float64)
+        best = max(best, float(magnitude(X[lay["i_ld"]], X[lay["i_lq"]]).max()))
+    return best
+
+
+def run_case(case: Case, horizon: float | None = None) -> tuple[Record, Results | None]:
+    """Simulate a case and reduce it to a :class:`Record` (and the results, if it ran)."""
+    model = build_case(case, horizon)
+    spec = spectrum(model, 0.0)
+    nan = float("nan")
+    common = dict(
+        label=case.label,
+        overrides=case.overrides,
+        variant=case.variant,
+        radius=spec.radius,
+        slowest=spec.slowest,
+        stable=spec.stable,
+    )
+    try:
+        res = simulate(model)
+    except (SimulationError, SteadyStateError) as exc:
+        return Record(
+            peak_line=nan,
+            peak_v_dev=nan,
+            initial_line=nan,
+            steady_line=nan,
+            sharing_error=nan,
+            error=str(exc),
+            **common,  # type: ignore[arg-type]
+        ), None
+    head = results_metrics(res).headline()
+    s = res.summary()
+    return Record(
+        peak_line=head["peak_line_current_pu"],
+        peak_v_dev=head["peak_voltage_deviation_pu"],
+        initial_line=s["initial_line_current_pu"],
+        steady_line=steady_line_current(model),
+        sharing_error=head["max_sharing_error_pu"],
+        **common,  # type: ignore[arg-type]
+    ), res

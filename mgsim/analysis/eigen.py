@@ -1,0 +1,244 @@
+"""Small-signal analysis of the closed loop: modes, continuous equivalents, participation.
+
+The closed loop of a scenario (plant (1)-(6) + loads + primary control law) is, between two
+breakpoints, the affine map ``X_{k+1} = Phi X_k + c`` (sampled control, ZOH) or the LTI system
+``dX/dt = G X + g`` (``simulation.control: continuous``). Its modes are the eigenvalues of
+``Phi`` (``lambda``) or ``G`` (``s``), on the per-unit scaled state so that eigenvectors and
+participation factors compare states of different units. Constant-power loads are linearized
+at the operating point (the fixed point for the loads and references at the chosen time).
+
+For a sampled loop each ``lambda`` has the continuous equivalent ``s = ln(lambda) / T_s``
+(principal branch: ``|Im s| <= pi / T_s``, a negative real ``lambda`` sits at the Nyquist
+frequency). Frequency ``|Im s| / 2 pi`` [Hz], damping ratio ``zeta = -Re s / |s|``.
+Participation factor of state ``i`` in mode ``k``: ``|l_ik r_ik|`` normalized over ``i``
+(left and right eigenvectors with ``l_k^T r_k = 1``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from mgsim.engine.closed_loop import affine_load_map, ref_angle
+from mgsim.engine.continuous import scaled_generator
+from mgsim.engine.linear import scaled_map
+from mgsim.model.model import Model
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of the closed loop.
+
+    Attributes
+    ----------
+    lam
+        Eigenvalue of the one-sample map ``Phi`` [-] (``exp(s T_s)`` for a continuous loop).
+    s
+        Continuous equivalent [1/s].
+    participation
+        ``(state name, share)`` of the states that participate most, largest first.
+    """
+
+    lam: complex
+    s: complex
+
+    participation: tuple[tuple[str, float], ...]
+
+    @property
+    def frequency_hz(self) -> float:
+        """``|Im s| / 2 pi`` [Hz]."""
+        return abs(self.s.imag) / (2.0 * np.pi)
+
+    @property
+    def damping(self) -> float:
+        """Damping ratio ``-Re s / |s|`` [-] (1 for ``s = 0``)."""
+        mag = abs(self.s)
+        return 1.0 if mag == 0.0 else -self.s.real / mag
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """All modes of one closed loop, slowest (largest ``Re s``) first.
+
+    Attributes
+    ----------
+    modes
+        The modes; complex pairs both present.
+    T_s
+        Control sample time [s].
+    control
+        ``"sampled"`` or ``"continuous"``.
+    time
+        Operating point: the loads and references in effect at this time [s].
+    """
+
+    modes: tuple[Mode, ...]
+    T_s: float
+    control: str
+    time: float
+
+    @property
+    def radius(self) -> float:
+        """Spectral radius ``max |lambda|`` [-]."""
+        return max(abs(m.lam) for m in self.modes)
+
+    @property
+    def slowest(self) -> float:
+        """Largest real part of the continuous equivalents [1/s]."""
+        return max(m.s.real for m in self.modes)
+
+    @property
+    def stable(self) -> bool:
+        """Asymptotically stable: every ``|lambda| < 1`` (every ``Re s < 0``)."""
+        if self.control == "continuous":
+            return self.slowest < 0.0
+        return self.radius < 1.0
+
+    def verdict(self) -> str:
+        """One line: stable or not, with the margin."""
+        word = "stable" if self.stable else "UNSTABLE"
+        tau = -1.0 / self.slowest if self.slowest < 0 else float("inf")
+        return (
+            f"{word}: max |lambda| = {self.radius:.8f} ({self.control} control, "
+            f"T_s = {self.T_s:g} s); slowest mode Re s = {self.slowest:.4g} 1/s"
+            + (f" (time constant {tau:.3g} s)" if np.isfinite(tau) else "")
+        )
+
+    def s_values(self) -> CArray:
+        """Continuous equivalents of all modes [1/s]."""
+        return np.array([m.s for m in self.modes], dtype=np.complex128)
+
+    def lam_values(self) -> CArray:
+        """Eigenvalues of the one-sample map [-]."""
+        return np.array([m.lam for m in self.modes], dtype=np.complex128)
+
+
+def _operating_map(model: Model, k: int) -> Array:
+    """``Phi~`` (scaled) at sample ``k``; constant-power loads linearized at the fixed point."""
+    ref = model.references(np.array([k]))[0]
+    if not model.loads.nonlinear:
+        return scaled_map(model, k, ref)
+    p, q = model.loads.powers(np.array([k]))
+    n = model.plant.n
+    X = np.zeros(model.size)
+    X[2 * n : 4 * n] = ref  # start the load linearization at the reference voltages
+    sc = np.append(model.scale, 1.0)
+    ang = ref_angle(model, ref)
+    phi = np.eye(len(sc))
+    for _ in range(30):  # Newton on the fixed point, loads linearized at the iterate
+        v = X[2 * n : 4 * n]
+        J = model.loads.jacobian(v, p[0], q[0])
+        i0 = model.loads.current(v, p[0], q[0], ang) - J @ v
+        phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])
+        N = len(X)
+        X_new = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]) * model.scale
+        done = bool(np.max(np.abs(X_new - X) / model.scale) < 1e-12)
+        X = X_new
+        if done:
+            break
+    return phi
+
+
+def closed_loop_matrix(model: Model, time: float = 0.0) -> Array:
+    """The scaled closed-loop matrix at ``time`` [s]: ``Phi`` (sampled) or ``G`` (continuous),
+    shape ``(N, N)`` with ``N = nx + nz``."""
+    k = int(np.clip(round(time / model.T_s), 0, max(model.n_samples - 1, 0)))
+    if model.scenario.simulation.control == "continuous":
+        if model.loads.nonlinear:
+            raise ValueError("continuous control is not available with constant-power loads")
+        G = scaled_generator(model, k, model.references(np.array([k]))[0])
+        return G[:-1, :-1]
+    return _operating_map(model, k)[:-1, :-1]
+
+
+def participation(left: CArray, right: CArray) -> Array:
+    """Participation factors ``|l_ik r_ik|``, each column (mode) normalized to sum 1."""
+    p = np.abs(left.conj() * right)
+    out: Array = p / np.maximum(p.sum(axis=0, keepdims=True), 1e-300)
+    return out
+
+
+def modes_of(
+    matrix: Array, T_s: float, names: list[str], continuous: bool, time: float = 0.0, top: int = 3
+) -> Spectrum:
+    """Eigen-decompose a closed-loop matrix into a :class:`Spectrum`.
+
+    Parameters
+    ----------
+    matrix
+        ``Phi`` [-] or ``G`` [1/s], ``(N, N)``.
+    T_s
+        Sample time [s].
+    names
+        State names (``StateLayout.names()``), length ``N``.
+    continuous
+        Whether ``matrix`` is the generator ``G``.
+    time
+        Operating-point time, for the record [s].
+    top
+        How many participating states to keep per mode.
+    """
+    w, vl, vr = scipy.linalg.eig(matrix, left=True, right=True)
+    P = participation(vl, vr)
+    if continuous:
+        s = w.astype(np.complex128)
+        lam = np.exp(s * T_s)
+    else:
+        lam = w.astype(np.complex128)
+        with np.errstate(divide="ignore"):
+            s = np.log(lam) / T_s
+    modes = []
+    for k in range(len(w)):
+        order = np.argsort(-P[:, k])[:top]
+        parts = tuple((names[i], float(P[i, k])) for i in order)
+        modes.append(Mode(complex(lam[k]), complex(s[k]), parts))
+    modes.sort(key=lambda m: (-m.s.real, -m.s.imag))
+    return Spectrum(tuple(modes), T_s, "continuous" if continuous else "sampled", time)
+
+
+def spectrum(model: Model, time: float = 0.0, top: int = 3) -> Spectrum:
+    """Modes of a model's closed loop at the operating point of ``time`` [s]."""
+    cont = model.scenario.simulation.control == "continuous"
+    return modes_of(
+        closed_loop_matrix(model, time), model.T_s, model.layout.names(), cont, time, top
+    )
+
+
+def mode_table(spec: Spectrum, limit: int | None = 12) -> list[list[str]]:
+    """Rows for printing: one per mode (a complex pair once, ``+-`` in the frequency column),
+    slowest first; ``limit`` rows at most (None: all). First row is the header."""
+    rows = [["#", "|lambda|", "Re s [1/s]", "f [Hz]", "zeta", "participating states"]]
+    shown = 0
+    for m in spec.modes:
+        if m.s.imag < 0 and abs(m.s.imag) * spec.T_s < np.pi * (1 - 1e-12):
+            continue  # the conjugate of a shown mode
+        if limit is not None and shown >= limit:
+            break
+        shown += 1
+        pair = "+-" if m.s.imag > 0 and abs(m.s.imag) * spec.T_s < np.pi * (1 - 1e-12) else ""
+        states = ", ".join(f"{n} {share:.2f}" for n, share in m.participation)
+        rows.append(
+            [
+                str(shown),
+                f"{abs(m.lam):.8f}",
+                f"{m.s.real:.5g}",
+                f"{pair}{m.frequency_hz:.4g}",
+                f"{m.damping:.3f}",
+                states,
+            ]
+        )
+    return rows
+
+
+def format_rows(rows: list[list[str]]) -> str:
+    """Plain-text table with aligned columns."""
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths, strict=True)) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(line.rstrip() for line in lines)

@@ -1,0 +1,204 @@
+"""The paper's experiments and the open choices, each a function returning plain records.
+
+Every experiment runs shipped scenarios (``scenarios/``) with field overrides; nothing is
+fitted to the paper's numbers. ``horizon`` [s] shortens every run (tests); ``None`` keeps the
+scenario's own horizon (the report).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mgsim.analysis.cases import SCENARIOS, Case, Record, build_case, run_case
+from mgsim.analysis.eigen import Spectrum, spectrum
+from mgsim.api import build_model, load_scenario
+from mgsim.physics.per_unit import per_unit_base
+from mgsim.results import Results
+from mgsim.scenario.loader import parse_override
+from mgsim.secondary import SecondaryController
+
+A_IJ = (0.0, 0.3, 0.5, 0.7, 0.9, 1.0)
+"""Consensus weights of Table III (0 added: no consensus term)."""
+
+PAPER_TABLE3 = {
+    "pi": (0.68, 0.005),
+    0.3: (0.67, 0.008),
+    0.5: (0.56, 0.008),
+    0.7: (0.47, 0.008),
+    0.9: (0.46, 0.008),
+    1.0: (0.46, 0.008),
+}
+"""Table III as printed: (max line current, max bus-voltage deviation) [pu]."""
+
+PI = Case("PI (Table II, feed-forward 0.95)", "three_dg_pi.yaml")
+PROPOSED = Case("proposed, mgsim defaults", "three_dg.yaml")
+
+READINGS: tuple[Case, ...] = (
+    PROPOSED,
+    Case(
+        "as printed: sign +, a_ij absolute",
+        "three_dg.yaml",
+        ("controller.consensus_sign=plus", "controller.a_ij_scale=absolute"),
+    ),
+    Case("sign + (a_ij relative)", "three_dg.yaml", ("controller.consensus_sign=plus",)),
+    Case("a_ij absolute (sign -)", "three_dg.yaml", ("controller.a_ij_scale=absolute",)),
+    Case(
+        "d i*/dt backward difference",
+        "three_dg.yaml",
+        ("controller.di_ref_dt=backward_difference",),
+    ),
+    Case("d i*/dt omitted", "three_dg.yaml", ("controller.di_ref_dt=omit",)),
+    Case("continuous control (analytic)", "three_dg.yaml", ("simulation.control=continuous",)),
+    Case(
+        "continuous control, backward difference",
+        "three_dg.yaml",
+        ("simulation.control=continuous", "controller.di_ref_dt=backward_difference"),
+    ),
+    Case("variant: two-sample difference", "three_dg.yaml", (), "two_sample"),
+    Case("ablation: line currents analytic", "three_dg.yaml", (), "split"),
+)
+"""Readings of the proposed controller swept over :data:`A_IJ` (the first is mgsim's default;
+the 'variant' and 'ablation' rows are analysis-local laws, :mod:`mgsim.analysis.variant`)."""
+
+PI_READINGS: tuple[Case, ...] = (
+    PI,
+    PI.with_overrides("controller.feedforward=1.0", label="PI, full feed-forward 1.0"),
+    PI.with_overrides("controller.feedforward=0.0", label="PI, no feed-forward"),
+    PI.with_overrides("simulation.control=continuous", label="PI, continuous control"),
+)
+"""The PI baseline and its open choices."""
+
+
+def aij_sweep(case: Case, horizon: float | None = None) -> list[Record]:
+    """One record per Table III weight, ``controller.a_ij`` overridden."""
+    return [run_case(case.with_overrides(f"controller.a_ij={a}"), horizon)[0] for a in A_IJ]
+
+
+def table3(horizon: float | None = None) -> dict[str, list[Record]]:
+    """Table III for every reading: label -> records (PI readings: one record each)."""
+    out: dict[str, list[Record]] = {c.label: [run_case(c, horizon)[0]] for c in PI_READINGS}
+    for case in READINGS:
+        out[case.label] = aij_sweep(case, horizon)
+    return out
+
+
+@dataclass(frozen=True)
+class SecondaryRecord:
+    """Section IV-A's secondary-control numbers, ours beside the paper's.
+
+    ``line_model`` -> (P_G* before, P_G* after, delta before, delta after) [pu, rad].
+    """
+
+    p_before: tuple[float, ...]
+    p_after: tuple[float, ...]
+    delta: dict[str, tuple[tuple[float, ...], tuple[float, ...]]]
+    slack: str
+    paper_p_before: tuple[float, ...] = (0.54, 0.48, 0.60)
+    paper_p_after: tuple[float, ...] = (0.58, 0.51, 0.64)
+    paper_delta_before: tuple[float, ...] = (0.006, 0.08, 0.0002)
+    paper_delta_after: tuple[float, ...] = (0.001, 0.008, 0.06)
+
+
+def secondary_numbers() -> SecondaryRecord:
+    """P_G* and delta* of three_dg before and after the step, for both DC line models."""
+    delta = {}
+    p_before = p_after = ()
+    slack = ""
+    for lm in ("susceptance", "reactance_only"):
+        sc = load_scenario(
+            SCENARIOS / "three_dg.yaml",
+            overrides=(parse_override(f"secondary.power_flow.line_model={lm}"),),
+        )
+        ctl = SecondaryController(sc)
+        before = ctl.update(0.0, np.array([0.51, 0.51, 0.60]))
+        after = ctl.update(0.5, np.array([0.61, 0.51, 0.60]))
+        delta[lm] = (tuple(before.delta.tolist()), tuple(after.delta.tolist()))
+        p_before, p_after = tuple(before.P_ref.tolist()), tuple(after.P_ref.tolist())
+        slack = sc.dgs[ctl.slack].id
+    return SecondaryRecord(p_before, p_after, delta, slack)
+
+
+def line_model_study(horizon: float | None = None) -> list[Record]:
+    """Final sharing error with each DC line model (the variant, which settles)."""
+    out = []
+    for lm in ("susceptance", "reactance_only"):
+        for base in (PROPOSED, Case("variant", "three_dg.yaml", (), "two_sample")):
+            case = base.with_overrides(
+                f"secondary.power_flow.line_model={lm}", label=f"{base.label}, DC {lm}"
+            )
+            out.append(run_case(case, horizon)[0])
+    return out
+
+
+BASES = (
+    ("10 kVA", "380 V"),
+    ("5 kVA", "380 V"),
+    ("20 kVA", "380 V"),
+    ("100 kVA", "380 V"),
+    ("10 kVA", "208 V"),
+    ("10 kVA", "480 V"),
+)
+"""Per-unit bases of the base study (the first is the shipped one)."""
+
+
+def base_study(horizon: float | None = None) -> list[dict[str, object]]:
+    """Headline numbers of PI, the default reading and the variant for each base."""
+    rows: list[dict[str, object]] = []
+    for s, v in BASES:
+        ov = (f"base.s_base={s}", f"base.v_ll_rms={v}")
+        pu = per_unit_base(_si(s), _si(v), 60.0)
+        recs = [
+            run_case(Case(c.label, c.scenario, c.overrides + ov, c.variant), horizon)[0]
+            for c in (PI, PROPOSED, Case("variant", "three_dg.yaml", (), "two_sample"))
+        ]
+        rows.append(
+            {
+                "base": f"{s}, {v}",
+                "i_base": pu.i_base,
+                "z_base": pu.z_base,
+                "line_z_pu": abs(0.151 + 1j * pu.omega * 0.42e-3) / pu.z_base,
+                "filter_x_pu": pu.omega * 4.21e-3 / pu.z_base,
+                "records": recs,
+            }
+        )
+    return rows
+
+
+def _si(text: str) -> float:
+    number, unit = text.split()
+    return float(number) * (1e3 if unit.startswith("k") else 1.0)
+
+
+def six_dg(horizon: float | None = None) -> list[tuple[Record, Results | None]]:
+    """The 6-DG case with mgsim's defaults, backward difference and the variant."""
+    cases = (
+        Case("6-DG, mgsim defaults", "six_dg.yaml"),
+        Case(
+            "6-DG, backward difference",
+            "six_dg.yaml",
+            ("controller.di_ref_dt=backward_difference",),
+        ),
+        Case("6-DG, variant: two-sample difference", "six_dg.yaml", (), "two_sample"),
+    )
+    return [run_case(c, horizon) for c in cases]
+
+
+def eig_aij(case: Case, values: tuple[float, ...] = A_IJ) -> list[tuple[float, Spectrum]]:
+    """Spectra of a case over a_ij values (for the loci figure and table)."""
+    return [
+        (a, spectrum(build_case(case.with_overrides(f"controller.a_ij={a}")), 0.0)) for a in values
+    ]
+
+
+def scenario_base() -> tuple[str, str]:
+    """The shipped base (s_base [VA], v_ll_rms [V]) as text."""
+    sc = build_model(load_scenario(SCENARIOS / "three_dg.yaml")).plant.pu
+    return f"{sc.s_base / 1e3:g} kVA", f"{np.sqrt(1.5) * sc.v_base:.0f} V"
+
+
+def nyquist_radius(case: Case) -> float:
+    """Largest ``|lambda|`` among the modes with ``Re lambda < 0`` (near Nyquist) [-]."""
+    modes = spectrum(build_case(case)).modes
+    return max((abs(m.lam) for m in modes if m.lam.real < 0), default=0.0)

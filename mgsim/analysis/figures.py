@@ -1,0 +1,166 @@
+"""Figures of the reproduction report (small PNGs) and the eigenvalue loci of ``mgsim eig``.
+
+The overview and secondary figures reuse :mod:`mgsim.plots`; figures are saved at
+:data:`DPI` (smaller than :data:`mgsim.plots.DPI`, the report embeds them).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from mgsim.analysis.eigen import Spectrum
+from mgsim.atomic import atomic_path
+from mgsim.physics.power import magnitude
+from mgsim.plots import OverviewData, SecondaryData, overview_figure, secondary_figure
+from mgsim.results import Results, event_start_times
+
+DPI = 100
+"""Resolution of the report's figures [dots per inch]."""
+
+
+def save(fig: Figure, path: Path, dpi: int = DPI) -> Path:
+    """Write ``fig`` as a PNG, atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+        os.chmod(tmp, 0o644)
+    return path
+
+
+def overview(res: Results, title: str) -> Figure:
+    """The 4-panel figure of :func:`mgsim.plots.overview_figure` (like Figs 4 and 5)."""
+    topo = res.model.plant.topology
+    i = res.line_i_dq
+    data = OverviewData(
+        time=res.time,
+        bus_names=topo.bus_ids,
+        line_names=topo.line_ids,
+        dg_names=topo.dg_ids,
+        bus_v_dq=res.bus_v_dq,
+        bus_v_ref_dq=res.bus_v_ref_dq,
+        line_i_mag=magnitude(i[..., 0], i[..., 1]),
+        dg_p=res.dg_p,
+        dg_p_ref=res.dg_p_ref,
+        dg_v_a_dq=res.dg_v_a_dq,
+        event_times=tuple(event_start_times(res.model.scenario)),
+        title=title,
+    )
+    return overview_figure(data, zoom=0.05)
+
+
+def secondary(res: Results, title: str) -> Figure:
+    """Utilization level and angle references (like Fig 8)."""
+    ups = res.model.updates
+    data = SecondaryData(
+        update_time=np.array([u.apply_time for u in ups]),
+        K_u=np.stack([u.K_u for u in ups]),
+        delta=np.stack([u.delta for u in ups]),
+        dg_names=res.model.plant.topology.dg_ids,
+        t_end=float(res.time[-1]),
+        event_times=tuple(event_start_times(res.model.scenario)),
+        title=title,
+    )
+    return secondary_figure(data)
+
+
+def line_zoom(
+    runs: Sequence[tuple[str, Results]], line: str, window: tuple[float, float]
+) -> Figure:
+    """One line's current magnitude around an event for several runs (like Fig 5(c)'s zoom)."""
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for label, res in runs:
+        k = res.model.plant.topology.line_ids.index(line)
+        i = res.line_i_dq[:, k]
+        mask = (res.time >= window[0]) & (res.time <= window[1])
+        ax.plot(res.time[mask], magnitude(i[mask, 0], i[mask, 1]), linewidth=1.0, label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"|i| of {line} [pu]")
+    ax.grid(True, which="both", linewidth=0.3, alpha=0.6)
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def six_dg_figure(runs: Sequence[tuple[str, Results]]) -> Figure:
+    """Like Fig 9: (a) frequency, (b) bus-voltage magnitudes, (c) current of line L12.
+
+    The averaged model's dq frame turns at a fixed 60 Hz and has no PLL, so panel (a) is
+    the constant frame frequency, drawn for completeness.
+    """
+    fig = Figure(figsize=(9, 7), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 1, sharex=True)
+    res0 = runs[0][1]
+    f0 = res0.model.scenario.base.f_nominal
+    axes[0].plot(res0.time, np.full(len(res0.time), f0), color="k", linewidth=1.0)
+    axes[0].set_ylabel("f [Hz]")
+    axes[0].set_title("(a) frequency: fixed 60 Hz frame (no PLL in the averaged model)", loc="left")
+    for label, res in runs:
+        v = res.bus_v_dq
+        axes[1].plot(res.time, magnitude(v[..., 0], v[..., 1]), linewidth=0.8)
+        k = res.model.plant.topology.line_ids.index("L12")
+        i = res.line_i_dq[:, k]
+        axes[2].plot(res.time, magnitude(i[:, 0], i[:, 1]), linewidth=1.0, label=label)
+    axes[1].set_ylabel("|v_o| [pu]")
+    axes[1].set_title("(b) bus-voltage magnitudes (all buses, all runs)", loc="left")
+    axes[2].set_ylabel("|i| L12 [pu]")
+    axes[2].set_title("(c) line current L12", loc="left")
+    axes[2].legend(fontsize=7)
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, linewidth=0.3, alpha=0.6)
+    return fig
+
+
+def loci(spectra: Sequence[tuple[float, Spectrum]], label: str, title: str) -> Figure:
+    """Eigenvalue loci over a parameter: (a) z-plane near 1, (b) slow continuous equivalents.
+
+    Parameters
+    ----------
+    spectra
+        ``(parameter value, spectrum)`` pairs.
+    label
+        Parameter name for the colour bar.
+    title
+        Figure title.
+    """
+    from matplotlib import colormaps
+    from matplotlib.colors import Normalize
+
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_z, ax_s = fig.subplots(1, 2)
+    values = [v for v, _ in spectra]
+    norm = Normalize(min(values), max(values) if max(values) > min(values) else min(values) + 1)
+    cmap = colormaps["viridis"]
+    theta = np.linspace(0, 2 * np.pi, 400)
+    ax_z.plot(np.cos(theta), np.sin(theta), color="0.5", linewidth=0.8)
+    for v, sp in spectra:
+        lam, s = sp.lam_values(), sp.s_values()
+        c = [cmap(norm(v))]
+        ax_z.scatter(lam.real, lam.imag, s=10, c=c * len(lam))
+        slow = s[s.real > -60.0]
+        ax_s.scatter(slow.real, slow.imag / (2 * np.pi), s=12, c=c * len(slow))
+    ax_z.set_aspect("equal")
+    ax_z.set_xlabel("Re lambda")
+    ax_z.set_ylabel("Im lambda")
+    ax_z.set_title("(a) sampled-map eigenvalues and the unit circle", loc="left", fontsize=9)
+    ax_s.axvline(0.0, color="0.3", linewidth=0.8)
+    ax_s.set_xlabel("Re s [1/s]")
+    ax_s.set_ylabel("Im s / 2 pi [Hz]")
+    ax_s.set_title("(b) slow modes, s = ln(lambda)/T_s (Re s > -60/s)", loc="left", fontsize=9)
+    for ax in (ax_z, ax_s):
+        ax.grid(True, linewidth=0.3, alpha=0.6)
+    from matplotlib.cm import ScalarMappable
+
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=ax_s, label=label)
+    fig.suptitle(title)
+    return fig

@@ -1,0 +1,124 @@
+"""An analysis-local variant of the proposed controller (NOT a scenario option).
+
+**Hybrid d i*/dt.** Eq (17) needs ``d i_a*/dt``. With ``i_a* = E i_l + i_L - w C J v_o -
+C K_v e + s C Lap(a) e`` (eq 14) the derivative has two kinds of terms:
+
+* the terms in the line currents and bus voltages, whose rates follow from the model (1)-(6)
+  exactly (``K_x (A x + B_L i_L)``, as ``di_ref_dt: analytic`` computes them): they carry the
+  stiff line admittances, and a finite difference of them is the high-gain Nyquist path that
+  destabilizes ``backward_difference`` on six_dg;
+* the measured load current ``i_L``, whose rate the model cannot predict when the load
+  itself changes (a step): ``analytic`` uses ``Y dv/dt`` and so misses the step, and the slow
+  current loop (K_i = 25/s) then lets the bus voltage sag by ~0.15 pu.
+
+The hybrid takes the first kind analytically and the second by a backward difference,
+``(i_L,k - i_L,k-1)/T_s``, with ``i_L,k-1`` as a controller state (blocks ``iload_d_prev``,
+``iload_q_prev``). The load admittance is small (~0.5 pu), so this difference adds no
+high-gain path, while a load step is fed through to the inverter voltage within one sample,
+which is what the paper's "-d i*/dt" in f(e_iad) needs for its 0.008 pu voltage deviation.
+
+It would be a fourth value of ``controller.di_ref_dt`` (``hybrid``); this module builds the
+law by editing the analytic law's matrices, so the experiment runs without a schema change.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mgsim.control.base import ControlLaw, MeasurementIndex
+from mgsim.model.layout import StateLayout
+from mgsim.model.model import Model
+from mgsim.scenario.control import ConsensusFBL
+
+HYBRID_BLOCKS = ("iload_d_prev", "iload_q_prev")
+"""Controller-state blocks of the hybrid law: the load current of the previous sample."""
+
+
+def hybrid_law(model: Model) -> ControlLaw:
+    """The hybrid-derivative law from a model built with ``di_ref_dt: analytic``.
+
+    Raises
+    ------
+    ValueError
+        If the model's controller is not consensus_fbl with ``di_ref_dt: analytic``.
+    """
+    spec = model.scenario.controller
+    if not isinstance(spec, ConsensusFBL) or spec.di_ref_dt != "analytic":
+        raise ValueError("the hybrid variant starts from consensus_fbl with di_ref_dt: analytic")
+    pl, law, n = model.plant, model.law, model.plant.n
+    mi = MeasurementIndex(pl.nx, n)
+    Lf = np.diag(np.tile(pl.L_f, 2))
+    T_s = model.T_s
+    D = law.D.copy()
+    # analytic law: D contains + L_f * (d i_L/dt measured along the model); replace it by
+    # L_f (i_L,k - i_L,k-1) / T_s
+    D[:, mi.di_load] -= Lf
+    D[:, mi.i_load] += Lf / T_s
+    D_z = -Lf / T_s
+    F = np.zeros((2 * n, mi.size))
+    F[:, mi.i_load] = np.eye(2 * n)
+    F_z = np.zeros((2 * n, 2 * n))
+    return ControlLaw("consensus_fbl", D, D_z, F, F_z, HYBRID_BLOCKS, ("i", "i"))
+
+
+def with_hybrid_derivative(model: Model) -> Model:
+    """A copy of ``model`` whose primary law uses the hybrid ``d i*/dt`` (see module doc)."""
+    law: ControlLaw = hybrid_law(model)
+    layout = StateLayout(list(model.plant.layout.blocks))
+    for name in law.blocks:
+        layout.add(name, "DG", model.plant.topology.dg_ids)
+    return dataclasses.replace(model, law=law, layout=layout)
+
+
+def split_law(model: Model) -> ControlLaw:
+    """Variant B: line-current feed-forward differentiated along the model, everything else
+    of ``i*`` by backward difference (from a model built with ``backward_difference``)."""
+    from mgsim.control.base import selectors
+
+    spec = model.scenario.controller
+    assert isinstance(spec, ConsensusFBL) and spec.di_ref_dt == "backward_difference"
+    pl, law, n = model.plant, model.law, model.plant.n
+    mi = MeasurementIndex(pl.nx, n)
+    s = selectors(pl)
+    T_s = model.T_s
+    K_star = law.F.copy()
+    K_line = np.zeros_like(K_star)
+    K_line[:, mi.x] = s.S_lb
+    K_rest = K_star - K_line
+    D = law.D - s.L @ K_star / T_s + s.L @ K_rest / T_s
+    D[:, mi.x] += s.L @ s.S_lb @ pl.net.A
+    return ControlLaw("consensus_fbl", D, law.D_z, K_rest, law.F_z, law.blocks, law.units)
+
+
+def with_split_derivative(model: Model) -> Model:
+    """A copy of ``model`` using :func:`split_law`."""
+    return dataclasses.replace(model, law=split_law(model))
+
+
+def two_sample_law(model: Model) -> ControlLaw:
+    """Variant C: ``d i*/dt ~ (i*_k - i*_(k-2)) / (2 T_s)`` (from a ``backward_difference``
+    model): the two-sample difference has a zero at the Nyquist frequency."""
+    spec = model.scenario.controller
+    assert isinstance(spec, ConsensusFBL) and spec.di_ref_dt == "backward_difference"
+    pl, law, n = model.plant, model.law, model.plant.n
+    Lf = np.diag(np.tile(pl.L_f, 2))
+    T_s = model.T_s
+    K_star = law.F
+    D = law.D - Lf @ K_star / T_s + Lf @ K_star / (2 * T_s)
+    Z = np.zeros((2 * n, 2 * n))
+    D_z = np.hstack([Z, -Lf / (2 * T_s)])
+    F = np.vstack([K_star, np.zeros_like(K_star)])
+    F_z = np.block([[Z, Z], [np.eye(2 * n), Z]])
+    blocks = ("iref_d_prev", "iref_q_prev", "iref_d_prev2", "iref_q_prev2")
+    return ControlLaw("consensus_fbl", D, D_z, F, F_z, blocks, ("i",) * 4)
+
+
+def with_two_sample_derivative(model: Model) -> Model:
+    """A copy of ``model`` using :func:`two_sample_law`."""
+    law = two_sample_law(model)
+    layout = StateLayout(list(model.plant.layout.blocks))
+    for name in law.blocks:
+        layout.add(name, "DG", model.plant.topology.dg_ids)
+    return dataclasses.replace(model, law=law, layout=layout)

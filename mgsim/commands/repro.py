@@ -1,0 +1,37 @@
+"""``mgsim repro``: run the paper's experiments and write the reproduction report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from mgsim.commands.common import bad_option
+
+
+def repro(
+    out: Annotated[
+        Path, typer.Option("-o", "--out", help="Folder for reproduction.md and figures/.")
+    ] = Path("docs"),
+    horizon: Annotated[
+        float | None,
+        typer.Option("--horizon", help="Shorten every run to this many seconds (quick look)."),
+    ] = None,
+    no_figures: Annotated[bool, typer.Option("--no-figures", help="Draw no figures.")] = False,
+) -> None:
+    """Reproduce the paper: Table III (PI and a_ij sweep), section IV-A's secondary control,
+    the 6-DG case, every open choice, the per-unit base and a variant; write
+    OUT/reproduction.md and OUT/figures/*.png (default OUT: docs/, the committed report).
+    """
+    from mgsim.analysis.repro import write
+
+    if horizon is not None and not 0.6 <= horizon <= 3600:
+        bad_option(
+            "--horizon", f"must be between 0.6 s (after the 0.5 s step) and 3600 s, got {horizon:g}"
+        )
+    result = write(out, horizon, figures=not no_figures)
+    typer.echo(f"wrote {out / 'reproduction.md'} and {len(result.figures)} figures")
+
+
+COMMANDS = [repro]

@@ -1,0 +1,60 @@
+"""``mgsim repro``: the report is generated from the experiments (short horizons here), and the
+analysis-local variant behaves as the report says."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from typer.testing import CliRunner
+
+from mgsim.analysis.cases import Case, build_case
+from mgsim.analysis.eigen import spectrum
+from mgsim.analysis.experiments import secondary_numbers
+from mgsim.cli import app
+
+runner = CliRunner()
+
+
+def test_repro_writes_the_report(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["repro", "-o", str(tmp_path), "--horizon", "0.6", "--no-figures"])
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "reproduction.md").read_text(encoding="utf-8")
+    for needle in (
+        "## 2. Table III, the paper's layout",
+        "| 0.7 | 0.47 pu |",
+        "## 8. Typos and inconsistencies in the paper",
+        "Per-unit base",
+        "two-sample",
+    ):
+        assert needle in text
+
+
+def test_repro_rejects_a_short_horizon(tmp_path: Path) -> None:
+    assert runner.invoke(app, ["repro", "-o", str(tmp_path), "--horizon", "0.1"]).exit_code == 2
+
+
+def test_secondary_numbers_follow_the_paper_formula() -> None:
+    s = secondary_numbers()
+    assert np.allclose(s.p_before, [0.54, 0.48, 0.60])
+    assert np.allclose(s.p_after, np.array([0.9, 0.8, 1.0]) * 1.72 / 2.7)
+    before = s.delta["susceptance"][0]
+    assert before[2] == 0.0 and before[0] * before[1] < 0  # slack at 0, opposite signs
+
+
+def test_variant_is_stable_where_backward_difference_is_not() -> None:
+    bd = build_case(Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",)))
+    var = build_case(Case("v", "six_dg.yaml", (), "two_sample"))
+    assert spectrum(bd).radius > 1.1
+    assert spectrum(var).radius < 1.0
+
+
+def test_variant_at_rest_has_the_same_operating_point() -> None:
+    from mgsim.api import simulate
+
+    base = build_case(Case("d", "three_dg.yaml"), horizon=0.3)
+    var = build_case(Case("v", "three_dg.yaml", (), "two_sample"), horizon=0.3)
+    a, b = simulate(base), simulate(var)
+    scale = base.plant.scale
+    assert np.max(np.abs(a.x[0] - b.x[0]) / scale) < 1e-9
+    assert np.max(np.abs(b.x - b.x[0]) / scale) < 1e-9
