@@ -35,7 +35,7 @@ bench: setup
 	else echo "no benchmarks yet"; fi
 
 repro: setup
-	$(BIN)/mgsim repro -o $(OUT)/repro
+	$(BIN)/mgsim repro -o docs
 
 docs: setup
 	$(BIN)/mgsim schema --markdown > docs/scenario.md

@@ -41,6 +41,15 @@ class SweepConfig(StrictModel):
             "The sweep is the cartesian product of all lists.",
         ),
     ]
+    stride: Annotated[
+        int | None,
+        Field(
+            ge=1,
+            description="Store every n-th control sample of each point's time series in the "
+            "sweep file (a multiple of the scenario's simulation.output_stride). Default: about "
+            "250 samples per point.",
+        ),
+    ] = None
 
 
 class ControllerPreset(StrictModel):

@@ -1,0 +1,172 @@
+"""``mgsim sweep``: run a scenario over a grid of parameter values (docs/sweeps.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from mgsim.commands.common import EXIT_BAD_INPUT, EXIT_FAILED, bad_option, report_input_error
+from mgsim.scenario.loader import InputError
+
+if TYPE_CHECKING:
+    from rich.progress import Progress
+
+EXIT_INTERRUPTED = 130
+
+
+def sweep(
+    target: Annotated[
+        Path, typer.Argument(help="Scenario file, or sweep file (kind: sweep) under configs/.")
+    ],
+    aij: Annotated[
+        str | None,
+        typer.Option(
+            "--aij",
+            help="Consensus weight on every communication link: start:stop:step (stop "
+            "included) or a,b,c. consensus_fbl scenarios only.",
+        ),
+    ] = None,
+    param: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--param",
+            help="Sweep a numeric field, PATH=VALUES (repeatable; the sweep is the cartesian "
+            "product): --param controller.K_v=100,250,500 --param 'dgs[0].P_max=0.5:1:0.1'.",
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Fixed override for every point, PATH=VALUE (repeatable)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("-o", "--out", help="Output folder [default: results/sweeps/<name>]."),
+    ] = None,
+    stride: Annotated[
+        int | None,
+        typer.Option(
+            "--stride",
+            min=1,
+            help="Store every n-th control sample of each point's time series (a multiple of "
+            "simulation.output_stride) [default: about 250 samples per point].",
+        ),
+    ] = None,
+    executor: Annotated[
+        str,
+        typer.Option(
+            "--executor",
+            help="serial, process (all cores) or dask; auto: process from 200 points on.",
+        ),
+    ] = "auto",
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Processes [default: all cores].")
+    ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            "--scheduler",
+            help="Dask scheduler address, tcp://host:port [default: a LocalCluster here].",
+        ),
+    ] = None,
+    batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Points per batch.")] = 32,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Skip the points already in OUT/sweep.h5.")
+    ] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Write no figures.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+) -> None:
+    """Run a scenario over a grid of parameter values; write OUT/sweep.h5 and summary.csv.
+
+    Every point is validated before any run starts (bad input: one located line per problem,
+    exit code 2, nothing written). A point that fails numerically is recorded as failed and
+    the sweep goes on. Ctrl-C keeps the finished points in a valid file (exit code 130);
+    --resume then runs the rest. Results are bit-identical whichever executor runs them.
+    """
+    from mgsim.sweep.executors import ExecutorUnavailableError, choose, cpu_count, require_dask
+    from mgsim.sweep.plan import make_plan
+    from mgsim.sweep.run import ResumeError, run_sweep
+
+    if executor not in ("auto", "serial", "process", "dask"):
+        bad_option("--executor", f"{executor!r} is not one of auto, serial, process, dask")
+    if scheduler and executor not in ("dask", "auto"):
+        bad_option("--scheduler", "only the dask executor uses a scheduler")
+    try:
+        plan = make_plan(target, aij, tuple(param or ()), tuple(set_ or ()), stride)
+    except InputError as exc:
+        report_input_error(exc)
+    n_workers = workers or cpu_count()
+    chosen = "dask" if scheduler else choose(executor, len(plan.points), n_workers)  # type: ignore[arg-type]
+    if chosen == "dask":
+        try:
+            require_dask()
+        except ExecutorUnavailableError as exc:
+            bad_option("--executor", str(exc))
+    folder = out or Path("results") / "sweeps" / plan.name
+    if not quiet:
+        typer.echo(
+            f"{target}: {len(plan.points)} points over {', '.join(a.name for a in plan.axes)}; "
+            f"executor {chosen}" + (f" ({n_workers} workers)" if chosen != "serial" else "")
+        )
+    bar = _progress(len(plan.points), enabled=not quiet)
+    try:
+        with bar:
+            task = bar.add_task("sweep", total=len(plan.points))
+            outcome = run_sweep(
+                plan, folder, chosen, n_workers, scheduler, resume, batch_size,
+                progress=lambda n: bar.advance(task, n), figures=not no_plots,
+            )  # fmt: skip
+    except ResumeError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(EXIT_BAD_INPUT) from None
+    except KeyboardInterrupt:
+        typer.echo(
+            f"interrupted: the finished points are in {folder / 'sweep.h5'}; "
+            "run again with --resume to finish",
+            err=True,
+        )
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    for index, error in outcome.failures[:10]:
+        typer.echo(f"point {index} failed: {error}", err=True)
+    if outcome.failed > 10:
+        typer.echo(f"... and {outcome.failed - 10} more failed points", err=True)
+    if not quiet:
+        skipped = f", {outcome.skipped} already done" if outcome.skipped else ""
+        typer.echo(
+            f"wrote {folder} ({outcome.run} points run{skipped}, {outcome.failed} failed; "
+            f"engine {outcome.engine_seconds:.2f} s, wall {outcome.wall_seconds:.1f} s)"
+        )
+        for path in outcome.files:
+            typer.echo(f"  {path}")
+    if outcome.run and outcome.failed == outcome.run:
+        raise typer.Exit(EXIT_FAILED)
+
+
+def _progress(total: int, enabled: bool) -> Progress:
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = Console(stderr=True)
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("points"),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not enabled or not console.is_terminal,
+        transient=False,
+    )
+
+
+COMMANDS = [sweep]

@@ -1,0 +1,309 @@
+"""The linear path for many models at once: sweep points that share the network structure.
+
+Points whose models have the same state size, sample count, output stride and breakpoints
+run as one group. Per group:
+
+* the plant discretization ``(A_d, B_d)`` of each distinct plant + load + reference setting is
+  computed once (one augmented matrix exponential) and shared by every point that has it;
+  only the control law differs, so each point's closed-loop map is a few small products;
+* the fixed points of all maps are one stacked solve;
+* each constant segment is advanced for all points together: the first ``block`` stored
+  samples by cached powers ``Phi^stride``, then whole blocks of stored samples at once by
+  ``Phi^(stride block)`` (one stacked matrix-matrix product per block instead of one
+  matrix-vector product per stored sample).
+
+Ramp segments use the single-point Chebyshev path per point; constant-power loads and
+continuous control fall back to :func:`mgsim.engine.run.simulate`. The maps are built with the
+same operations as :mod:`mgsim.engine.closed_loop`, so they equal the single-point engine's
+bit for bit; the blocked propagation agrees with it to round-off (tests/test_sweep_engine.py).
+Each point's result depends only on its own model, never on the batch it runs in.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.control.base import MeasurementIndex
+from mgsim.engine.closed_loop import control_output, measure, ref_angle
+from mgsim.engine.linear import scaled_map, segments
+from mgsim.engine.propagate import advance_varying, chebyshev_family
+from mgsim.engine.run import BOUND_PU, SimulationError, simulate, stored_samples
+from mgsim.engine.steady import SteadyStateError
+from mgsim.model.model import Model
+from mgsim.physics.discretize import zoh
+from mgsim.results import Results
+
+Array = NDArray[np.float64]
+Outcome = Results | SimulationError | SteadyStateError
+_Terms = tuple[Array, Array, Array, Array, Array]
+
+BLOCK = 32
+"""Stored samples advanced per stacked matrix-matrix product."""
+
+
+def _plant_terms(
+    model: Model, p: Array, q: Array, ref: Array, cache: dict[bytes, _Terms]
+) -> _Terms:
+    """``(A_d, B_u, b_d, M_y, m_y)`` of :func:`mgsim.engine.closed_loop.affine_load_map`."""
+    pl, n, nx = model.plant, model.plant.n, model.plant.nx
+    Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
+    key = b"".join(
+        a.tobytes() for a in (pl.net.A, pl.net.B_u, pl.net.B_L, Y, i0, ref, np.array(model.T_s))
+    )
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
+    mi = MeasurementIndex(nx, n)
+    S_v = np.zeros((2 * n, nx))
+    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    Yx = Y @ S_v
+    A_cl = pl.net.A + pl.net.B_L @ Yx
+    e = pl.net.B_L @ i0
+    My = np.zeros((mi.size, nx))
+    my = np.zeros(mi.size)
+    My[mi.x] = np.eye(nx)
+    My[mi.i_load] = Yx
+    My[mi.di_load] = Yx @ A_cl
+    my[mi.i_load] = i0
+    my[mi.di_load] = Yx @ e
+    my[mi.ref] = ref
+    Ad, Bd = zoh(A_cl, np.hstack([pl.net.B_u, e[:, None]]), model.T_s)
+    cache[key] = (Ad, Bd[:, :-1], Bd[:, -1], My, my)
+    return cache[key]
+
+
+def shared_scaled_map(model: Model, k: int, cache: dict[bytes, _Terms]) -> Array:
+    """:func:`mgsim.engine.linear.scaled_map` at sample ``k`` with the references in effect,
+    the plant discretization taken from (and stored in) ``cache``."""
+    ref = model.references(np.array([k]))[0]
+    p, q = model.loads.powers(np.array([k]))
+    Ad, Bu, bd, My, my = _plant_terms(model, p[0], q[0], ref, cache)
+    law, nx = model.law, model.plant.nx
+    N = nx + law.nz
+    out = np.zeros((N + 1, N + 1))
+    DM = law.D @ My
+    out[:nx, :nx] = Ad + Bu @ DM
+    out[:nx, nx:N] = Bu @ law.D_z
+    out[:nx, N] = Bu @ (law.D @ my) + bd
+    out[nx:N, :nx] = law.F @ My
+    out[nx:N, nx:N] = law.F_z
+    out[nx:N, N] = law.F @ my
+    out[N, N] = 1.0
+    sc = np.append(model.scale, 1.0)
+    res: Array = out * (sc[None, :] / sc[:, None])
+    return res
+
+
+def fixed_points(phis: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """Fixed points ``X* = Phi X* + c`` of stacked maps ``(B, N+1, N+1)``; ``(X*, ok)`` with
+    ``ok`` False (and ``X*`` zero) where ``I - Phi`` is singular."""
+    B, N = phis.shape[0], phis.shape[1] - 1
+    out = np.zeros((B, N))
+    ok = np.ones(B, dtype=bool)
+    for b in range(B):  # LAPACK per point: no dependence on the other points
+        try:
+            out[b] = np.linalg.solve(np.eye(N) - phis[b, :N, :N], phis[b, :N, N])
+        except np.linalg.LinAlgError:
+            ok[b] = False
+    return out, ok
+
+
+def _apply(P: Array, X: Array) -> Array:
+    out: Array = np.matmul(P, X[..., None])[..., 0]
+    return out
+
+
+def advance_constant_batch(
+    phi: Array, X0: Array, k0: int, k1: int, stored: NDArray[np.int64], block: int | None = None
+) -> tuple[Array, Array]:
+    """Advance stacked states ``X0`` ``(B, M)`` from ``k0`` to ``k1`` under maps ``(B, M, M)``.
+
+    Returns the states at the stored samples in ``(k0, k1]``, ``(B, r, M)``, and at ``k1``.
+    """
+    lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
+    targets = stored[lo:hi]
+    steps = np.diff(np.concatenate([[k0], targets]))
+    block = BLOCK if block is None else block
+    B, M = X0.shape
+    out = np.empty((B, len(targets), M))
+    powers: dict[int, Array] = {}
+
+    def power(n: int) -> Array:
+        if n not in powers:
+            powers[n] = np.ascontiguousarray(np.linalg.matrix_power(phi, n))
+        return powers[n]
+
+    X, j = np.ascontiguousarray(X0), 0
+    while j < len(targets):
+        d = int(steps[j])
+        run = int(np.argmax(steps[j:] != d)) if np.any(steps[j:] != d) else len(steps) - j
+        m = min(run, block)
+        cols = np.empty((B, M, m))
+        for c in range(m):
+            X = _apply(power(d), X)
+            cols[..., c] = X
+        out[:, j : j + m] = cols.transpose(0, 2, 1)
+        done = m
+        while done < run:
+            cols = np.matmul(power(d * m), cols)
+            take = min(m, run - done)
+            out[:, j + done : j + done + take] = cols[..., :take].transpose(0, 2, 1)
+            done += take
+        X = np.ascontiguousarray(out[:, j + run - 1])
+        j += run
+    last = int(targets[-1]) if len(targets) else k0
+    if last != k1:
+        X = _apply(power(k1 - last), X)
+    return out, X
+
+
+def _ramp(
+    model: Model, X: Array, k0: int, k1: int, stored: NDArray[np.int64]
+) -> tuple[Array, Array]:
+    """One point through a ramp segment, exactly as :func:`mgsim.engine.linear.run_linear`."""
+    ref = model.references(np.array([k0]))[0]
+    family = chebyshev_family(lambda s: scaled_map(model, k0 + s * (k1 - k0), ref))
+    return advance_varying(
+        lambda a, b: family((np.arange(a, b) - k0) / (k1 - k0)), X, k0, k1, stored
+    )
+
+
+def _failure(
+    model: Model, stored: NDArray[np.int64], Xs: Array, bound: float
+) -> SimulationError | None:
+    """The engine's bound check (first bad stored sample, then first bad state)."""
+    nx = model.plant.nx
+    bad = ~np.isfinite(Xs)
+    bad[:, :nx] |= np.abs(np.where(bad[:, :nx], 0.0, Xs[:, :nx])) > bound
+    if not bad.any():
+        return None
+    row = int(np.argmax(bad.any(axis=1)))
+    col = int(np.argmax(bad[row]))
+    t = float(stored[row] * model.T_s)
+    name = model.layout.describe(col)
+    value = Xs[row, col]
+    what = "is not finite" if not np.isfinite(value) else f"= {value:.3g} pu exceeds {bound:g} pu"
+    return SimulationError(f"numerical failure at t = {t:.6g} s: {name} {what}", t, name)
+
+
+def _results(model: Model, stored: NDArray[np.int64], X: Array, seconds: float) -> Results:
+    """The run's outputs from its SI states, as :func:`mgsim.engine.run.simulate` builds them."""
+    nx, n = model.plant.nx, model.plant.n
+    p, q = model.loads.powers(stored)
+    ref = model.references(stored)
+    y = measure(model, X[:, :nx], p, q, ref)
+    return Results(
+        model=model,
+        sample=stored,
+        x=X[:, :nx],
+        z=X[:, nx:],
+        u=control_output(model, y, X[:, nx:]),
+        i_load=y[:, nx : nx + 2 * n],
+        v_ref=ref,
+        p_set=p,
+        q_set=q,
+        ref_index=model.reference_index(stored),
+        scenario_text=None,
+        engine_seconds=seconds,
+    )
+
+
+def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
+    t0 = _time.perf_counter()
+    m0, B = models[0], len(models)
+    stored = stored_samples(m0)
+    cache: dict[bytes, _Terms] = {}
+    out = np.empty((B, len(stored), m0.size + 1))
+    xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]))
+    outcome: list[Outcome | None] = [None] * B
+    for bad in np.flatnonzero(~ok):
+        outcome[bad] = SteadyStateError(
+            "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
+        )
+    scales = np.stack([m.scale for m in models])
+    out[:, 0, :-1] = (xs * scales) / scales  # the SI round trip of steady_state + run_linear
+    out[:, 0, -1] = 1.0
+    X, pos = out[:, 0].copy(), 1
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k0, k1, ramp in segments(m0):
+            lo, hi = (int(v) for v in np.searchsorted(stored, [k0 + 1, k1 + 1]))
+            if ramp:
+                for b, m in enumerate(models):
+                    try:
+                        rec, X[b] = _ramp(m, X[b], k0, k1, stored)
+                    except ValueError as exc:  # the Chebyshev fit did not converge
+                        t = k0 * m.T_s
+                        msg = f"numerical failure at t = {t:.6g} s: {exc}"
+                        outcome[b] = outcome[b] or SimulationError(msg, t, "loads")
+                        continue
+                    out[b, pos : pos + len(rec)] = rec
+            else:
+                phis = np.stack([shared_scaled_map(m, k0, cache) for m in models])
+                fx, has = fixed_points(phis)
+                idx = np.flatnonzero(has)
+                rec, dX = advance_constant_batch(
+                    phis[idx, :-1, :-1], X[idx, :-1] - fx[idx], k0, k1, stored
+                )
+                out[idx, pos : pos + hi - lo, :-1] = rec + fx[idx, None, :]
+                out[idx, pos : pos + hi - lo, -1] = 1.0
+                X[idx, :-1], X[idx, -1] = dX + fx[idx], 1.0
+                rest = np.flatnonzero(~has)
+                if len(rest):
+                    rec, X[rest] = advance_constant_batch(phis[rest], X[rest], k0, k1, stored)
+                    out[rest, pos : pos + hi - lo] = rec
+            pos += hi - lo
+    nx = m0.plant.nx
+    with np.errstate(invalid="ignore"):
+        flagged = ~np.isfinite(out[:, :, :-1]).all(axis=(1, 2))
+        flagged |= (np.abs(out[:, :, :nx]) > bound).any(axis=(1, 2))
+    for b in (int(i) for i in np.flatnonzero(flagged)):
+        if outcome[b] is None:
+            outcome[b] = _failure(models[b], stored, out[b, :, :-1], bound)
+    # engine time as simulate() counts it: steady state and propagation, not the outputs
+    seconds = (_time.perf_counter() - t0) / B
+    for b, m in enumerate(models):
+        if outcome[b] is None:
+            outcome[b] = _results(m, stored, out[b, :, :-1] * m.scale, seconds)
+    return [o for o in outcome if o is not None]
+
+
+def _single(model: Model, bound: float) -> Outcome:
+    try:
+        return simulate(model, bound_pu=bound)
+    except (SimulationError, SteadyStateError) as exc:
+        return exc
+
+
+def simulate_batch(models: Sequence[Model], bound_pu: float = BOUND_PU) -> list[Outcome]:
+    """Run many models; points with the same structure run together.
+
+    Parameters
+    ----------
+    models
+        From :func:`mgsim.model.model.build_model`, in any mix of structures.
+    bound_pu
+        Physical bound on every plant state [pu] (as :func:`mgsim.engine.run.simulate`).
+
+    Returns
+    -------
+    list
+        Per model, in order: its :class:`~mgsim.results.Results` (``engine_seconds`` is the
+        group's engine time divided by its size) or the :class:`SimulationError` /
+        :class:`SteadyStateError` that the single-point engine would raise.
+    """
+    out: list[Outcome | None] = [None] * len(models)
+    groups: dict[tuple[object, ...], list[int]] = {}
+    for i, m in enumerate(models):
+        if m.loads.nonlinear or getattr(m.scenario.simulation, "control", "sampled") != "sampled":
+            out[i] = _single(m, bound_pu)
+            continue
+        key = (m.size, m.n_samples, m.stride, tuple(segments(m)))
+        groups.setdefault(key, []).append(i)
+    for idx in groups.values():
+        for i, res in zip(idx, _run_group([models[i] for i in idx], bound_pu), strict=True):
+            out[i] = res
+    return [r for r in out if r is not None]

@@ -1,0 +1,127 @@
+"""Where batches run: in this process, in a pool of local processes, or on a Dask cluster.
+
+Every executor calls the same :func:`mgsim.sweep.worker.run_batch` on the same batches, with
+BLAS pinned to one thread, so the results are bit-identical whichever one runs them. Results
+are yielded as batches finish (in any order); leaving the ``with`` block early (Ctrl-C)
+cancels the batches not yet started.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Any, Literal
+
+from mgsim.sweep.worker import BatchJob, BatchResult, run_batch
+
+ExecutorName = Literal["auto", "serial", "process", "dask"]
+
+PROCESS_MIN_POINTS = 200
+"""``auto`` picks ``process`` from this many points on (below, start-up costs more)."""
+
+
+class ExecutorUnavailableError(RuntimeError):
+    """The executor asked for cannot run here (e.g. Dask is not installed)."""
+
+
+def cpu_count() -> int:
+    """Cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def choose(name: ExecutorName, points: int, workers: int) -> str:
+    """Resolve ``auto``: ``process`` with several cores and enough points, else ``serial``."""
+    if name != "auto":
+        return name
+    return "process" if workers > 1 and points >= PROCESS_MIN_POINTS else "serial"
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C is the parent's business: it cancels the pool and keeps the file valid
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _serial(jobs: Sequence[BatchJob]) -> Iterator[BatchResult]:
+    for job in jobs:
+        yield run_batch(job)
+
+
+@contextlib.contextmanager
+def _process(jobs: Sequence[BatchJob], workers: int) -> Iterator[Iterator[BatchResult]]:
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint
+    )
+    try:
+        futures = [pool.submit(run_batch, job) for job in jobs]
+        yield (f.result() for f in as_completed(futures))
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def require_dask() -> Any:
+    """``dask.distributed``, or :class:`ExecutorUnavailableError` saying how to get it."""
+    try:
+        import dask.distributed as dd
+    except ImportError:
+        raise ExecutorUnavailableError(
+            "the dask executor needs the optional extra: pip install 'mgsim[dask]'"
+        ) from None
+    return dd
+
+
+@contextlib.contextmanager
+def _dask(
+    jobs: Sequence[BatchJob], workers: int, scheduler: str | None
+) -> Iterator[Iterator[BatchResult]]:
+    dd = require_dask()
+    with contextlib.ExitStack() as stack:
+        if scheduler:
+            client = stack.enter_context(dd.Client(scheduler))
+        else:
+            cluster = stack.enter_context(
+                dd.LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                )
+            )
+            client = stack.enter_context(dd.Client(cluster))
+        futures = [client.submit(run_batch, job, pure=False) for job in jobs]
+        try:
+            yield (f.result() for f in dd.as_completed(futures))
+        finally:
+            client.cancel(futures)
+
+
+@contextlib.contextmanager
+def execute(
+    jobs: Sequence[BatchJob],
+    executor: str,
+    workers: int,
+    scheduler: str | None = None,
+) -> Iterator[Iterator[BatchResult]]:
+    """Run ``jobs`` on ``executor`` (``serial``, ``process`` or ``dask``); yield the results.
+
+    Raises
+    ------
+    ExecutorUnavailableError
+        For ``dask`` without the ``dask`` extra installed.
+    """
+    if executor == "serial" or not jobs:
+        yield _serial(jobs)
+    elif executor == "process":
+        with _process(jobs, workers) as results:
+            yield results
+    elif executor == "dask":
+        with _dask(jobs, workers, scheduler) as results:
+            yield results
+    else:
+        raise ValueError(f"unknown executor {executor!r}")

@@ -1,0 +1,55 @@
+"""Every executor gives bit-identical sweep files (Dask through a LocalCluster)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from mgsim.sweep import make_plan, run_sweep
+from mgsim.sweep.executors import choose
+
+pytest.importorskip("dask.distributed")
+
+
+def _datasets(path: Path) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    with h5py.File(path) as f:
+        f.visititems(
+            lambda name, obj: (
+                out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None
+            )
+        )
+    return out
+
+
+def test_serial_process_and_dask_are_bit_identical(root: Path, tmp_path: Path) -> None:
+    plan = make_plan(
+        root / "scenarios" / "three_dg.yaml",
+        "0:1:0.2",
+        params=("controller.K_i=20,25",),
+        sets=("simulation.horizon=0.55",),
+    )
+    files = {}
+    for name in ("serial", "process", "dask"):
+        with warnings.catch_warnings():
+            # distributed's LocalCluster may warn about ports and worker memory; only those
+            warnings.filterwarnings("ignore", category=UserWarning, module="distributed")
+            run_sweep(plan, tmp_path / name, name, workers=2, batch_size=4, figures=False)
+        files[name] = _datasets(tmp_path / name / "sweep.h5")
+    ref = files["serial"]
+    assert ref["points/status"].tolist() == [1] * 12
+    for name in ("process", "dask"):
+        assert files[name].keys() == ref.keys()
+        for key, value in ref.items():
+            np.testing.assert_array_equal(files[name][key], value, err_msg=f"{name}: {key}")
+
+
+def test_auto_uses_processes_only_when_it_pays() -> None:
+    assert choose("auto", 10, 2) == "serial"
+    assert choose("auto", 1001, 2) == "process"
+    assert choose("auto", 1001, 1) == "serial"
+    assert choose("dask", 3, 2) == "dask"
