@@ -14,6 +14,9 @@ from pydantic import (
 
 from mgsim.units import Dimension, UnitError, parse_quantity, quantity_pattern
 
+Loc = tuple[str | int, ...]
+"""A field path, as pydantic reports it: keys and list indices."""
+
 
 class StrictModel(BaseModel):
     """Base of every scenario model: unknown keys are errors, instances are immutable."""

@@ -1,229 +1,48 @@
 """Load and validate YAML files into models, with errors that point into the file.
 
-Every problem becomes one :class:`Problem`: file, line, column, field path and a message that
-says what to fix, including "did you mean ...?" for misspelled keys and choices.
+Structure first (pydantic), then the cross-field rules (:mod:`mgsim.scenario.rules`); every
+problem is reported through :mod:`mgsim.scenario.errors` against the YAML node, or the
+``--set`` override, it comes from.
 """
 
 from __future__ import annotations
 
-import json
-import re
-import types
-import typing
 from dataclasses import dataclass
-from difflib import get_close_matches
 from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from mgsim.scenario.base import Loc
+from mgsim.scenario.errors import (
+    InputError,
+    Problem,
+    explain,
+    format_path,
+    merge_misspellings,
+    sorted_problems,
+)
 from mgsim.scenario.overrides import OverrideError, apply_override, parse_path
-from mgsim.scenario.scenario import Loc, Scenario, cross_field_problems
+from mgsim.scenario.rules import cross_field_problems
+from mgsim.scenario.scenario import Scenario
 from mgsim.scenario.yaml_source import YamlDocument, YamlSourceError, parse_scalar
 
+__all__ = [
+    "InputError",
+    "Override",
+    "Problem",
+    "explain",
+    "format_path",
+    "load_scenario",
+    "parse_override",
+    "read_document",
+    "scenario_from_document",
+    "validate_document",
+]
+"""Public names; the error types are re-exported from :mod:`mgsim.scenario.errors`."""
+
 M = TypeVar("M", bound=BaseModel)
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One thing wrong with an input file."""
-
-    file: str
-    line: int
-    column: int
-    path: str
-    message: str
-
-    def __str__(self) -> str:
-        path = f" {self.path}:" if self.path else ""
-        where = f"{self.file}:{self.line}:{self.column}:" if self.line else f"{self.file}:"
-        return f"{where}{path} {self.message}"
-
-
-class InputError(Exception):
-    """An input file is invalid; ``problems`` lists every mistake found."""
-
-    def __init__(self, problems: list[Problem]) -> None:
-        super().__init__("\n".join(str(p) for p in problems))
-        self.problems = problems
-
-
-_PLAIN_KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
-
-
-def format_path(loc: Loc) -> str:
-    """Write a field path as ``dgs[0].filter.L``; unusual keys are quoted: ``["a b"]``."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif not isinstance(part, str) or not _PLAIN_KEY.match(part):
-            out += f"[{json.dumps(part if isinstance(part, str) else str(part))}]"
-        else:
-            out += f".{part}" if out else part
-    return out
-
-
-_TAG_KEYS = ("kind", "policy")
-"""Keys that tag the unions of the format."""
-
-
-def _strip_tags(loc: tuple[Any, ...], data: Any) -> Loc:
-    """Drop the union-tag entries pydantic inserts in error paths (``controller.pi.K_v``)."""
-    out: list[str | int] = []
-    node = data
-    skipped_tag_of: Any = None
-    for part in loc:
-        if isinstance(node, dict):
-            tags = [node.get(key) for key in _TAG_KEYS]
-            if isinstance(part, str) and part in tags and skipped_tag_of is not node:
-                skipped_tag_of = node  # the tag pydantic inserts after a tagged union
-                continue
-            if part in node:
-                out.append(part)
-                node = node[part]
-            else:
-                out.append(part)
-                node = None
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
-            out.append(part)
-            node = node[part]
-        else:
-            out.append(part)
-            node = None
-    return tuple(out)
-
-
-def _model_options(tp: Any, node: Any) -> list[type[BaseModel]]:
-    """The model classes a field annotation can hold, narrowed by the data's tag if any."""
-    origin = typing.get_origin(tp)
-    if origin is typing.Annotated:
-        return _model_options(typing.get_args(tp)[0], node)
-    if origin in (typing.Union, types.UnionType):
-        found: list[type[BaseModel]] = []
-        for arg in typing.get_args(tp):
-            found.extend(_model_options(arg, node))
-        if isinstance(node, dict) and len(found) > 1:
-            tagged = [m for m in found if _tag_matches(m, node)]
-            return tagged or found
-        return found
-    if isinstance(tp, type) and issubclass(tp, BaseModel):
-        return [tp]
-    return []
-
-
-def _tag_matches(model: type[BaseModel], node: dict[str, Any]) -> bool:
-    for tag in _TAG_KEYS:
-        field = model.model_fields.get(tag)
-        if field is not None and tag in node:
-            return node[tag] in typing.get_args(field.annotation)
-    return False
-
-
-def _element_type(tp: Any) -> Any:
-    origin = typing.get_origin(tp)
-    if origin is typing.Annotated:
-        return _element_type(typing.get_args(tp)[0])
-    if origin in (typing.Union, types.UnionType):
-        for arg in typing.get_args(tp):
-            if arg is not type(None):
-                return _element_type(arg)
-    if origin in (tuple, list):
-        return typing.get_args(tp)[0]
-    return None
-
-
-def _field_key(model: type[BaseModel], name: str) -> str:
-    return model.model_fields[name].alias or name
-
-
-def allowed_keys(root: type[BaseModel], loc: Loc, data: Any) -> list[str]:
-    """Return the keys the mapping at ``loc`` accepts (empty if it is not a model)."""
-    models: list[type[BaseModel]] = [root]
-    node = data
-    for part in loc:
-        if isinstance(part, int):
-            node = node[part] if isinstance(node, list) and part < len(node) else None
-            continue
-        next_models: list[type[BaseModel]] = []
-        for model in models:
-            for name, field in model.model_fields.items():
-                if _field_key(model, name) == part:
-                    child = node.get(part) if isinstance(node, dict) else None
-                    element = _element_type(field.annotation)
-                    if element is not None and isinstance(child, list):
-                        next_models.extend(_model_options(element, None))
-                    else:
-                        next_models.extend(_model_options(field.annotation, child))
-        models = next_models
-        node = node.get(part) if isinstance(node, dict) else None
-        if isinstance(node, list):
-            continue
-    if isinstance(node, dict):
-        models = [m for m in models if _tag_matches(m, node)] or models
-    keys: list[str] = []
-    for model in models:
-        keys.extend(_field_key(model, n) for n in model.model_fields)
-    return sorted(set(keys))
-
-
-def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
-    kind = error["type"]
-    msg = str(error["msg"])
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, ") :]
-    if kind == "extra_forbidden":
-        key = str(loc[-1])
-        options = allowed_keys(root, loc[:-1], data)
-        close = get_close_matches(key, options, n=1, cutoff=0.5)
-        if close:
-            return f"unknown field {key!r}; did you mean {close[0]!r}?"
-        return f"unknown field {key!r}; allowed here: {', '.join(options)}"
-    if kind in ("missing", "union_tag_not_found"):
-        return f"missing required field {str(loc[-1])!r}"
-    if kind in ("literal_error", "union_tag_invalid"):
-        given = error.get("input")
-        if kind == "union_tag_invalid":
-            given = error.get("ctx", {}).get("tag")
-            expected = error.get("ctx", {}).get("expected_tags", "")
-        else:
-            expected = error.get("ctx", {}).get("expected", "")
-        choices = [c.strip(" '\"") for c in str(expected).replace(" or ", ",").split(",")]
-        if isinstance(given, str):
-            close = get_close_matches(given, [c for c in choices if c], n=1, cutoff=0.5)
-            if close:
-                return (
-                    f"{given!r} is not a valid choice; did you mean {close[0]!r}? "
-                    f"(choices: {', '.join(c for c in choices if c)})"
-                )
-        return f"{given!r} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
-    msg = msg.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
-    msg = re.sub(r" or instance of \w+", "", msg)
-    msg = msg.replace("Tuple should have", "List should have").replace(" after validation", "")
-    if kind == "string_pattern_mismatch":
-        return (
-            f"{error.get('input')!r} is not allowed here: use letters, digits and _ . - "
-            "(starting with a letter or digit)"
-        )
-    given = error.get("input")
-    if not isinstance(given, dict | list | tuple) and kind != "value_error":
-        return f"{msg} (got {given!r})"
-    return msg
-
-
-def explain(exc: ValidationError, model: type[BaseModel], data: Any) -> list[tuple[Loc, str]]:
-    """Turn a pydantic error into ``(field path, message)`` pairs written for users.
-
-    Union tags are dropped from the paths; a misspelled key or choice gets a suggestion.
-    """
-    out = []
-    for error in exc.errors():
-        loc = _strip_tags(tuple(error["loc"]), data)
-        if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
-            loc = (*loc, str(error.get("ctx", {}).get("discriminator", "kind")).strip("'"))
-        out.append((loc, _message(error, model, loc, data)))
-    return out
 
 
 @dataclass(frozen=True)
@@ -290,7 +109,7 @@ def _validate(
                     parent=kind in ("missing", "union_tag_not_found"),
                 )
             )
-        raise InputError(_sorted(_merge_misspellings(problems))) from None
+        raise InputError(sorted_problems(merge_misspellings(problems))) from None
 
 
 def validate_document(
@@ -298,25 +117,6 @@ def validate_document(
 ) -> M:
     """Validate a parsed YAML document against ``model``, raising :class:`InputError`."""
     return _validate(model, doc.data, _SourceMap(doc, file, ()), context)
-
-
-def _merge_misspellings(problems: list[Problem]) -> list[Problem]:
-    """Drop "missing 'x'" when the same mapping has an unknown key that suggests 'x'."""
-    suggested = set()
-    for p in problems:
-        if "; did you mean " in p.message and p.message.startswith("unknown field"):
-            parent = p.path.rsplit(".", 1)[0] if "." in p.path else ""
-            name = p.message.split("; did you mean ", 1)[1].strip("'?")
-            suggested.add(f"{parent}.{name}" if parent else name)
-    return [
-        p
-        for p in problems
-        if not (p.message.startswith("missing required field") and p.path in suggested)
-    ]
-
-
-def _sorted(problems: list[Problem]) -> list[Problem]:
-    return sorted(problems, key=lambda p: (p.line, p.column, p.path))
 
 
 def read_document(path: Path, text: str | None = None) -> YamlDocument:
@@ -362,7 +162,7 @@ def scenario_from_document(
     scenario = _validate(Scenario, data, source, context={"defer_cross_checks": True})
     problems = [source.problem(loc, message) for loc, message in cross_field_problems(scenario)]
     if problems:
-        raise InputError(_sorted(problems))
+        raise InputError(sorted_problems(problems))
     return scenario
 
 

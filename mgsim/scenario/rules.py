@@ -1,0 +1,270 @@
+"""Cross-field rules of the scenario format, checked once every field is valid on its own."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from difflib import get_close_matches
+from typing import TYPE_CHECKING
+
+from mgsim.scenario.base import Loc
+from mgsim.scenario.events import LoadRamp, LoadStep
+
+if TYPE_CHECKING:
+    from mgsim.scenario.scenario import Scenario
+
+
+def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Yield ``(field path, message)`` for every cross-field rule the scenario breaks.
+
+    The rules: unique ids; references to existing buses and DGs; one DG per bus; connected
+    network and communication graph; no self-loops or duplicate lines or links; reserved
+    options rejected; ``T_s`` below the horizon; events inside the horizon and not overlapping
+    on one bus; ramps ending after they start; a periodic secondary period of at least ``T_s``;
+    total load never above total ``P_max``.
+    """
+    yield from _reserved_options(sc)
+    yield from _unique_ids(sc)
+    bus_ids = {b.id for b in sc.buses}
+    dg_ids = {d.id for d in sc.dgs}
+    yield from _references(sc, bus_ids, dg_ids)
+    yield from _network_shape(sc, bus_ids, dg_ids)
+    yield from _timing(sc)
+    yield from _feasibility(sc)
+
+
+def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    if sc.simulation.model != "averaged":
+        yield (
+            ("simulation", "model"),
+            f"model {sc.simulation.model!r} is reserved and not implemented yet; use 'averaged'",
+        )
+    for i, dg in enumerate(sc.dgs):
+        if dg.source != "inverter":
+            yield (
+                ("dgs", i, "source"),
+                f"source {dg.source!r} is reserved and not implemented yet; use 'inverter'",
+            )
+    if sc.secondary.power_flow.kind != "dc":
+        yield (
+            ("secondary", "power_flow", "kind"),
+            "power flow 'ac' is reserved and not implemented yet; use 'dc'",
+        )
+
+
+def _duplicates(ids: list[str]) -> Iterator[tuple[int, str]]:
+    seen: set[str] = set()
+    for i, ident in enumerate(ids):
+        if ident in seen:
+            yield i, ident
+        seen.add(ident)
+
+
+def _unique_ids(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    for group, items in (("dgs", sc.dgs), ("buses", sc.buses), ("lines", sc.lines)):
+        for i, ident in _duplicates([item.id for item in items]):
+            yield ((group, i, "id"), f"duplicate id {ident!r}")
+
+
+def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
+    def unknown(kind: str, ident: str, known: set[str]) -> str:
+        close = get_close_matches(ident, sorted(known), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
+        return f"unknown {kind} {ident!r}{hint}"
+
+    for i, dg in enumerate(sc.dgs):
+        if dg.bus not in bus_ids:
+            yield (("dgs", i, "bus"), unknown("bus", dg.bus, bus_ids))
+    for i, line in enumerate(sc.lines):
+        for key, ident in (("from", line.from_bus), ("to", line.to)):
+            if ident not in bus_ids:
+                yield (("lines", i, key), unknown("bus", ident, bus_ids))
+    for i, edge in enumerate(sc.communication.edges or ()):
+        for key, ident in (("from", edge.from_dg), ("to", edge.to)):
+            if ident not in dg_ids:
+                yield (("communication", "edges", i, key), unknown("DG", ident, dg_ids))
+    for i, event in enumerate(sc.events):
+        if event.bus not in bus_ids:
+            yield (("events", i, "bus"), unknown("bus", event.bus, bus_ids))
+        elif next(b for b in sc.buses if b.id == event.bus).load is None:
+            yield (("events", i, "bus"), f"bus {event.bus!r} has no load to change")
+    slack = sc.secondary.slack
+    if slack != "auto" and slack not in dg_ids:
+        yield (("secondary", "slack"), unknown("DG", slack, dg_ids))
+
+
+def _is_connected(nodes: set[str], edges: list[tuple[str, str]]) -> bool:
+    if not nodes:
+        return True
+    adjacency: dict[str, set[str]] = {n: set() for n in nodes}
+    for a, b in edges:
+        if a in adjacency and b in adjacency:
+            adjacency[a].add(b)
+            adjacency[b].add(a)
+    start = next(iter(sorted(nodes)))
+    seen = {start}
+    stack = [start]
+    while stack:
+        for nxt in adjacency[stack.pop()] - seen:
+            seen.add(nxt)
+            stack.append(nxt)
+    return seen == nodes
+
+
+def _network_shape(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
+    dgs_at: dict[str, list[str]] = {b: [] for b in bus_ids}
+    for i, dg in enumerate(sc.dgs):
+        if dg.bus in dgs_at:
+            if dgs_at[dg.bus]:
+                yield (
+                    ("dgs", i, "bus"),
+                    f"bus {dg.bus!r} already has DG {dgs_at[dg.bus][0]!r}; the averaged model "
+                    "allows one DG per bus",
+                )
+            dgs_at[dg.bus].append(dg.id)
+    for j, bus in enumerate(sc.buses):
+        if bus.id in dgs_at and not dgs_at[bus.id] and bus.id not in {b.id for b in sc.buses[:j]}:
+            yield (
+                ("buses", j, "id"),
+                f"bus {bus.id!r} has no DG; the averaged model (eqs 1-6) needs a DG filter "
+                "capacitor at every bus",
+            )
+
+    pairs: dict[frozenset[str], int] = {}
+    for i, line in enumerate(sc.lines):
+        if line.from_bus == line.to:
+            yield (
+                ("lines", i, "to"),
+                f"line {line.id!r} joins bus {line.to!r} to itself",
+            )
+            continue
+        pair = frozenset((line.from_bus, line.to))
+        if pair in pairs:
+            yield (
+                ("lines", i),
+                f"line {line.id!r} duplicates line {sc.lines[pairs[pair]].id!r} between "
+                f"{line.from_bus!r} and {line.to!r}; merge them into one equivalent line",
+            )
+        pairs.setdefault(pair, i)
+    line_edges = [(ln.from_bus, ln.to) for ln in sc.lines]
+    if bus_ids and not _is_connected(bus_ids, line_edges):
+        yield (
+            ("lines",),
+            "the electrical network is not connected: every bus must be reachable "
+            "from every other through lines",
+        )
+
+    yield from _communication_shape(sc, dg_ids)
+
+
+def _communication_shape(sc: Scenario, dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
+    if sc.communication.edges is None:
+        # The default graph is the line graph between the DGs' buses: connected whenever the
+        # network is and every bus has its DG, which _network_shape already checks.
+        return
+    comm_edges = []
+    links: dict[frozenset[str], int] = {}
+    for i, edge in enumerate(sc.communication.edges):
+        if edge.from_dg == edge.to:
+            yield (
+                ("communication", "edges", i, "to"),
+                f"communication link joins DG {edge.to!r} to itself",
+            )
+            continue
+        pair = frozenset((edge.from_dg, edge.to))
+        if pair in links:
+            yield (
+                ("communication", "edges", i),
+                f"duplicate communication link between {edge.from_dg!r} and {edge.to!r}",
+            )
+        links.setdefault(pair, i)
+        comm_edges.append((edge.from_dg, edge.to))
+    if len(dg_ids) > 1 and not _is_connected(dg_ids, comm_edges):
+        yield (
+            ("communication", "edges"),
+            "the communication graph is not connected: every DG must be reachable "
+            "from every other through links",
+        )
+
+
+def _event_span(event: LoadStep | LoadRamp) -> tuple[float, float]:
+    if isinstance(event, LoadStep):
+        return event.time, event.time
+    return event.start, event.end
+
+
+def _timing(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    horizon = sc.simulation.horizon
+    if sc.simulation.T_s >= horizon:
+        yield (
+            ("simulation", "T_s"),
+            f"T_s = {sc.simulation.T_s:g} s must be shorter than the horizon ({horizon:g} s)",
+        )
+    update = sc.secondary.update
+    if update.policy == "periodic" and update.period < sc.simulation.T_s:
+        yield (
+            ("secondary", "update", "period"),
+            f"period {update.period:g} s is shorter than T_s ({sc.simulation.T_s:g} s)",
+        )
+    for i, event in enumerate(sc.events):
+        if isinstance(event, LoadStep):
+            if event.time >= horizon:
+                yield (
+                    ("events", i, "time"),
+                    f"time {event.time:g} s is not inside the horizon (0 to {horizon:g} s)",
+                )
+        else:
+            if event.end <= event.start:
+                yield (
+                    ("events", i, "end"),
+                    f"ramp ends at {event.end:g} s, not after its start ({event.start:g} s)",
+                )
+            if event.end > horizon:
+                yield (
+                    ("events", i, "end"),
+                    f"ramp end {event.end:g} s is past the horizon ({horizon:g} s)",
+                )
+    for i, event in enumerate(sc.events):
+        t0, t1 = _event_span(event)
+        for j, other in enumerate(sc.events[:i]):
+            o0, o1 = _event_span(other)
+            if other.bus == event.bus and t0 <= o1 and o0 <= t1 and (t0 < t1 or o0 < o1):
+                yield (
+                    ("events", i),
+                    f"overlaps event {j} on bus {event.bus!r}: one load cannot step and ramp "
+                    "at the same time",
+                )
+
+
+def load_profile_breakpoints(sc: Scenario) -> Iterator[tuple[float, dict[str, float]]]:
+    """Yield ``(time [s], {bus id: P [pu]})`` at t = 0 and after each event boundary.
+
+    Loads are piecewise linear in time between these points, so the total load is largest at
+    one of them.
+    """
+    loads = {b.id: b.load.P for b in sc.buses if b.load is not None}
+    yield 0.0, dict(loads)
+    changes: list[tuple[float, str, float]] = []
+    for event in sc.events:
+        if isinstance(event, LoadStep):
+            changes.append((event.time, event.bus, event.P))
+        else:
+            changes.append((event.start, event.bus, event.P_from))
+            changes.append((event.end, event.bus, event.P_to))
+    for time, bus, power in sorted(changes, key=lambda c: c[0]):
+        if bus in loads:
+            loads[bus] = power
+        yield time, dict(loads)
+
+
+def _feasibility(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    total_max = sum(dg.P_max for dg in sc.dgs)
+    for time, loads in load_profile_breakpoints(sc):
+        total = sum(loads.values()) + sc.secondary.loss_estimate
+        if total > total_max * (1 + 1e-12):
+            where: Loc = ("buses",) if time == 0.0 else ("events",)
+            yield (
+                where,
+                f"total load {total:.4g} pu at t = {time:g} s exceeds the total P_max "
+                f"{total_max:.4g} pu (utilization above 1 is infeasible)",
+            )
+            return
