@@ -1,5 +1,5 @@
 """``mgsim repro``: the report is generated from the experiments (short horizons here), and the
-analysis-local variant behaves as the report says."""
+variant (``di_ref_dt: two_sample_difference``) behaves as the report says."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from typer.testing import CliRunner
 
-from mgsim.analysis.cases import Case, build_case
+from mgsim.analysis.cases import TWO_SAMPLE, Case, build_case
 from mgsim.analysis.eigen import spectrum
 from mgsim.analysis.experiments import secondary_numbers
 from mgsim.cli import app
@@ -26,8 +26,13 @@ def test_repro_writes_the_report(tmp_path: Path) -> None:
         "## 8. Typos and inconsistencies in the paper",
         "Per-unit base",
         "two-sample",
+        "`mgsim eig scenarios/three_dg_variant.yaml`",
+        "--set controller.di_ref_dt=two_sample_difference",
+        "where its own rule gives 0.5733",
     ):
         assert needle in text
+    assert text.count("**PI controller**") == 1
+    assert "0.5733 and 0.6370 are printed" not in text
 
 
 def test_repro_rejects_a_short_horizon(tmp_path: Path) -> None:
@@ -44,7 +49,7 @@ def test_secondary_numbers_follow_the_paper_formula() -> None:
 
 def test_variant_is_stable_where_backward_difference_is_not() -> None:
     bd = build_case(Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",)))
-    var = build_case(Case("v", "six_dg.yaml", (), "two_sample"))
+    var = build_case(Case("v", "six_dg.yaml", (TWO_SAMPLE,)))
     assert spectrum(bd).radius > 1.1
     assert spectrum(var).radius < 1.0
 
@@ -53,7 +58,7 @@ def test_variant_at_rest_has_the_same_operating_point() -> None:
     from mgsim.api import simulate
 
     base = build_case(Case("d", "three_dg.yaml"), horizon=0.3)
-    var = build_case(Case("v", "three_dg.yaml", (), "two_sample"), horizon=0.3)
+    var = build_case(Case("v", "three_dg.yaml", (TWO_SAMPLE,)), horizon=0.3)
     a, b = simulate(base), simulate(var)
     scale = base.plant.scale
     assert np.max(np.abs(a.x[0] - b.x[0]) / scale) < 1e-9

@@ -10,7 +10,7 @@ import csv
 import sys
 from pathlib import Path
 
-from mgsim.analysis.cases import Case, run_case
+from mgsim.analysis.cases import TWO_SAMPLE, Case, run_case
 from mgsim.analysis.experiments import PI, PROPOSED
 
 REGENERATE = "python -m mgsim.analysis.baseline tests/baselines/repro_headline.csv"
@@ -24,9 +24,9 @@ CASES = (
         "controller.consensus_sign=plus", "controller.a_ij_scale=absolute", label="as printed 0.7"
     ),
     PROPOSED.with_overrides("controller.di_ref_dt=backward_difference", label="backward 0.7"),
-    Case("variant 0.7", "three_dg.yaml", (), "two_sample"),
+    Case("variant 0.7", "three_dg.yaml", (TWO_SAMPLE,)),
     Case("six_dg defaults", "six_dg.yaml"),
-    Case("six_dg variant", "six_dg.yaml", (), "two_sample"),
+    Case("six_dg variant", "six_dg.yaml", (TWO_SAMPLE,)),
 )
 """The pinned cases (a_ij = 0.7 where not stated: the scenarios' value)."""
 

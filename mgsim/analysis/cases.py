@@ -1,5 +1,5 @@
 """One reproduction case: a shipped scenario, field overrides and an optional analysis-local
-controller variant, run to plain numbers (:class:`Record`)."""
+ablation of the controller, run to plain numbers (:class:`Record`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.analysis.eigen import spectrum
-from mgsim.analysis.variant import with_split_derivative, with_two_sample_derivative
+from mgsim.analysis.variant import with_split_derivative
 from mgsim.api import build_model, load_scenario, simulate
 from mgsim.engine.run import SimulationError
 from mgsim.engine.steady import SteadyStateError
@@ -25,17 +25,20 @@ Array = NDArray[np.float64]
 SCENARIOS = Path(__file__).resolve().parent.parent.parent / "scenarios"
 """The shipped scenarios folder."""
 
+TWO_SAMPLE = "controller.di_ref_dt=two_sample_difference"
+"""The override of the report's variant (section 7): a scenario option, not an ablation."""
+
 VARIANTS = {
-    "two_sample": with_two_sample_derivative,
     "split": with_split_derivative,
 }
-"""Analysis-local controller variants (see :mod:`mgsim.analysis.variant`); each needs the
-scenario's ``di_ref_dt: backward_difference``, which the case adds."""
+"""Analysis-local ablations of the controller (see :mod:`mgsim.analysis.variant`); each needs
+the scenario's ``di_ref_dt: backward_difference``, which the case adds."""
 
 
 @dataclass(frozen=True)
 class Case:
-    """A scenario file, overrides (``PATH=VALUE``) and an optional variant name."""
+    """A scenario file, overrides (``PATH=VALUE``) and an optional ablation name
+    (a key of :data:`VARIANTS`)."""
 
     label: str
     scenario: str

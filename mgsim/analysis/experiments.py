@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mgsim.analysis.cases import SCENARIOS, Case, Record, build_case, run_case
+from mgsim.analysis.cases import SCENARIOS, TWO_SAMPLE, Case, Record, build_case, run_case
 from mgsim.analysis.eigen import Spectrum, spectrum
 from mgsim.api import build_model, load_scenario
 from mgsim.physics.per_unit import per_unit_base
@@ -34,6 +34,9 @@ PAPER_TABLE3 = {
 
 PI = Case("PI (Table II, feed-forward 0.95)", "three_dg_pi.yaml")
 PROPOSED = Case("proposed, mgsim defaults", "three_dg.yaml")
+VARIANT = Case("variant: two-sample difference", "three_dg.yaml", (TWO_SAMPLE,))
+"""The report's variant (section 7): ``controller.di_ref_dt: two_sample_difference``, the
+scenario option that ``scenarios/three_dg_variant.yaml`` sets."""
 
 READINGS: tuple[Case, ...] = (
     PROPOSED,
@@ -56,11 +59,12 @@ READINGS: tuple[Case, ...] = (
         "three_dg.yaml",
         ("simulation.control=continuous", "controller.di_ref_dt=backward_difference"),
     ),
-    Case("variant: two-sample difference", "three_dg.yaml", (), "two_sample"),
+    VARIANT,
     Case("ablation: line currents analytic", "three_dg.yaml", (), "split"),
 )
 """Readings of the proposed controller swept over :data:`A_IJ` (the first is mgsim's default;
-the 'variant' and 'ablation' rows are analysis-local laws, :mod:`mgsim.analysis.variant`)."""
+the 'variant' row is ``di_ref_dt: two_sample_difference``, the 'ablation' row an
+analysis-local law, :mod:`mgsim.analysis.variant`)."""
 
 PI_READINGS: tuple[Case, ...] = (
     PI,
@@ -124,7 +128,7 @@ def line_model_study(horizon: float | None = None) -> list[Record]:
     """Final sharing error with each DC line model (the variant, which settles)."""
     out = []
     for lm in ("susceptance", "reactance_only"):
-        for base in (PROPOSED, Case("variant", "three_dg.yaml", (), "two_sample")):
+        for base in (PROPOSED, Case("variant", "three_dg.yaml", (TWO_SAMPLE,))):
             case = base.with_overrides(
                 f"secondary.power_flow.line_model={lm}", label=f"{base.label}, DC {lm}"
             )
@@ -151,7 +155,7 @@ def base_study(horizon: float | None = None) -> list[dict[str, object]]:
         pu = per_unit_base(_si(s), _si(v), 60.0)
         recs = [
             run_case(Case(c.label, c.scenario, c.overrides + ov, c.variant), horizon)[0]
-            for c in (PI, PROPOSED, Case("variant", "three_dg.yaml", (), "two_sample"))
+            for c in (PI, PROPOSED, Case("variant", "three_dg.yaml", (TWO_SAMPLE,)))
         ]
         rows.append(
             {
@@ -180,7 +184,7 @@ def six_dg(horizon: float | None = None) -> list[tuple[Record, Results | None]]:
             "six_dg.yaml",
             ("controller.di_ref_dt=backward_difference",),
         ),
-        Case("6-DG, variant: two-sample difference", "six_dg.yaml", (), "two_sample"),
+        Case("6-DG, variant: two-sample difference", "six_dg.yaml", (TWO_SAMPLE,)),
     )
     return [run_case(c, horizon) for c in cases]
 

@@ -78,7 +78,8 @@ ROWS: tuple[tuple[str, str, str], ...] = (
         ("`f(e_iad)` contains `− i*_ad` (in our copy)"),
         (
             "`− d i*_ad/dt`; how a sampled controller gets it is not said "
-            "(`di_ref_dt`: analytic, backward difference, omit)"
+            "(`di_ref_dt`: analytic, backward difference, omit; and mgsim's variant, "
+            "two-sample difference, section 7)"
         ),
     ),
     (

@@ -31,16 +31,20 @@ def _cell(r: Record) -> str:
     return f"{num(r.peak_line, 3)} / {num(r.peak_v_dev, 2)}{flag}"
 
 
-def table3_paper_layout(pi: Record, recs: Sequence[Record], title: str) -> str:
-    """Table III in the paper's layout: the PI row, then one row per a_ij, paper beside ours."""
+def table3_pi(pi: Record) -> str:
+    """Table III's PI row, paper beside ours."""
     p_line, p_v = PAPER_TABLE3["pi"]
-    head = "**PI controller**\n\n" + table(
+    return "**PI controller**\n\n" + table(
         ["", "Max. mag. of transient line current", "Max. mag. of transient bus voltage"],
         [
             ["paper", f"{p_line} pu", f"{p_v} pu"],
             ["mgsim", f"{num(pi.peak_line)} pu", f"{num(pi.peak_v_dev)} pu"],
         ],
     )
+
+
+def table3_proposed(recs: Sequence[Record], title: str) -> str:
+    """Table III's proposed-controller rows (one per a_ij), paper beside ours."""
     rows = []
     for a, r in zip(A_IJ, recs, strict=True):
         paper = PAPER_TABLE3.get(a)
@@ -63,7 +67,14 @@ def table3_paper_layout(pi: Record, recs: Sequence[Record], title: str) -> str:
         ],
         rows,
     )
-    return f"{head}\n\n**Proposed controller — {title}**\n\n{body}"
+    return f"**Proposed controller — {title}**\n\n{body}"
+
+
+def table3_paper_layout(pi: Record, proposed: Sequence[tuple[str, Sequence[Record]]]) -> str:
+    """Table III in the paper's layout: the PI table once, then one proposed-controller table
+    per ``(title, records over A_IJ)``."""
+    parts = [table3_pi(pi), *(table3_proposed(recs, title) for title, recs in proposed)]
+    return "\n\n".join(parts)
 
 
 def readings_table(sweeps: dict[str, list[Record]]) -> str:

@@ -14,13 +14,15 @@ from mgsim import __version__
 from mgsim.analysis import experiments as ex
 from mgsim.analysis import figures as fg
 from mgsim.analysis import report as rp
-from mgsim.analysis.cases import Case, Record, run_case
+from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, run_case
 from mgsim.analysis.eigen import Spectrum
 from mgsim.analysis.paper_notes import INCONSISTENCIES
 from mgsim.results import Results
 
 DEFAULT_TITLE = "mgsim defaults (sign −, a_ij × K_v, analytic d i*/dt, sampled)"
-VARIANT = Case("variant: two-sample difference", "three_dg.yaml", (), "two_sample")
+VARIANT_TITLE = "variant of section 7 (`di_ref_dt: two_sample_difference`)"
+VARIANT = ex.VARIANT
+"""The report's variant: ``controller.di_ref_dt: two_sample_difference`` on three_dg."""
 
 
 @dataclass
@@ -59,7 +61,7 @@ def reproduce(figure_dir: Path | None, horizon: float | None = None) -> Outcome:
     nyq_bd = ex.nyquist_radius(
         Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",))
     )
-    nyq_var = ex.nyquist_radius(Case("v", "six_dg.yaml", (), "two_sample"))
+    nyq_var = ex.nyquist_radius(Case("v", "six_dg.yaml", (TWO_SAMPLE,)))
     figs: list[Path] = []
     if figure_dir is not None:
         figs = _figures(figure_dir, horizon, six, eig_default, eig_variant)
@@ -98,10 +100,10 @@ to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (bef
 
 ## 1. Summary: what reproduces and what does not
 
-* **The secondary control reproduces** up to the paper's rounding: P_G* before the step
+* **The secondary control reproduces{_secondary_exceptions(sec)}**: P_G* before the step
   {_tup(sec.p_before)} pu (paper {_tup(sec.paper_p_before)}), after
-  {_tup(sec.p_after, 4)} pu (paper {_tup(sec.paper_p_after)}: 0.5733 and 0.6370 are printed as
-  0.58 and 0.64). **The printed phase angles do not**: no DC power flow can give them (section 3).
+  {_tup(sec.p_after, 4)} pu (paper {_tup(sec.paper_p_after)}).{_secondary_detail(sec)}
+  **The printed phase angles do not**: no DC power flow can give them (section 3).
 * **Table III does not reproduce, in any reading.** PI: paper 0.68 pu / 0.005 pu, mgsim
   {pi.peak_line:.4f} / {pi.peak_v_dev:.4f} pu. Proposed controller with mgsim's defaults
   (consensus sign −, a_ij relative to K_v, analytic d i*/dt, sampled at T_s = 1e-4 s):
@@ -131,9 +133,7 @@ to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (bef
 
 ## 2. Table III, the paper's layout
 
-{rp.table3_paper_layout(pi, default, DEFAULT_TITLE)}
-
-{rp.table3_paper_layout(pi, variant, "variant of section 7 (two-sample d i*/dt)")}
+{rp.table3_paper_layout(pi, [(DEFAULT_TITLE, default), (VARIANT_TITLE, variant)])}
 
 Every reading of the open choices (DESIGN.md section 4), each cell *peak line current /
 peak abs(v - v*)* [pu]; "(unstable)" where the sampled (or continuous) loop has a mode outside
@@ -164,8 +164,9 @@ Why the numbers are what they are:
   0.7) with {_by_a(cont, 0.7).peak_line:.1f} pu line currents: Table I's gains cannot hold a
   20 uF capacitor against a 0.1 pu step (Δi/(C_f K_v) ≈ 1.4 pu). Sampling, not the
   continuous design, is what keeps the default run near 0.15 pu.
-* **Backward difference / variant**: the step of i* is fed to v_a within one sample (L_f Δi*/T_s),
-  the filter current follows the load at once and the buses move together.
+* **Backward difference / variant**: the step of i* is fed to v_a within one sample (L_f Δi*/T_s;
+  the variant: L_f Δi*/(2 T_s) in each of the two samples after the step), the filter current
+  follows the load at once and the buses move together.
 * **Ablation** (line-current terms of d i*/dt analytic, the rest by backward difference):
   abs(v - v*) ≈ {_by_a(abl, 0.7).peak_v_dev:.4f} pu and peak line {_by_a(abl, 0.7).peak_line:.3f}
   pu. Differencing the measured line currents is what keeps the buses together. These numbers
@@ -234,12 +235,18 @@ them, and the PI and the default reading move a lot. Cells: peak line / peak abs
 
 ## 7. Beyond the paper: a variant that does what the paper intends
 
-**Two-sample d i*/dt**: eq (17) with d i*/dt ≈ (i*_k − i*_(k−2)) / (2 T_s). Like the backward
-difference it feeds a step of i* (the load current, the line currents) to the inverter within
-one sample; unlike it, it has a zero at the Nyquist frequency, which removes the high-gain path
-through the stiff lines that makes backward difference diverge on six_dg. It is implemented as
-an analysis-local law (`mgsim/analysis/variant.py`); as a scenario option it would be
-`controller.di_ref_dt: two_sample_difference` (not added). Everything else is Table I.
+**Two-sample d i*/dt** (NOT from the paper): eq (17) with d i*/dt ≈ (i*_k − i*_(k−2)) / (2 T_s),
+the controller storing the last two i*. Like the backward difference it feeds a step of i* (the
+load current, the line currents) to the inverter at once, half in each of the two samples after
+it; unlike it, it has a zero at the Nyquist frequency, which removes the high-gain path through
+the stiff lines that makes backward difference diverge on six_dg. Everything else is Table I.
+
+It is the scenario option `controller.di_ref_dt: two_sample_difference` (docs/controllers.md);
+`scenarios/three_dg_variant.yaml` is three_dg.yaml with it set. mgsim's default stays
+`analytic`, the paper's law as written. `mgsim eig scenarios/three_dg_variant.yaml` reproduces
+the three_dg margins below and `mgsim run scenarios/three_dg_variant.yaml` its numbers; on any
+scenario, `mgsim run SCENARIO --set controller.di_ref_dt=two_sample_difference` (and `mgsim eig`
+with the same `--set`) gives the variant, e.g. the six_dg rows.
 
 Stated bound: after the load step the line currents stay within 0.001 pu of their final flow
 and abs(v - v*) ≤ 0.01 pu. Side by side (a_ij = 0.7):
@@ -265,6 +272,35 @@ Re lambda < 0 (near the Nyquist frequency) on six_dg is {nyq_bd:.4f} with backwa
 def PAPER(a: float) -> float:
     """The paper's Table III line current at weight ``a`` [pu]."""
     return ex.PAPER_TABLE3[a][0]
+
+
+def _off(ours: tuple[float, ...], paper: tuple[float, ...]) -> list[int]:
+    """Indices where ours, rounded to the paper's two decimals, differs from the paper."""
+    return [k for k, (a, b) in enumerate(zip(ours, paper, strict=True)) if round(a, 2) != b]
+
+
+def _secondary_exceptions(sec: ex.SecondaryRecord) -> str:
+    """' except ...' naming the P_G* values the paper prints off its own rule ('' if none)."""
+    names = [f"DG{k + 1}'s before-step" for k in _off(sec.p_before, sec.paper_p_before)]
+    names += [f"DG{k + 1}'s after-step" for k in _off(sec.p_after, sec.paper_p_after)]
+    if not names:
+        return " to the paper's two decimals"
+    return " except " + " and ".join(names) + (" value" if len(names) == 1 else " values")
+
+
+def _secondary_detail(sec: ex.SecondaryRecord) -> str:
+    """One sentence per P_G* value the paper prints off its own rule (K_u P_max)."""
+    out = []
+    for when, ours, paper in (
+        ("before", sec.p_before, sec.paper_p_before),
+        ("after", sec.p_after, sec.paper_p_after),
+    ):
+        for k in _off(ours, paper):
+            out.append(
+                f"\n  The paper prints DG{k + 1}'s {when}-step P_G* as {paper[k]:.2f} where its own"
+                f" rule gives {ours[k]:.4f}\n  ({ours[k]:.2f}), as item 14 of section 8 notes."
+            )
+    return "".join(out)
 
 
 def _tup(values: tuple[float, ...], digits: int = 2) -> str:

@@ -1,7 +1,13 @@
-"""An analysis-local variant of the proposed controller (NOT a scenario option).
+"""Analysis-local ablations of the proposed controller (NOT scenario options, NOT from the paper).
 
-**Hybrid d i*/dt.** Eq (17) needs ``d i_a*/dt``. With ``i_a* = E i_l + i_L - w C J v_o -
-C K_v e + s C Lap(a) e`` (eq 14) the derivative has two kinds of terms:
+These laws are built by editing the matrices of a law that mgsim builds from a scenario, so
+the experiments run without a schema change. They are labelled "ablation" in
+docs/reproduction.md. The report's *variant* (the two-sample difference) is not here: it is
+the scenario option ``controller.di_ref_dt: two_sample_difference``
+(:mod:`mgsim.control.consensus_fbl`, ``scenarios/three_dg_variant.yaml``).
+
+**Hybrid d i*/dt** (:func:`hybrid_law`). Eq (17) needs ``d i_a*/dt``. With ``i_a* = E i_l +
+i_L - w C J v_o - C K_v e + s C Lap(a) e`` (eq 14) the derivative has two kinds of terms:
 
 * the terms in the line currents and bus voltages, whose rates follow from the model (1)-(6)
   exactly (``K_x (A x + B_L i_L)``, as ``di_ref_dt: analytic`` computes them): they carry the
@@ -14,11 +20,11 @@ C K_v e + s C Lap(a) e`` (eq 14) the derivative has two kinds of terms:
 The hybrid takes the first kind analytically and the second by a backward difference,
 ``(i_L,k - i_L,k-1)/T_s``, with ``i_L,k-1`` as a controller state (blocks ``iload_d_prev``,
 ``iload_q_prev``). The load admittance is small (~0.5 pu), so this difference adds no
-high-gain path, while a load step is fed through to the inverter voltage within one sample,
-which is what the paper's "-d i*/dt" in f(e_iad) needs for its 0.008 pu voltage deviation.
+high-gain path, while a load step is fed through to the inverter voltage within one sample.
 
-It would be a fourth value of ``controller.di_ref_dt`` (``hybrid``); this module builds the
-law by editing the analytic law's matrices, so the experiment runs without a schema change.
+**Split d i*/dt** (:func:`split_law`, the report's "ablation: line currents analytic"): the
+line-current feed-forward differentiated along the model, everything else of ``i*`` by
+backward difference.
 """
 
 from __future__ import annotations
@@ -73,7 +79,7 @@ def with_hybrid_derivative(model: Model) -> Model:
 
 
 def split_law(model: Model) -> ControlLaw:
-    """Variant B: line-current feed-forward differentiated along the model, everything else
+    """Ablation: line-current feed-forward differentiated along the model, everything else
     of ``i*`` by backward difference (from a model built with ``backward_difference``)."""
     from mgsim.control.base import selectors
 
@@ -95,30 +101,3 @@ def split_law(model: Model) -> ControlLaw:
 def with_split_derivative(model: Model) -> Model:
     """A copy of ``model`` using :func:`split_law`."""
     return dataclasses.replace(model, law=split_law(model))
-
-
-def two_sample_law(model: Model) -> ControlLaw:
-    """Variant C: ``d i*/dt ~ (i*_k - i*_(k-2)) / (2 T_s)`` (from a ``backward_difference``
-    model): the two-sample difference has a zero at the Nyquist frequency."""
-    spec = model.scenario.controller
-    assert isinstance(spec, ConsensusFBL) and spec.di_ref_dt == "backward_difference"
-    pl, law, n = model.plant, model.law, model.plant.n
-    Lf = np.diag(np.tile(pl.L_f, 2))
-    T_s = model.T_s
-    K_star = law.F
-    D = law.D - Lf @ K_star / T_s + Lf @ K_star / (2 * T_s)
-    Z = np.zeros((2 * n, 2 * n))
-    D_z = np.hstack([Z, -Lf / (2 * T_s)])
-    F = np.vstack([K_star, np.zeros_like(K_star)])
-    F_z = np.block([[Z, Z], [np.eye(2 * n), Z]])
-    blocks = ("iref_d_prev", "iref_q_prev", "iref_d_prev2", "iref_q_prev2")
-    return ControlLaw("consensus_fbl", D, D_z, F, F_z, blocks, ("i",) * 4)
-
-
-def with_two_sample_derivative(model: Model) -> Model:
-    """A copy of ``model`` using :func:`two_sample_law`."""
-    law = two_sample_law(model)
-    layout = StateLayout(list(model.plant.layout.blocks))
-    for name in law.blocks:
-        layout.add(name, "DG", model.plant.topology.dg_ids)
-    return dataclasses.replace(model, law=law, layout=layout)

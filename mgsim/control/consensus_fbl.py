@@ -18,6 +18,11 @@ Current loop, eq (17)::
   between reference updates ``v_o*`` is constant (the paper's assumption).
 * 'backward_difference': ``(i*_k - i*_{k-1}) / T_s``; the controller stores ``i*_{k-1}``
   (blocks ``iref_d_prev``, ``iref_q_prev``).
+* 'two_sample_difference': ``(i*_k - i*_{k-2}) / (2 T_s)``; the controller stores
+  ``i*_{k-1}`` and ``i*_{k-2}`` (blocks ``iref_d_prev``, ``iref_q_prev``, ``iref_d_prev2``,
+  ``iref_q_prev2``). NOT from the paper: the difference has a zero at the Nyquist frequency
+  (z = -1), which removes the high-gain path through the stiff lines that destabilizes
+  'backward_difference' on six_dg (docs/controllers.md, docs/reproduction.md section 7).
 * 'omit': the term is dropped, so ``i_a`` follows ``i_a*`` through a first-order lag 1/K_i.
 
 The matrices act on the measurement vector of :mod:`mgsim.control.base`.
@@ -84,6 +89,8 @@ def build_consensus_fbl(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float
         return ControlLaw(
             "consensus_fbl", D, np.zeros((2 * n, 0)), np.zeros((0, mi.size)), np.zeros((0, 0)), ()
         )
+    if spec.di_ref_dt == "two_sample_difference":
+        return _two_sample_law(D, K_star, s.L, T_s)
     # backward difference: z = i*_{k-1}
     D += s.L @ K_star / T_s
     D_z = -s.L / T_s
@@ -96,3 +103,23 @@ def build_consensus_fbl(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float
         ("iref_d_prev", "iref_q_prev"),
         ("i", "i"),
     )
+
+
+TWO_SAMPLE_BLOCKS = ("iref_d_prev", "iref_q_prev", "iref_d_prev2", "iref_q_prev2")
+"""Controller-state blocks of 'two_sample_difference': ``i*_{k-1}``, then ``i*_{k-2}``."""
+
+
+def _two_sample_law(D: Array, K_star: Array, L: Array, T_s: float) -> ControlLaw:
+    """``v_a = D y + L (i*_k - i*_{k-2}) / (2 T_s)`` with ``z = [i*_{k-1}; i*_{k-2}]``.
+
+    ``D`` is eq (17) without the ``d i*/dt`` term and ``i*_k = K_star y_k`` (eq 14); ``L`` is
+    ``diag(L_f)`` on dq vectors. The state update shifts ``i*_k`` into ``i*_{k-1}`` and
+    ``i*_{k-1}`` into ``i*_{k-2}``.
+    """
+    m = K_star.shape[0]
+    Z = np.zeros((m, m))
+    D_out = D + L @ K_star / (2 * T_s)
+    D_z = np.hstack([Z, -L / (2 * T_s)])
+    F = np.vstack([K_star, np.zeros_like(K_star)])
+    F_z = np.block([[Z, Z], [np.eye(m), Z]])
+    return ControlLaw("consensus_fbl", D_out, D_z, F, F_z, TWO_SAMPLE_BLOCKS, ("i",) * 4)

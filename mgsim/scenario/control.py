@@ -52,16 +52,20 @@ class ConsensusFBL(StrictModel):
         ),
     ] = "minus"
     di_ref_dt: Annotated[
-        Literal["analytic", "backward_difference", "omit"],
+        Literal["analytic", "backward_difference", "two_sample_difference", "omit"],
         Field(
             description="How the sampled controller obtains d i_a*/dt in eq (17): 'analytic' "
-            "(default) differentiates eq (14) along the model (1)-(6); it is stable in every "
-            "shipped scenario but blind to steps of the reference and of measured load "
-            "currents, which the slow current loop (K_i = 25/s) then tracks slowly. "
-            "'backward_difference' uses (i*_k - i*_(k-1))/T_s: it tracks such steps within "
-            "one sample, but at T_s = 1e-4 s it destabilizes networks with short lines "
-            "(six_dg: a Nyquist-frequency mode, |lambda| = 1.12). 'omit' drops the term "
-            "(docs/controllers.md)."
+            "(default, the paper's law as written) differentiates eq (14) along the model "
+            "(1)-(6); it is stable in every shipped scenario but blind to steps of the "
+            "reference and of measured load currents, which the slow current loop "
+            "(K_i = 25/s) then tracks slowly. 'backward_difference' uses "
+            "(i*_k - i*_(k-1))/T_s: it tracks such steps within one sample, but at "
+            "T_s = 1e-4 s it destabilizes networks with short lines (six_dg: a "
+            "Nyquist-frequency mode, |lambda| = 1.12). 'two_sample_difference' (NOT from the "
+            "paper) uses (i*_k - i*_(k-2))/(2 T_s) and stores the last two i*: it also tracks "
+            "steps (half in each of the two samples after one), and its zero at the Nyquist "
+            "frequency removes the high-gain path that destabilizes backward_difference on "
+            "stiff networks. 'omit' drops the term (docs/controllers.md)."
         ),
     ] = "analytic"
     a_ij_scale: Annotated[

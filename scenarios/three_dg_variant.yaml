@@ -1,0 +1,104 @@
+# yaml-language-server: $schema=../docs/scenario.schema.json
+#
+# The 3-DG microgrid of Duan et al., section IV-A, with the proposed controller (Fig 5) and
+# d i_a*/dt by a two-sample difference: three_dg.yaml with one field changed,
+# controller.di_ref_dt: two_sample_difference. See docs/reproduction.md section 7 and
+# docs/controllers.md.
+#
+# Where every value comes from:
+#   filters r_f, L_f, C_f ........ Table I (r_f1..3, L_f1..3, C_f1..3)
+#   lines r_l, L_l ............... Table I (r_l12, r_l23, r_l31; mesh 1-2, 2-3, 3-1 as Fig 1)
+#   K_v = 250, K_i = 25 .......... Table I (K_vd = K_vq, K_id = K_iq)
+#   omega_n = 377 rad/s .......... Table I (f_nominal = 60 Hz)
+#   T_s = 1e-4 s ................. Table I
+#   P_max 0.9 / 0.8 / 1.0 pu ..... section IV-A text
+#   loads 0.51 / 0.51 / 0.60 pu .. section IV-A text; load 1 steps to 0.61 pu at 0.5 s
+#   V_set 1.0 pu ................. section IV-A text ("RMS voltage settings of 1.0, 1.0, 1.0 pu")
+#   horizon 2.5 s ................ section IV-A text ("2.5-second simulation")
+#   secondary once at the step ... section IV-A text ("only activated once at the instant of
+#                                  time of load change")
+#   a_ij = 0.7 ................... section IV-A text (the weight said to bring the surge under
+#                                  0.5 pu); Table III sweeps 0.3 to 1.0
+#
+# NOT from the paper (flagged):
+#   * di_ref_dt: two_sample_difference, THE VARIANT: the paper's eq (17) needs d i_a*/dt and
+#     does not say how a sampled controller gets it. This file uses
+#     (i*_k - i*_(k-2)) / (2 T_s), which is not in the paper; three_dg.yaml keeps mgsim's
+#     default (analytic, the paper's law as written). docs/reproduction.md section 7 gives
+#     its margins and Table III numbers (`mgsim eig` / `mgsim run` on this file reproduce
+#     them).
+#   * the per-unit base (10 kVA, 380 V line-to-line): the paper never states its base;
+#     chosen so that the Table I filter carries about 1 pu of current with a small drop.
+#   * load model constant_impedance, Q = 0: the paper says "constant load" and "active power
+#     loads" only.
+#   * the communication graph: the paper does not draw it; the default (the line graph, here
+#     the full triangle) is used.
+#   * the other two open points of eq (14) (consensus sign, a_ij scale): mgsim's defaults,
+#     see docs/scenario.md.
+#   * secondary-control settings (consensus weights rule, tolerance, DC line model, slack
+#     rule "auto" = largest P_max, which is DG3 here as the paper says).
+#   * output stride and figure list.
+schema_version: 1
+name: three_dg_variant
+description: >
+  Duan et al. 3-DG meshed microgrid (Table I), proposed consensus + feedback-linearization
+  primary control with d i*/dt by a two-sample difference (NOT from the paper), load 1 steps
+  0.51 -> 0.61 pu at 0.5 s.
+
+base:
+  s_base: 10 kVA          # NOT from the paper
+  v_ll_rms: 380 V         # NOT from the paper
+  f_nominal: 60 Hz        # Table I: omega_n = 377 rad/s
+
+simulation:
+  horizon: 2.5 s
+  T_s: 100 us
+  output_stride: 10       # NOT from the paper: store every 1 ms
+  model: averaged
+
+dgs:
+  - id: DG1
+    bus: B1
+    filter: {r: 0.50 ohm, L: 4.21 mH, C: 20 uF}
+    P_max: 0.9
+    V_set: 1.0
+  - id: DG2
+    bus: B2
+    filter: {r: 0.51 ohm, L: 4.20 mH, C: 20 uF}
+    P_max: 0.8
+    V_set: 1.0
+  - id: DG3
+    bus: B3
+    filter: {r: 0.52 ohm, L: 4.215 mH, C: 20 uF}
+    P_max: 1.0
+    V_set: 1.0
+
+buses:
+  - id: B1
+    load: {model: constant_impedance, P: 0.51}
+  - id: B2
+    load: {model: constant_impedance, P: 0.51}
+  - id: B3
+    load: {model: constant_impedance, P: 0.60}
+
+lines:
+  - {id: L12, from: B1, to: B2, r: 0.151 ohm, L: 0.42 mH}
+  - {id: L23, from: B2, to: B3, r: 0.152 ohm, L: 0.41 mH}
+  - {id: L31, from: B3, to: B1, r: 0.154 ohm, L: 0.414 mH}
+
+controller:
+  kind: consensus_fbl
+  K_v: 250
+  K_i: 25
+  a_ij: 0.7
+  di_ref_dt: two_sample_difference   # NOT from the paper: the variant (see above)
+
+secondary:
+  update: {policy: on_events}
+  slack: auto
+
+events:
+  - {kind: load_step, time: 0.5 s, bus: B1, P: 0.61}
+
+outputs:
+  figures: [overview]
