@@ -84,7 +84,7 @@ def git_commit() -> str:
     return proc.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-class _Writer:
+class ScaleWriter:
     """Writes datasets with dimension scales, one set of scales per group."""
 
     def __init__(self, f: Any, compression: dict[str, Any]) -> None:
@@ -127,7 +127,7 @@ def _compression(res: Results) -> dict[str, Any]:
     return {}
 
 
-def _write_series(w: _Writer, res: Results) -> None:
+def _write_series(w: ScaleWriter, res: Results) -> None:
     topo = res.model.plant.topology
     time = res.time
     groups = {"bus": topo.bus_ids, "line": topo.line_ids, "dg": topo.dg_ids, "load": topo.bus_ids}
@@ -155,7 +155,7 @@ def _write_series(w: _Writer, res: Results) -> None:
         w.data("load", name, values, ("time", "bus"), "pu")
 
 
-def _write_secondary(w: _Writer, res: Results) -> None:
+def _write_secondary(w: ScaleWriter, res: Results) -> None:
     ups = res.model.updates
     w.scale("secondary", "update", np.arange(len(ups)))
     w.scale("secondary", "dg", list(res.model.plant.topology.dg_ids))
@@ -185,7 +185,7 @@ METRIC_DATASETS: tuple[tuple[str, str, str], ...] = (
 """Per-window metric datasets: name, component dimension, units."""
 
 
-def _write_metrics(w: _Writer, res: Results, report: MetricsReport) -> None:
+def _write_metrics(w: ScaleWriter, res: Results, report: MetricsReport) -> None:
     topo = res.model.plant.topology
     w.scale("metrics", "window", [win.label for win in report.windows])
     for dim, ids in (("line", topo.line_ids), ("bus", topo.bus_ids), ("dg", topo.dg_ids)):
@@ -226,7 +226,7 @@ def write_results(
         f.attrs["controller"] = sc.controller.kind
         f.attrs["secondary_update"] = sc.secondary.update.policy
         f.attrs["event_times_s"] = np.array(event_start_times(sc), dtype=np.float64)
-        w = _Writer(f, _compression(res))
+        w = ScaleWriter(f, _compression(res))
         w.scale("", "time", res.time, "s")
         f.create_dataset("scenario", data=text, dtype=h5py.string_dtype("utf-8"))
         f["scenario"].attrs["units"] = "1"

@@ -5,29 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import test_engine_support as sup
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-from test_engine_support import (
-    PI,
-    fake_secondary,
-    fbl_inverter_voltage,
-    fbl_reference_current,
-    load_current,
-    pi_step,
-    plant_rhs,
-    scenario,
-)
 
-from mgsim.engine.run import SimulationError, simulate
-from mgsim.model.model import build_model
+from mgsim.engine.run import SimulationError
 from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
-ANALYTIC = (
-    "{kind: consensus_fbl, a_ij: 0.7, di_ref_dt: analytic, consensus_sign: minus,"
-    " a_ij_scale: relative_to_K_v}"
-)
-STEP = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
 
 
 def _continuous(sc: Scenario) -> Scenario:
@@ -63,28 +48,15 @@ def _integrate(f: object, y0: Array, scale: Array, t_eval: Array) -> Array:
 
 
 def test_continuous_fbl_matches_radau() -> None:
-    sc = _continuous(scenario(controller=ANALYTIC, events=STEP, horizon=0.008))
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
-    pl, n = model.plant, model.plant.n
-    f = plant_rhs(sc)
-    a = pl.topology.a_ij * 250.0
-    q = np.zeros(3)
-
-    def closed(t: float, x: Array) -> Array:
-        p = _loads(t)
-        ref = model.references(np.array([int(np.floor(t / model.T_s))]))[0]
-        iL = load_current(sc, x, p, q)
-        i_star = fbl_reference_current(sc, x, iL, ref, a)
-        fx = f(x, np.zeros(2 * n), iL)  # v_a does not enter the rows i* depends on
-        h = 1e-6
-        xp, xm = x + h * fx, x - h * fx
-        dis = (
-            fbl_reference_current(sc, xp, load_current(sc, xp, p, q), ref, a)
-            - fbl_reference_current(sc, xm, load_current(sc, xm, p, q), ref, a)
-        ) / (2 * h)
-        return f(x, fbl_inverter_voltage(sc, x, i_star, dis), iL)
-
+    sc = _continuous(sup.scenario(controller=sup.ANALYTIC, events=sup.STEP, horizon=0.008))
+    model, res = sup.simulated(sc)
+    pl = model.plant
+    closed = sup.fbl_continuous_rhs(
+        sc,
+        pl.topology.a_ij * 250.0,
+        lambda t: (_loads(t), np.zeros(3)),
+        lambda t: model.references(np.array([int(np.floor(t / model.T_s))]))[0],
+    )
     ref_x = _integrate(closed, res.x[0], pl.scale, res.time[1:])
     err = float(np.max(np.abs(res.x[1:] - ref_x) / pl.scale))
     assert err < 1e-7, err
@@ -93,18 +65,17 @@ def test_continuous_fbl_matches_radau() -> None:
 
 
 def test_continuous_pi_matches_radau() -> None:
-    sc = _continuous(scenario(controller=PI, events=STEP, horizon=0.008))
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
+    sc = _continuous(sup.scenario(controller=sup.PI, events=sup.STEP, horizon=0.008))
+    model, res = sup.simulated(sc)
     n, nx = model.plant.n, model.plant.nx
-    f = plant_rhs(sc)
+    f = sup.plant_rhs(sc)
     q = np.zeros(3)
 
     def closed(t: float, y: Array) -> Array:
         x, zv, zi = y[:nx], y[nx : nx + 2 * n], y[nx + 2 * n :]
         ref = model.references(np.array([int(np.floor(t / model.T_s))]))[0]
-        iL = load_current(sc, x, _loads(t), q)
-        va, zv1, zi1 = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
+        iL = sup.load_current(sc, x, _loads(t), q)
+        va, zv1, zi1 = sup.pi_step(sc, x, iL, ref, zv, zi, model.T_s)
         # forward-Euler integrators read as ODEs: dz/dt = (z_next - z) / T_s
         return np.concatenate([f(x, va, iL), (zv1 - zv) / model.T_s, (zi1 - zi) / model.T_s])
 
@@ -115,8 +86,8 @@ def test_continuous_pi_matches_radau() -> None:
 
 
 def test_continuous_run_at_rest_stays_put() -> None:
-    sc = _continuous(scenario(controller=ANALYTIC, horizon=0.01))
-    res = simulate(build_model(sc, secondary=fake_secondary()))
+    sc = _continuous(sup.scenario(controller=sup.ANALYTIC, horizon=0.01))
+    _, res = sup.simulated(sc)
     drift = np.max(np.abs(res.x - res.x[0]) / res.model.plant.scale)
     # the sampled-map fixed point (initial state) and the continuous one agree to round-off
     # amplified by the conditioning of I - Phi (slow modes)
@@ -124,6 +95,6 @@ def test_continuous_run_at_rest_stays_put() -> None:
 
 
 def test_continuous_with_constant_power_loads_is_refused() -> None:
-    sc = _continuous(scenario(controller=ANALYTIC, models=("constant_power",) * 3))
+    sc = _continuous(sup.scenario(controller=sup.ANALYTIC, models=("constant_power",) * 3))
     with pytest.raises(SimulationError, match="constant-power"):
-        simulate(build_model(sc, secondary=fake_secondary()))
+        sup.simulated(sc)

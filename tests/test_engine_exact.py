@@ -6,17 +6,23 @@ Errors are compared in per unit of the scenario base.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from test_engine_support import (
+    ANALYTIC,
     PI,
+    STEP,
+    closed_loop_measurements,
     fake_secondary,
+    fbl_continuous_rhs,
     fbl_inverter_voltage,
     fbl_reference_current,
     load_current,
     pi_step,
     plant_rhs,
     scenario,
+    simulated,
 )
 
 from mgsim.control.base import MeasurementIndex
@@ -69,50 +75,22 @@ def test_open_loop_plant_with_held_inputs() -> None:
 def test_closed_loop_with_continuous_time_controller() -> None:
     """Eqs (14)/(17) applied continuously (analytic d i*/dt): the engine's exact propagator
     on the composed matrix against Radau on the per-component implementation."""
-    ctl = (
-        "{kind: consensus_fbl, a_ij: 0.7, di_ref_dt: analytic, consensus_sign: minus,"
-        " a_ij_scale: relative_to_K_v}"
-    )
-    sc = scenario(controller=ctl)
+    sc = scenario(controller=ANALYTIC)
     model = build_model(sc, secondary=fake_secondary())
     pl, law = model.plant, model.law
-    n, nx = pl.n, pl.nx
-    mi = MeasurementIndex(nx, n)
+    nx = pl.nx
+    mi = MeasurementIndex(nx, pl.n)
     p, q = np.array([0.51, 0.51, 0.60]), np.zeros(3)
     ref = model.references(np.array([0]))[0]
-    Y, _ = model.loads.linear_terms(p, q, np.zeros(3))
-    S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
-    A_cl = pl.net.A + pl.net.B_L @ Y @ S_v
-    My = np.zeros((mi.size, nx))
-    My[mi.x] = np.eye(nx)
-    My[mi.i_load] = Y @ S_v
-    My[mi.di_load] = Y @ S_v @ A_cl
+    A_cl, My = closed_loop_measurements(model, p, q)
     Dr = law.D[:, mi.ref] @ ref
     Ac = A_cl + pl.net.B_u @ law.D @ My
     bc = pl.net.B_u @ Dr
-    import scipy.linalg
-
     M = np.zeros((nx + 1, nx + 1))
     M[:nx, :nx], M[:nx, nx] = Ac, bc
     phi = scipy.linalg.expm(M * model.T_s)
-
-    f = plant_rhs(sc)
     a = pl.topology.a_ij * sc.controller.K_v  # type: ignore[union-attr]
-
-    def closed(t: float, x: Array) -> Array:
-        iL = load_current(sc, x, p, q)
-        i_star = fbl_reference_current(sc, x, iL, ref, a)
-        # d i*/dt along the model: i* is affine in x, so a central difference is exact
-        fx = f(x, np.zeros(2 * n), iL)  # v_a does not enter the rows i* depends on
-        h = 1e-6
-        xp, xm = x + h * fx, x - h * fx
-        dis = (
-            fbl_reference_current(sc, xp, load_current(sc, xp, p, q), ref, a)
-            - fbl_reference_current(sc, xm, load_current(sc, xm, p, q), ref, a)
-        ) / (2 * h)
-        return f(x, fbl_inverter_voltage(sc, x, i_star, dis), iL)
-
+    closed = fbl_continuous_rhs(sc, a, lambda t: (p, q), lambda t: ref)
     # start from the closed loop's equilibrium, perturbed by 0.02 pu
     xe = np.linalg.solve(Ac, -bc)
     rng = np.random.default_rng(4)
@@ -135,13 +113,9 @@ def test_closed_loop_with_continuous_time_controller() -> None:
 
 
 def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
-    events = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
-    sc = scenario(events=events, horizon=0.008)
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
-    pl = model.plant
-    n = pl.n
-    f = plant_rhs(sc)
+    sc = scenario(events=STEP, horizon=0.008)
+    model, res = simulated(sc)
+    pl, n, f = model.plant, model.plant.n, plant_rhs(sc)
     a = pl.topology.a_ij * sc.controller.K_v  # type: ignore[union-attr]
     x = res.x[0].copy()
     iL0 = load_current(sc, x, np.array([0.51, 0.51, 0.6]), np.zeros(3))
@@ -168,13 +142,9 @@ def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
 
 
 def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
-    events = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
-    sc = scenario(controller=PI, events=events, horizon=0.008)
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
-    pl = model.plant
-    n = pl.n
-    f = plant_rhs(sc)
+    sc = scenario(controller=PI, events=STEP, horizon=0.008)
+    model, res = simulated(sc)
+    pl, n, f = model.plant, model.plant.n, plant_rhs(sc)
     x = res.x[0].copy()
     zv = res.z[0, : 2 * n].copy()
     zi = res.z[0, 2 * n :].copy()

@@ -10,6 +10,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.control.base import MeasurementIndex
+from mgsim.engine.run import simulate
+from mgsim.model.model import Model, build_model
+from mgsim.results import Results
 from mgsim.scenario.loader import load_scenario
 from mgsim.scenario.scenario import Scenario
 
@@ -41,6 +45,13 @@ FBL = (
     "a_ij_scale: relative_to_K_v}"
 )
 PI = "{kind: pi}"
+ANALYTIC = (
+    "{kind: consensus_fbl, a_ij: 0.7, di_ref_dt: analytic, consensus_sign: minus,"
+    " a_ij_scale: relative_to_K_v}"
+)
+"""The FBL law with the analytic d i*/dt (eqs (14)/(17) as written)."""
+STEP = "[{kind: load_step, time: 3 ms, bus: B1, P: 0.61}]"
+"""A load step at bus B1 at 3 ms (sample 30), 0.51 -> 0.61 pu."""
 
 
 def scenario(
@@ -64,6 +75,12 @@ def scenario(
         q3=q[1],
     )
     return load_scenario("test.yaml", text)
+
+
+def simulated(sc: Scenario) -> tuple[Model, Results]:
+    """The model of ``sc`` with :func:`fake_secondary`, and its run."""
+    model = build_model(sc, secondary=fake_secondary())
+    return model, simulate(model)
 
 
 def fake_secondary(angles: Sequence[float] = (0.01, -0.02, 0.0)) -> Callable[[Scenario], Any]:
@@ -176,6 +193,52 @@ def fbl_reference_current(sc: Scenario, x: Array, iL: Array, ref: Array, a: Arra
         i_star[k] = C * (-f_d - ctl.K_v * ed[k] - cons_d)
         i_star[n + k] = C * (-f_q - ctl.K_v * eq[k] - cons_q)
     return i_star
+
+
+def fbl_continuous_rhs(
+    sc: Scenario,
+    a: Array,
+    loads: Callable[[float], tuple[Array, Array]],
+    ref: Callable[[float], Array],
+) -> Callable[[float, Array], Array]:
+    """``dx/dt`` of eqs (1)-(6) closed by eqs (14)/(17) applied continuously, with the loads
+    ``loads(t) = (p, q)`` [pu] and references ``ref(t)`` [V]; ``d i*/dt`` along the model by a
+    central difference (exact: ``i*`` is affine in ``x``)."""
+    f = plant_rhs(sc)
+    n = len(sc.dgs)
+
+    def closed(t: float, x: Array) -> Array:
+        p, q = loads(t)
+        r = ref(t)
+        iL = load_current(sc, x, p, q)
+        i_star = fbl_reference_current(sc, x, iL, r, a)
+        fx = f(x, np.zeros(2 * n), iL)  # v_a does not enter the rows i* depends on
+        h = 1e-6
+        xp, xm = x + h * fx, x - h * fx
+        dis = (
+            fbl_reference_current(sc, xp, load_current(sc, xp, p, q), r, a)
+            - fbl_reference_current(sc, xm, load_current(sc, xm, p, q), r, a)
+        ) / (2 * h)
+        return f(x, fbl_inverter_voltage(sc, x, i_star, dis), iL)
+
+    return closed
+
+
+def closed_loop_measurements(model: Model, p: Array, q: Array) -> tuple[Array, Array]:
+    """``(A_cl, M_y)`` for constant-impedance loads ``p, q`` [pu]: the plant with the loads
+    closed in, ``dx/dt = A_cl x + B_u u``, and the measurements ``y = M_y x`` (without the
+    references), composed from the model's matrices independently of the engine's code."""
+    pl, n, nx = model.plant, model.plant.n, model.plant.nx
+    mi = MeasurementIndex(nx, n)
+    Y, _ = model.loads.linear_terms(p, q, np.zeros(n))
+    S_v = np.zeros((2 * n, nx))
+    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    A_cl = pl.net.A + pl.net.B_L @ Y @ S_v
+    My = np.zeros((mi.size, nx))
+    My[mi.x] = np.eye(nx)
+    My[mi.i_load] = Y @ S_v
+    My[mi.di_load] = Y @ S_v @ A_cl
+    return A_cl, My
 
 
 def fbl_inverter_voltage(sc: Scenario, x: Array, i_star: Array, di_star: Array) -> Array:

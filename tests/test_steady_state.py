@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from test_engine_support import PI, fake_secondary, scenario
+from test_engine_support import PI, fake_secondary, scenario, simulated
 
 from mgsim.engine.run import simulate
 from mgsim.model.model import build_model
@@ -66,11 +66,8 @@ def test_power_balance_at_every_sample() -> None:
 def test_energy_balance_during_a_transient() -> None:
     """With a load step: P_G = P_L + losses + d/dt (energy in C_f and line inductors)."""
     events = "[{kind: load_step, time: 2 ms, bus: B1, P: 0.9}]"
-    sc = scenario(events=events, horizon=0.02)
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
-    pl = model.plant
-    n = pl.n
+    model, res = simulated(scenario(events=events, horizon=0.02))
+    pl, n = model.plant, model.plant.n
     xdot = res.x @ pl.net.A.T + res.u @ pl.net.B_u.T + res.i_load @ pl.net.B_L.T
     v, vd = res.x[:, 2 * n : 4 * n], xdot[:, 2 * n : 4 * n]
     il, ild = res.x[:, 4 * n :], xdot[:, 4 * n :]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -56,6 +57,46 @@ def test_aij_sweep_writes_file_summary_and_figures(root: Path, tmp_path: Path) -
         )
         want = results_metrics(simulate(build_model(sc))).headline()["peak_line_current_pu"]
         assert got == pytest.approx(want, rel=1e-9)
+
+
+def test_every_group_of_the_sweep_file_opens_with_xarray(root: Path, tmp_path: Path) -> None:
+    xr = pytest.importorskip("xarray")
+    scenario = root / "scenarios" / "three_dg.yaml"
+    args = [str(scenario), "--aij", "0:1:0.5", "--param", "controller.K_i=20,25", *SHORT]
+    code, _, err = _sweep([*args, "--no-plots", "-o", str(tmp_path)])
+    assert code == 0, err
+    path = tmp_path / "sweep.h5"
+
+    def group(name: str) -> Any:
+        return xr.open_dataset(path, group=name, engine="h5netcdf")
+
+    par = group("parameters")
+    assert par["values"].dims == ("point", "param")
+    assert par["param"].values.tolist() == ["a_ij", "controller.K_i"]
+    assert par["point"].values.tolist() == list(range(6))
+    assert group("points")["status"].dims == ("point",)
+    met = group("metrics")
+    rows = list(csv.DictReader((tmp_path / "summary.csv").read_text().splitlines()))
+    for key in METRICS:
+        assert met[key].dims == ("point",)
+        assert met[key].attrs["units"] == METRICS[key]
+    peak = met["peak_line_current_pu"].values
+    assert [float(r["peak_line_current_pu"]) for r in rows] == peak.tolist()
+    a = par["values"].sel(param="a_ij")
+    assert [float(r["a_ij"]) for r in rows] == a.values.tolist()
+    n_t = group("/").sizes["time"]
+    bus = group("series/bus")
+    assert bus["v_dq"].dims == ("point", "time", "bus", "axis")
+    assert bus["v_mag"].dims == ("point", "time", "bus")
+    assert bus["axis"].values.tolist() == ["d", "q"]
+    assert bus["bus"].values.tolist() == ["B1", "B2", "B3"]
+    line = group("series/line")
+    assert line["i_mag"].sizes == {"point": 6, "time": n_t, "line": 3}
+    assert line["line"].values.tolist() == ["L12", "L23", "L31"]
+    assert group("series/dg")["p"].dims == ("point", "time", "dg")
+    assert group("names")["dg"].values.tolist() == ["DG1", "DG2", "DG3"]
+    with h5py.File(path) as f:
+        np.testing.assert_array_equal(bus["v_dq"].values, f["series/bus/v_dq"][()])
 
 
 def test_params_make_a_cartesian_product(root: Path, tmp_path: Path) -> None:
@@ -166,6 +207,13 @@ def test_resume_refuses_another_sweep(root: Path, tmp_path: Path) -> None:
     )
     assert code == 2
     assert "holds a different sweep" in err
+    with h5py.File(tmp_path / "sweep.h5", "r+") as f:
+        del f["parameters/param"]  # a file of the layout before dimension scales
+    code, _, err = _sweep(
+        [scenario, "--aij", "0,1", *SHORT, "--resume", "--no-plots", "-o", str(tmp_path)]
+    )
+    assert code == 2
+    assert "older mgsim" in err
 
 
 def test_dask_missing_is_a_clear_message(

@@ -27,75 +27,50 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.control.base import MeasurementIndex
-from mgsim.engine.closed_loop import control_output, measure, ref_angle
-from mgsim.engine.linear import scaled_map, segments
-from mgsim.engine.propagate import advance_varying, chebyshev_family
-from mgsim.engine.run import BOUND_PU, SimulationError, simulate, stored_samples
+from mgsim.engine.closed_loop import PlantTerms, plant_terms, ref_angle, sampled_map, to_scaled
+from mgsim.engine.linear import scaled_map
+from mgsim.engine.run import (
+    BOUND_PU,
+    SimulationError,
+    assemble_results,
+    bound_failure,
+    simulate,
+    stored_samples,
+)
+from mgsim.engine.segments import ramp_segment, segments
 from mgsim.engine.steady import SteadyStateError
 from mgsim.model.model import Model
-from mgsim.physics.discretize import zoh
 from mgsim.results import Results
 
 Array = NDArray[np.float64]
 Outcome = Results | SimulationError | SteadyStateError
-_Terms = tuple[Array, Array, Array, Array, Array]
 
 BLOCK = 32
 """Stored samples advanced per stacked matrix-matrix product."""
 
 
 def _plant_terms(
-    model: Model, p: Array, q: Array, ref: Array, cache: dict[bytes, _Terms]
-) -> _Terms:
-    """``(A_d, B_u, b_d, M_y, m_y)`` of :func:`mgsim.engine.closed_loop.affine_load_map`."""
-    pl, n, nx = model.plant, model.plant.n, model.plant.nx
+    model: Model, p: Array, q: Array, ref: Array, cache: dict[bytes, PlantTerms]
+) -> PlantTerms:
+    """:func:`mgsim.engine.closed_loop.plant_terms` of the loads ``p, q`` and references
+    ``ref``, computed once per distinct plant + load + reference setting."""
+    pl = model.plant
     Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
     key = b"".join(
         a.tobytes() for a in (pl.net.A, pl.net.B_u, pl.net.B_L, Y, i0, ref, np.array(model.T_s))
     )
     hit = cache.get(key)
-    if hit is not None:
-        return hit
-    mi = MeasurementIndex(nx, n)
-    S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
-    Yx = Y @ S_v
-    A_cl = pl.net.A + pl.net.B_L @ Yx
-    e = pl.net.B_L @ i0
-    My = np.zeros((mi.size, nx))
-    my = np.zeros(mi.size)
-    My[mi.x] = np.eye(nx)
-    My[mi.i_load] = Yx
-    My[mi.di_load] = Yx @ A_cl
-    my[mi.i_load] = i0
-    my[mi.di_load] = Yx @ e
-    my[mi.ref] = ref
-    Ad, Bd = zoh(A_cl, np.hstack([pl.net.B_u, e[:, None]]), model.T_s)
-    cache[key] = (Ad, Bd[:, :-1], Bd[:, -1], My, my)
-    return cache[key]
+    if hit is None:
+        hit = cache[key] = plant_terms(model, Y, i0, ref)
+    return hit
 
 
-def shared_scaled_map(model: Model, k: int, cache: dict[bytes, _Terms]) -> Array:
+def shared_scaled_map(model: Model, k: int, cache: dict[bytes, PlantTerms]) -> Array:
     """:func:`mgsim.engine.linear.scaled_map` at sample ``k`` with the references in effect,
     the plant discretization taken from (and stored in) ``cache``."""
     ref = model.references(np.array([k]))[0]
     p, q = model.loads.powers(np.array([k]))
-    Ad, Bu, bd, My, my = _plant_terms(model, p[0], q[0], ref, cache)
-    law, nx = model.law, model.plant.nx
-    N = nx + law.nz
-    out = np.zeros((N + 1, N + 1))
-    DM = law.D @ My
-    out[:nx, :nx] = Ad + Bu @ DM
-    out[:nx, nx:N] = Bu @ law.D_z
-    out[:nx, N] = Bu @ (law.D @ my) + bd
-    out[nx:N, :nx] = law.F @ My
-    out[nx:N, nx:N] = law.F_z
-    out[nx:N, N] = law.F @ my
-    out[N, N] = 1.0
-    sc = np.append(model.scale, 1.0)
-    res: Array = out * (sc[None, :] / sc[:, None])
-    return res
+    return to_scaled(model, sampled_map(model, _plant_terms(model, p[0], q[0], ref, cache)))
 
 
 def fixed_points(phis: Array) -> tuple[Array, NDArray[np.bool_]]:
@@ -161,62 +136,11 @@ def advance_constant_batch(
     return out, X
 
 
-def _ramp(
-    model: Model, X: Array, k0: int, k1: int, stored: NDArray[np.int64]
-) -> tuple[Array, Array]:
-    """One point through a ramp segment, exactly as :func:`mgsim.engine.linear.run_linear`."""
-    ref = model.references(np.array([k0]))[0]
-    family = chebyshev_family(lambda s: scaled_map(model, k0 + s * (k1 - k0), ref))
-    return advance_varying(
-        lambda a, b: family((np.arange(a, b) - k0) / (k1 - k0)), X, k0, k1, stored
-    )
-
-
-def _failure(
-    model: Model, stored: NDArray[np.int64], Xs: Array, bound: float
-) -> SimulationError | None:
-    """The engine's bound check (first bad stored sample, then first bad state)."""
-    nx = model.plant.nx
-    bad = ~np.isfinite(Xs)
-    bad[:, :nx] |= np.abs(np.where(bad[:, :nx], 0.0, Xs[:, :nx])) > bound
-    if not bad.any():
-        return None
-    row = int(np.argmax(bad.any(axis=1)))
-    col = int(np.argmax(bad[row]))
-    t = float(stored[row] * model.T_s)
-    name = model.layout.describe(col)
-    value = Xs[row, col]
-    what = "is not finite" if not np.isfinite(value) else f"= {value:.3g} pu exceeds {bound:g} pu"
-    return SimulationError(f"numerical failure at t = {t:.6g} s: {name} {what}", t, name)
-
-
-def _results(model: Model, stored: NDArray[np.int64], X: Array, seconds: float) -> Results:
-    """The run's outputs from its SI states, as :func:`mgsim.engine.run.simulate` builds them."""
-    nx, n = model.plant.nx, model.plant.n
-    p, q = model.loads.powers(stored)
-    ref = model.references(stored)
-    y = measure(model, X[:, :nx], p, q, ref)
-    return Results(
-        model=model,
-        sample=stored,
-        x=X[:, :nx],
-        z=X[:, nx:],
-        u=control_output(model, y, X[:, nx:]),
-        i_load=y[:, nx : nx + 2 * n],
-        v_ref=ref,
-        p_set=p,
-        q_set=q,
-        ref_index=model.reference_index(stored),
-        scenario_text=None,
-        engine_seconds=seconds,
-    )
-
-
 def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
     t0 = _time.perf_counter()
     m0, B = models[0], len(models)
     stored = stored_samples(m0)
-    cache: dict[bytes, _Terms] = {}
+    cache: dict[bytes, PlantTerms] = {}
     out = np.empty((B, len(stored), m0.size + 1))
     xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]))
     outcome: list[Outcome | None] = [None] * B
@@ -234,7 +158,7 @@ def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
             if ramp:
                 for b, m in enumerate(models):
                     try:
-                        rec, X[b] = _ramp(m, X[b], k0, k1, stored)
+                        rec, X[b] = ramp_segment(m, scaled_map, X[b], k0, k1, stored)
                     except ValueError as exc:  # the Chebyshev fit did not converge
                         t = k0 * m.T_s
                         msg = f"numerical failure at t = {t:.6g} s: {exc}"
@@ -262,12 +186,12 @@ def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
         flagged |= (np.abs(out[:, :, :nx]) > bound).any(axis=(1, 2))
     for b in (int(i) for i in np.flatnonzero(flagged)):
         if outcome[b] is None:
-            outcome[b] = _failure(models[b], stored, out[b, :, :-1], bound)
+            outcome[b] = bound_failure(models[b], stored, out[b, :, :-1], bound)
     # engine time as simulate() counts it: steady state and propagation, not the outputs
     seconds = (_time.perf_counter() - t0) / B
     for b, m in enumerate(models):
         if outcome[b] is None:
-            outcome[b] = _results(m, stored, out[b, :, :-1] * m.scale, seconds)
+            outcome[b] = assemble_results(m, stored, out[b, :, :-1] * m.scale, seconds)
     return [o for o in outcome if o is not None]
 
 

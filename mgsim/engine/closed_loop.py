@@ -78,12 +78,21 @@ def closed_loop_map(model: Model, p: Array, q: Array, ref: Array) -> Array:
     return affine_load_map(model, Y, i0, ref)
 
 
-def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
-    """``Phi~`` of the sampled closed loop with the loads ``i_L = Y v + i_0`` [S, A] (see
-    :func:`closed_loop_map`); also used with the linearization of constant-power loads."""
-    pl, law, n, nx = model.plant, model.law, model.plant.n, model.plant.nx
+LoadTerms = tuple[Array, Array, Array, Array]
+"""``(A_cl, e, M_y, m_y)``: plant with the loads closed in, ``dx/dt = A_cl x + B_u u + e``,
+and the measurements ``y = M_y x + m_y``."""
+
+PlantTerms = tuple[Array, Array, Array, Array, Array]
+"""``(A_d, B_u, b_d, M_y, m_y)``: the plant + loads over one sample with the inverter voltage
+held, ``x_{k+1} = A_d x_k + B_u u_k + b_d``, and the measurements."""
+
+
+def load_terms(model: Model, Y: Array, i0: Array, ref: Array) -> LoadTerms:
+    """The plant with the loads ``i_L = Y v + i_0`` [S, A] closed in, and the measurements
+    ``y = [x; i_L; di_L/dt; r]`` as an affine function of ``x`` (exact rate: ``v`` does not
+    depend on ``u`` directly)."""
+    pl, n, nx = model.plant, model.plant.n, model.plant.nx
     mi = MeasurementIndex(nx, n)
-    nz = law.nz
     S_v = np.zeros((2 * n, nx))
     S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
     Yx = Y @ S_v
@@ -97,10 +106,21 @@ def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
     my[mi.i_load] = i0
     my[mi.di_load] = Yx @ e
     my[mi.ref] = ref
-    B = np.hstack([pl.net.B_u, e[:, None]])
-    Ad, Bd = zoh(A_cl, B, model.T_s)
-    Bu, bd = Bd[:, :-1], Bd[:, -1]
-    N = nx + nz
+    return A_cl, e, My, my
+
+
+def plant_terms(model: Model, Y: Array, i0: Array, ref: Array) -> PlantTerms:
+    """:func:`load_terms` discretized over one sample (one augmented matrix exponential)."""
+    A_cl, e, My, my = load_terms(model, Y, i0, ref)
+    Ad, Bd = zoh(A_cl, np.hstack([model.plant.net.B_u, e[:, None]]), model.T_s)
+    return Ad, Bd[:, :-1], Bd[:, -1], My, my
+
+
+def sampled_map(model: Model, terms: PlantTerms) -> Array:
+    """``Phi~`` of plant terms closed with the model's sampled control law."""
+    Ad, Bu, bd, My, my = terms
+    law, nx = model.law, model.plant.nx
+    N = nx + law.nz
     out = np.zeros((N + 1, N + 1))
     DM = law.D @ My
     out[:nx, :nx] = Ad + Bu @ DM
@@ -111,3 +131,17 @@ def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
     out[nx:N, N] = law.F @ my
     out[N, N] = 1.0
     return out
+
+
+def to_scaled(model: Model, phi: Array) -> Array:
+    """A homogeneous map (or generator) of ``[X; 1]`` [SI] acting on the per-unit scaled
+    state ``[X / scale; 1]`` instead."""
+    sc = np.append(model.scale, 1.0)
+    out: Array = phi * (sc[None, :] / sc[:, None])
+    return out
+
+
+def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
+    """``Phi~`` of the sampled closed loop with the loads ``i_L = Y v + i_0`` [S, A] (see
+    :func:`closed_loop_map`); also used with the linearization of constant-power loads."""
+    return sampled_map(model, plant_terms(model, Y, i0, ref))

@@ -19,55 +19,25 @@ from a Chebyshev interpolant exactly as :mod:`mgsim.engine.linear` does.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from mgsim.control.base import MeasurementIndex
-from mgsim.engine.closed_loop import ref_angle
-from mgsim.engine.linear import segments
-from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
+from mgsim.engine.closed_loop import load_terms, ref_angle, to_scaled
+from mgsim.engine.segments import Check, run_segments
 from mgsim.model.model import Model
 
 Array = NDArray[np.float64]
 
 
 def continuous_generator(model: Model, p: Array, q: Array, ref: Array) -> Array:
-    """Homogeneous generator ``G~ = [[G, g], [0, 0]]`` of the continuous closed loop [SI, 1/s].
-
-    Parameters
-    ----------
-    model
-        A model without constant-power loads.
-    p, q
-        Load settings [pu], shape ``(n,)``.
-    ref
-        References ``[v_d*; v_q*]`` [V], shape ``(2n,)``.
-
-    Returns
-    -------
-    NDArray
-        ``(N+1, N+1)`` with ``N = nx + nz``: ``d[X; 1]/dt = G~ [X; 1]``.
-    """
-    pl, law, n, nx = model.plant, model.law, model.plant.n, model.plant.nx
+    """Homogeneous generator ``G~ = [[G, g], [0, 0]]`` of the continuous closed loop [SI, 1/s],
+    ``d[X; 1]/dt = G~ [X; 1]``, ``(N+1, N+1)``; the arguments of
+    :func:`mgsim.engine.closed_loop.closed_loop_map` (no constant-power loads)."""
+    pl, law, nx = model.plant, model.law, model.plant.nx
     Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
-    mi = MeasurementIndex(nx, n)
+    A_cl, e, My, my = load_terms(model, Y, i0, ref)
     nz = law.nz
-    S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
-    Yx = Y @ S_v
-    A_cl = pl.net.A + pl.net.B_L @ Yx
-    e = pl.net.B_L @ i0
-    My = np.zeros((mi.size, nx))
-    my = np.zeros(mi.size)
-    My[mi.x] = np.eye(nx)
-    My[mi.i_load] = Yx
-    My[mi.di_load] = Yx @ A_cl  # v does not depend on u directly: exact rate
-    my[mi.i_load] = i0
-    my[mi.di_load] = Yx @ e
-    my[mi.ref] = ref
     N = nx + nz
     G = np.zeros((N + 1, N + 1))
     G[:nx, :nx] = A_cl + pl.net.B_u @ law.D @ My
@@ -82,10 +52,7 @@ def continuous_generator(model: Model, p: Array, q: Array, ref: Array) -> Array:
 def scaled_generator(model: Model, k: float, ref: Array) -> Array:
     """``G~`` on the per-unit scaled state for the loads at (fractional) sample ``k``."""
     p, q = model.loads.powers(np.array([k]))
-    G = continuous_generator(model, p[0], q[0], ref)
-    sc = np.append(model.scale, 1.0)
-    out: Array = G * (sc[None, :] / sc[:, None])
-    return out
+    return to_scaled(model, continuous_generator(model, p[0], q[0], ref))
 
 
 def continuous_scaled_map(model: Model, k: float, ref: Array) -> Array:
@@ -98,47 +65,11 @@ def run_continuous(
     model: Model,
     X0: Array,
     stored: NDArray[np.int64],
-    check: Callable[[int, int, Array], None],
+    check: Check,
 ) -> Array:
     """Advance the scaled state of the continuous closed loop; same contract as
     :func:`mgsim.engine.linear.run_linear` (returns the scaled ``X`` at ``stored``)."""
     if model.loads.nonlinear:
         raise ValueError("continuous control is not available with constant-power loads")
-    out = np.empty((len(stored), len(X0) + 1))
-    out[0] = np.append(X0, 1.0)
-    X = out[0]
-    pos = 1
-    for k0, k1, ramp in segments(model):
-        ref = model.references(np.array([k0]))[0]
-        if not ramp:
-            phi = continuous_scaled_map(model, k0, ref)
-            N = phi.shape[0] - 1
-            try:
-                xs = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N])
-            except np.linalg.LinAlgError:
-                rec, X = advance_constant(phi, X, k0, k1, stored)
-            else:
-                rec, dX = advance_constant(phi[:N, :N], X[:N] - xs, k0, k1, stored)
-                rec = np.hstack([rec + xs, np.ones((len(rec), 1))])
-                X = np.append(dX + xs, 1.0)
-        else:
-
-            def node_map(s: float, k0: int = k0, k1: int = k1, ref: Array = ref) -> Array:
-                return continuous_scaled_map(model, k0 + s * (k1 - k0), ref)
-
-            family = chebyshev_family(node_map)
-
-            def maps(
-                a: int,
-                b: int,
-                k0: int = k0,
-                k1: int = k1,
-                family: Callable[[Array], Array] = family,
-            ) -> Array:
-                return family((np.arange(a, b) - k0) / (k1 - k0))
-
-            rec, X = advance_varying(maps, X, k0, k1, stored)
-        out[pos : pos + len(rec)] = rec
-        check(pos, pos + len(rec), rec[:, :-1])
-        pos += len(rec)
-    return out[:, :-1]
+    # constant segments whole (not chunked): the numbers of the single-segment stepping
+    return run_segments(model, X0, stored, check, continuous_scaled_map, chunk=None)

@@ -12,6 +12,7 @@ from mgsim.engine.closed_loop import control_output, measure
 from mgsim.engine.continuous import run_continuous
 from mgsim.engine.linear import run_linear
 from mgsim.engine.nonlinear import ConvergenceError, run_nonlinear
+from mgsim.engine.segments import Check
 from mgsim.engine.steady import steady_state
 from mgsim.model.model import Model
 from mgsim.results import Results
@@ -39,35 +40,72 @@ def stored_samples(model: Model) -> NDArray[np.int64]:
     return k
 
 
+def bound_failure(
+    model: Model, samples: NDArray[np.int64], Xs: Array, bound: float
+) -> SimulationError | None:
+    """The bound check of states ``Xs`` stored at ``samples``: the error for the first bad
+    sample (then its first bad state), non-finite or a plant state beyond ``bound`` pu; None
+    if all are fine."""
+    nx = model.plant.nx
+    bad_finite = ~np.isfinite(Xs)
+    bad = bad_finite.copy()
+    bad[:, :nx] |= np.abs(np.where(bad_finite[:, :nx], 0.0, Xs[:, :nx])) > bound
+    if not bad.any():
+        return None
+    row = int(np.argmax(bad.any(axis=1)))
+    col = int(np.argmax(bad[row]))
+    t = float(samples[row] * model.T_s)
+    name = model.layout.describe(col)
+    value = Xs[row, col]
+    what = "is not finite" if not np.isfinite(value) else f"= {value:.3g} pu exceeds {bound:g} pu"
+    return SimulationError(f"numerical failure at t = {t:.6g} s: {name} {what}", t, name)
+
+
 def _checker(
     model: Model,
     stored: NDArray[np.int64],
     bound: float,
     progress: Callable[[float], None] | None = None,
-) -> object:
-    nx = model.plant.nx
-
+) -> Check:
     def check(a: int, b: int, Xs: Array) -> None:
         if b <= a:
             return
         if progress is not None:
             progress(float(stored[b - 1]) / max(model.n_samples, 1))
-        bad_finite = ~np.isfinite(Xs)
-        bad = bad_finite.copy()
-        bad[:, :nx] |= np.abs(np.where(bad_finite[:, :nx], 0.0, Xs[:, :nx])) > bound
-        if not bad.any():
-            return
-        row = int(np.argmax(bad.any(axis=1)))
-        col = int(np.argmax(bad[row]))
-        t = float(stored[a + row] * model.T_s)
-        name = model.layout.describe(col)
-        value = Xs[row, col]
-        what = (
-            "is not finite" if not np.isfinite(value) else f"= {value:.3g} pu exceeds {bound:g} pu"
-        )
-        raise SimulationError(f"numerical failure at t = {t:.6g} s: {name} {what}", t, name)
+        failure = bound_failure(model, stored[a:b], Xs, bound)
+        if failure is not None:
+            raise failure
 
     return check
+
+
+def assemble_results(
+    model: Model,
+    stored: NDArray[np.int64],
+    X: Array,
+    engine_seconds: float,
+    scenario_text: str | None = None,
+) -> Results:
+    """The run's outputs (measurements, control, loads, references) from its SI states ``X``
+    ``[x; z]`` at the samples ``stored``."""
+    nx, n = model.plant.nx, model.plant.n
+    p, q = model.loads.powers(stored)
+    ref = model.references(stored)
+    y = measure(model, X[:, :nx], p, q, ref)
+    return Results(
+        model=model,
+        sample=stored,
+        x=X[:, :nx],
+        z=X[:, nx:],
+        u=control_output(model, y, X[:, nx:]),
+        i_load=y[:, nx : nx + 2 * n],
+        v_ref=ref,
+        p_set=p,
+        q_set=q,
+        ref_index=model.reference_index(stored),
+        scenario_text=scenario_text,
+        engine_seconds=engine_seconds,
+    )
 
 
 def simulate(
@@ -106,35 +144,16 @@ def simulate(
                 raise SimulationError(
                     "continuous control is not available with constant-power loads", 0.0, "loads"
                 )
-            X = run_continuous(model, X0 / model.scale, stored, check) * model.scale  # type: ignore[arg-type]
+            X = run_continuous(model, X0 / model.scale, stored, check) * model.scale
         elif model.loads.nonlinear:
             try:
-                X = run_nonlinear(model, X0, stored, check)  # type: ignore[arg-type]
+                X = run_nonlinear(model, X0, stored, check)
             except ConvergenceError as exc:
                 t = exc.k * model.T_s
                 raise SimulationError(
                     f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
                 ) from None
         else:
-            X = run_linear(model, X0 / model.scale, stored, check) * model.scale  # type: ignore[arg-type]
+            X = run_linear(model, X0 / model.scale, stored, check) * model.scale
     engine_s = _time.perf_counter() - t0
-    nx = model.plant.nx
-    p, q = model.loads.powers(stored)
-    ref = model.references(stored)
-    y = measure(model, X[:, :nx], p, q, ref)
-    u = control_output(model, y, X[:, nx:])
-    n = model.plant.n
-    return Results(
-        model=model,
-        sample=stored,
-        x=X[:, :nx],
-        z=X[:, nx:],
-        u=u,
-        i_load=y[:, nx : nx + 2 * n],
-        v_ref=ref,
-        p_set=p,
-        q_set=q,
-        ref_index=model.reference_index(stored),
-        scenario_text=scenario_text,
-        engine_seconds=engine_s,
-    )
+    return assemble_results(model, stored, X, engine_s, scenario_text)

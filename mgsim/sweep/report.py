@@ -24,7 +24,7 @@ def _table(
     list[str], NDArray[np.float64], NDArray[np.int8], list[str], dict[str, NDArray[np.float64]]
 ]:
     with h5py.File(h5, "r") as f:
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["parameters/names"][()]]
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["parameters/param"][()]]
         values = f["parameters/values"][()]
         status = f["points/status"][()]
         errors = [e.decode() if isinstance(e, bytes) else str(e) for e in f["points/error"][()]]

@@ -1,20 +1,24 @@
 """The sweep file: one HDF5 file with a ``point`` dimension, valid at every moment.
 
-Layout (every dataset has ``units`` and ``dims`` attributes)::
+Layout (every dataset has a ``units`` attribute; every dimension is an HDF5 dimension scale,
+one set per group, so each group opens as an xarray Dataset with named dimensions:
+``xarray.open_dataset(path, group="metrics", engine="h5netcdf")``)::
 
-    /parameters/names        (param,)                swept labels ('a_ij', 'controller.K_v')
+    /parameters/param        (param,)                swept labels ('a_ij', 'controller.K_v')
     /parameters/paths        (param,)                fields each sets (';'-separated)
     /parameters/values       (point, param)          the grid, in point order
     /points/status           (point,)   int8         0 pending, 1 done, 2 failed
     /points/error            (point,)   str          why a point failed ('' otherwise)
     /metrics/<name>          (point,)                Table III metrics (pu, s; nan if failed)
     /time                    (time,)    s            times of the stored series
-    /series/<group>/<name>   (point, time, ...)      pu, like `mgsim run`'s datasets
+    /series/<group>/<name>   (point, time, <group>[, axis])  pu, like `mgsim run`'s datasets
     /names/bus, line, dg     component ids
     /scenario, /sweep        the scenario's YAML text; the sweep file or command line
-root attributes: ``kind = 'sweep'``, ``sweep_name``, ``scenario_name``, ``mgsim_version``,
-``created``, ``fingerprint`` (what ``--resume`` checks), ``series_stride`` (control samples,
-0 when no series are stored), ``n_points``, ``points_done``, ``points_failed``, ``complete``.
+
+``point`` is the point's index in the grid, ``axis`` is ``d, q``. Root attributes:
+``kind = 'sweep'``, ``sweep_name``, ``scenario_name``, ``mgsim_version``, ``created``,
+``fingerprint`` (what ``--resume`` checks), ``series_stride`` (control samples, 0 when no
+series are stored), ``n_points``, ``points_done``, ``points_failed``, ``complete``.
 
 The skeleton (every point pending) is written to a temporary name and renamed into place; then
 each finished batch is written and flushed, so an interrupted sweep leaves a valid file whose
@@ -34,6 +38,7 @@ from numpy.typing import NDArray
 from mgsim import __version__
 from mgsim.atomic import atomic_path
 from mgsim.model.loads import sample_index
+from mgsim.results_file import ScaleWriter
 from mgsim.sweep.plan import SweepPlan
 from mgsim.sweep.worker import METRICS, SERIES, PointResult
 
@@ -41,14 +46,17 @@ PENDING, DONE, FAILED = 0, 1, 2
 FILE_NAME = "sweep.h5"
 
 
-def _str() -> Any:
-    return h5py.string_dtype("utf-8")
+class _Writer(ScaleWriter):
+    """:class:`ScaleWriter` plus datasets created with any h5py options (a shape and fill
+    value to be written point by point, strings), their dimensions attached to the group's
+    scales."""
 
-
-def _put(f: h5py.File, name: str, data: Any, units: str, dims: str, **kw: Any) -> None:
-    ds = f.create_dataset(name, data=data, **kw)
-    ds.attrs["units"] = units
-    ds.attrs["dims"] = dims
+    def variable(self, group: str, name: str, dims: tuple[str, ...], units: str, **kw: Any) -> Any:
+        ds = self.f.create_dataset(f"{group}/{name}", **kw)
+        ds.attrs["units"] = units
+        for axis, dim in enumerate(dims):
+            ds.dims[axis].attach_scale(self.f[f"{group}/{dim}"])
+        return ds
 
 
 def series_times(plan: SweepPlan) -> NDArray[np.float64]:
@@ -61,18 +69,44 @@ def series_times(plan: SweepPlan) -> NDArray[np.float64]:
     return out
 
 
+def _compression(plan: SweepPlan) -> dict[str, Any]:
+    outputs = plan.scenarios[0].outputs
+    if outputs.compression == "gzip":
+        return {"compression": "gzip", "compression_opts": outputs.compression_level}
+    if outputs.compression == "lzf":
+        return {"compression": "lzf"}
+    return {}
+
+
+def _write_series(w: _Writer, plan: SweepPlan, times: NDArray[np.float64], chunk: int) -> None:
+    """Empty (NaN) series of every point, chunked by ``chunk`` points (one chunk per batch)."""
+    sc = plan.scenarios[0]
+    ids = {"bus": [d.bus for d in sc.dgs], "line": [ln.id for ln in sc.lines]}
+    ids["dg"] = [d.id for d in sc.dgs]
+    sizes = {"point": len(plan.points), "time": len(times), "axis": 2}
+    sizes.update((k, len(v)) for k, v in ids.items())
+    for group, names in ids.items():
+        w.scale(f"series/{group}", "point", np.arange(len(plan.points)))
+        w.scale(f"series/{group}", "time", times, "s")
+        w.scale(f"series/{group}", group, names)
+        w.scale(f"series/{group}", "axis", ["d", "q"])
+    for name, (_, dims) in SERIES.items():
+        group, key = name.split("/")
+        full = ("point", "time", *dims.split(","))
+        shape = tuple(sizes[d] for d in full)
+        w.variable(
+            f"series/{group}", key, full, "pu", shape=shape, dtype=float, fillvalue=np.nan,
+            chunks=(chunk, *shape[1:]), **w.compression,
+        )  # fmt: skip
+
+
 def create(path: Path, plan: SweepPlan, batch_size: int = 32) -> None:
     """Write the skeleton of ``plan``'s file (every point pending) atomically at ``path``;
     series are chunked by ``batch_size`` points (one chunk per batch)."""
     sc = plan.scenarios[0]
     n_pt = len(plan.points)
-    sizes = {"bus": len(sc.dgs), "line": len(sc.lines), "dg": len(sc.dgs), "dq": 2}
-    comp: dict[str, Any] = {}
-    if sc.outputs.compression == "gzip":
-        comp = {"compression": "gzip", "compression_opts": sc.outputs.compression_level}
-    elif sc.outputs.compression == "lzf":
-        comp = {"compression": "lzf"}
     times = series_times(plan)
+    string = h5py.string_dtype("utf-8")
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update(
             kind="sweep",
@@ -87,31 +121,27 @@ def create(path: Path, plan: SweepPlan, batch_size: int = 32) -> None:
             points_failed=0,
             complete=False,
         )
-        _put(f, "parameters/names", [a.name for a in plan.axes], "1", "param", dtype=_str())
+        w = _Writer(f, _compression(plan))
+        for group in ("parameters", "points", "metrics"):
+            w.scale(group, "point", np.arange(n_pt))
+        w.scale("parameters", "param", [a.name for a in plan.axes])
         paths = [";".join(a.paths) for a in plan.axes]
-        _put(f, "parameters/paths", paths, "1", "param", dtype=_str())
-        _put(f, "parameters/values", np.array(plan.points, dtype=float), "1", "point,param")
-        _put(f, "points/status", np.zeros(n_pt, np.int8), "1", "point")
-        f["points/status"].attrs["meaning"] = "0 pending, 1 done, 2 failed"
-        _put(f, "points/error", [""] * n_pt, "1", "point", dtype=_str())
+        w.variable("parameters", "paths", ("param",), "1", data=paths, dtype=string)
+        values = np.array(plan.points, dtype=float)
+        w.variable("parameters", "values", ("point", "param"), "1", data=values)
+        status = w.variable("points", "status", ("point",), "1", data=np.zeros(n_pt, np.int8))
+        status.attrs["meaning"] = "0 pending, 1 done, 2 failed"
+        w.variable("points", "error", ("point",), "1", data=[""] * n_pt, dtype=string)
         for key, units in METRICS.items():
-            _put(f, f"metrics/{key}", np.full(n_pt, np.nan), units, "point")
-        _put(f, "time", times, "s", "time")
+            w.variable("metrics", key, ("point",), units, data=np.full(n_pt, np.nan))
+        w.scale("", "time", times, "s")
         if len(times):
-            chunk = max(1, min(n_pt, batch_size))
-            for name, (_, dims) in SERIES.items():
-                shape = (n_pt, len(times), *(sizes[d] for d in dims.split(",")))
-                ds = f.create_dataset(
-                    f"series/{name}", shape, float, fillvalue=np.nan,
-                    chunks=(chunk, *shape[1:]), **comp,
-                )  # fmt: skip
-                ds.attrs.update(units="pu", dims=f"point,time,{dims}")
-        topo = {"bus": [d.bus for d in sc.dgs], "line": [ln.id for ln in sc.lines]}
-        topo["dg"] = [d.id for d in sc.dgs]
-        for group, ids in topo.items():
-            _put(f, f"names/{group}", ids, "1", group, dtype=_str())
-        f.create_dataset("scenario", data=plan.scenario_text, dtype=_str())
-        f.create_dataset("sweep", data=plan.definition, dtype=_str())
+            _write_series(w, plan, times, max(1, min(n_pt, batch_size)))
+        w.scale("names", "bus", [d.bus for d in sc.dgs])
+        w.scale("names", "line", [ln.id for ln in sc.lines])
+        w.scale("names", "dg", [d.id for d in sc.dgs])
+        f.create_dataset("scenario", data=plan.scenario_text, dtype=string)
+        f.create_dataset("sweep", data=plan.definition, dtype=string)
 
 
 def pending(path: Path, plan: SweepPlan) -> list[int] | str:
@@ -120,6 +150,8 @@ def pending(path: Path, plan: SweepPlan) -> list[int] | str:
         with h5py.File(path, "r") as f:
             if f.attrs.get("kind") != "sweep" or f.attrs.get("fingerprint") != plan.fingerprint:
                 return "it holds a different sweep (scenario, parameters or stride differ)"
+            if "parameters/param" not in f:
+                return "it was written by an older mgsim (no dimension scales); run it afresh"
             status = f["points/status"][()]
     except (OSError, KeyError) as exc:
         return f"cannot read it as a sweep file ({exc})"

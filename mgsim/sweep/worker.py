@@ -40,13 +40,13 @@ def _mag(a: Array) -> Array:
 
 
 SERIES: dict[str, tuple[Callable[[Results], Array], str]] = {
-    "bus/v_dq": (lambda r: r.bus_v_dq, "bus,dq"),
+    "bus/v_dq": (lambda r: r.bus_v_dq, "bus,axis"),
     "bus/v_mag": (lambda r: _mag(r.bus_v_dq), "bus"),
-    "bus/v_ref_dq": (lambda r: r.bus_v_ref_dq, "bus,dq"),
-    "line/i_dq": (lambda r: r.line_i_dq, "line,dq"),
+    "bus/v_ref_dq": (lambda r: r.bus_v_ref_dq, "bus,axis"),
+    "line/i_dq": (lambda r: r.line_i_dq, "line,axis"),
     "line/i_mag": (lambda r: _mag(r.line_i_dq), "line"),
-    "dg/i_a_dq": (lambda r: r.dg_i_a_dq, "dg,dq"),
-    "dg/v_a_dq": (lambda r: r.dg_v_a_dq, "dg,dq"),
+    "dg/i_a_dq": (lambda r: r.dg_i_a_dq, "dg,axis"),
+    "dg/v_a_dq": (lambda r: r.dg_v_a_dq, "dg,axis"),
     "dg/p": (lambda r: r.dg_p, "dg"),
     "dg/q": (lambda r: r.dg_q, "dg"),
     "dg/p_ref": (lambda r: r.dg_p_ref, "dg"),
