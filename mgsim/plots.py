@@ -115,6 +115,17 @@ def _colors(n: int) -> list[tuple[float, float, float, float]]:
     return [cmap(k % 10) for k in range(n)]
 
 
+def _plot_dq(
+    ax: Axes, t: FloatArray, values: FloatArray, names: tuple[str, ...], symbol: str
+) -> None:
+    """Draw the d (solid) and q (dash-dot) components of ``values`` (time, k, 2), one colour
+    per component; ``symbol`` is a LaTeX name with ``%s`` for the axis letter."""
+    for k, (name, color) in enumerate(zip(names, _colors(len(names)), strict=True)):
+        for axis, style in ((0, "-"), (1, "-.")):
+            label = f"{name} ${symbol % 'dq'[axis]}$"
+            ax.plot(t, values[:, k, axis], color=color, linewidth=1.0, linestyle=style, label=label)
+
+
 def overview_figure(data: OverviewData, zoom: float | None = None) -> Figure:
     """Draw bus voltages, generation, line currents (with a zoomed inset) and control inputs.
 
@@ -132,18 +143,10 @@ def overview_figure(data: OverviewData, zoom: float | None = None) -> Figure:
     t = data.time
 
     ax = axes[0]
+    _plot_dq(ax, t, data.bus_v_dq, data.bus_names, "v_{o%s}")
     for k, (name, color) in enumerate(
         zip(data.bus_names, _colors(len(data.bus_names)), strict=True)
     ):
-        ax.plot(t, data.bus_v_dq[:, k, 0], color=color, linewidth=1.0, label=f"{name} $v_{{od}}$")
-        ax.plot(
-            t,
-            data.bus_v_dq[:, k, 1],
-            color=color,
-            linewidth=1.0,
-            linestyle="-.",
-            label=f"{name} $v_{{oq}}$",
-        )
         ax.plot(
             t,
             data.bus_v_ref_dq[:, k, 0],
@@ -182,16 +185,7 @@ def overview_figure(data: OverviewData, zoom: float | None = None) -> Figure:
         _inset(ax, data, zoom)
 
     ax = axes[3]
-    for k, (name, color) in enumerate(zip(data.dg_names, _colors(len(data.dg_names)), strict=True)):
-        ax.plot(t, data.dg_v_a_dq[:, k, 0], color=color, linewidth=1.0, label=f"{name} $v_{{ad}}$")
-        ax.plot(
-            t,
-            data.dg_v_a_dq[:, k, 1],
-            color=color,
-            linewidth=1.0,
-            linestyle="-.",
-            label=f"{name} $v_{{aq}}$",
-        )
+    _plot_dq(ax, t, data.dg_v_a_dq, data.dg_names, "v_{a%s}")
     _mark_events(ax, data.event_times)
     _finish(ax, "inverter voltage [pu]", "d", "Control inputs $v_a$ (dq)")
     ax.set_xlabel("time [s]")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_engine_support import fake_secondary, scenario
+from test_engine_support import closed_loop_measurements, fake_secondary, scenario
 
 from mgsim.api import build_model, load_scenario
 from mgsim.control.base import MeasurementIndex
@@ -17,18 +17,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _continuous_closed_loop(model: Model) -> np.ndarray:
-    pl, n, nx = model.plant, model.plant.n, model.plant.nx
-    mi = MeasurementIndex(nx, n)
     p, q = model.loads.powers(np.array([0]))
-    Y, _ = model.loads.linear_terms(p[0], q[0], np.zeros(n))
-    S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
-    A_cl = pl.net.A + pl.net.B_L @ Y @ S_v
-    My = np.zeros((mi.size, nx))
-    My[mi.x] = np.eye(nx)
-    My[mi.i_load] = Y @ S_v
-    My[mi.di_load] = Y @ S_v @ A_cl
-    out: np.ndarray = A_cl + pl.net.B_u @ model.law.D @ My
+    A_cl, My = closed_loop_measurements(model, p[0], q[0])
+    out: np.ndarray = A_cl + model.plant.net.B_u @ model.law.D @ My
     return out
 
 
