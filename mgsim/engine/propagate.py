@@ -35,8 +35,8 @@ def advance_constant(
     stored
         Sorted sample indices to record; those in ``(k0, k1]`` are returned.
     powers
-        Cache of ``phi ** steps`` by ``steps``, shared between calls with the same ``phi``
-        (filled as needed).
+        Cache of ``phi ** steps`` by ``steps`` (and of stacks of them, see
+        :func:`_power_stack`), shared between calls with the same ``phi`` (filled as needed).
 
     Returns
     -------
@@ -48,18 +48,59 @@ def advance_constant(
     if powers is None:
         powers = {}
     out = np.empty((len(targets), len(X0)))
-    X, k = X0, k0
-    for j, t in enumerate(targets):
-        steps = int(t - k)
+    X, k, j = X0, k0, 0
+    while j < len(targets):
+        steps = int(targets[j] - k)
+        run = _uniform_run(targets, j, steps)
+        if run >= 2 * BLOCK and len(X0) <= BLOCK_MAX_STATES:
+            # many stored samples at one stride: advance a block of them with one batched
+            # product of the stacked powers phi^steps, phi^(2 steps), ... (same math,
+            # fewer sequential steps, so less Python overhead and round-off)
+            stack = _power_stack(phi, steps, powers)
+            while run >= BLOCK:
+                block = stack @ X
+                out[j : j + BLOCK] = block
+                X, j, run = block[-1], j + BLOCK, run - BLOCK
+            k = int(targets[j - 1])
+            continue
         P = powers.get(steps)
         if P is None:
             P = powers[steps] = np.linalg.matrix_power(phi, steps)
         X = P @ X
         out[j] = X
-        k = int(t)
+        k, j = int(targets[j]), j + 1
     if k != k1:
         X = np.linalg.matrix_power(phi, k1 - k) @ X
     return out, X
+
+
+BLOCK = 64
+"""Stored samples advanced together by :func:`advance_constant` when they share a stride."""
+BLOCK_MAX_STATES = 200
+"""Above this many states the stacked powers cost more than they save."""
+
+
+def _uniform_run(targets: NDArray[np.int64], j: int, steps: int) -> int:
+    """How many targets from ``j`` on follow each other at ``steps`` samples."""
+    gaps = np.diff(targets[j:])
+    bad = np.flatnonzero(gaps != steps)
+    return int(bad[0]) + 1 if bad.size else len(targets) - j
+
+
+def _power_stack(phi: Array, steps: int, powers: dict[int, Array]) -> Array:
+    """``(BLOCK, N, N)`` stack of ``phi^(steps i)``, i = 1..BLOCK, cached in ``powers`` under
+    the key ``-steps`` (plain powers use positive keys)."""
+    stack = powers.get(-steps)
+    if stack is None:
+        P = powers.get(steps)
+        if P is None:
+            P = powers[steps] = np.linalg.matrix_power(phi, steps)
+        stack = np.empty((BLOCK, *phi.shape))
+        stack[0] = P
+        for i in range(1, BLOCK):
+            stack[i] = P @ stack[i - 1]
+        powers[-steps] = stack
+    return stack
 
 
 def advance_varying(
