@@ -255,3 +255,47 @@ def test_progress_bar_appears_only_for_long_runs(monkeypatch: pytest.MonkeyPatch
     off = run_cmd._LazyProgress("x", enabled=False)
     off(0.5)
     assert off.bar is None
+
+
+def test_controller_preset_replaces_the_controller(tmp_path: Path) -> None:
+    preset = ROOT / "configs" / "controllers" / "pi_table2.yaml"
+    result = runner.invoke(
+        app,
+        [
+            "run",
+            str(THREE_DG),
+            "-o",
+            str(tmp_path),
+            "--t-end",
+            "0.6",
+            "--no-plots",
+            "--controller",
+            str(preset),
+            "--set",
+            "controller.voltage.kp=0.4",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    with h5py.File(tmp_path / "three_dg.h5") as f:
+        assert f.attrs["controller"] == "pi"
+        assert f.attrs["overrides"].splitlines() == [
+            f"controller={preset}",
+            "controller.voltage.kp=0.4",
+        ]
+        assert "--controller" in f.attrs["command_line"]
+
+
+def test_a_bad_preset_is_reported_in_its_own_file(tmp_path: Path) -> None:
+    bad = tmp_path / "p.yaml"
+    bad.write_text(
+        "kind: controller_preset\nname: p\ncontroller: {kind: pi, voltage: {kp: -1, ki: 1}}\n"
+    )
+    result = runner.invoke(
+        app, ["run", str(THREE_DG), "-o", str(tmp_path / "o"), "--controller", str(bad)]
+    )
+    assert result.exit_code == 2
+    assert result.stderr.startswith(f"{bad}:3:")
+    result = runner.invoke(
+        app, ["run", str(THREE_DG), "-o", str(tmp_path / "o"), "--controller", str(THREE_DG)]
+    )
+    assert result.exit_code == 2 and "kind: controller_preset" in result.stderr

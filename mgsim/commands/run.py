@@ -67,6 +67,15 @@ def run(
             "file: --set controller.K_v=300 --set 'dgs[0].filter.L=4.3 mH'.",
         ),
     ] = None,
+    controller: Annotated[
+        Path | None,
+        typer.Option(
+            "--controller",
+            help="Replace the scenario's primary controller by a preset file "
+            "(kind: controller_preset, e.g. configs/controllers/pi_table2.yaml); --set "
+            "overrides apply after it.",
+        ),
+    ] = None,
     t_end: Annotated[
         float | None,
         typer.Option(
@@ -90,6 +99,7 @@ def run(
     from mgsim.figure_set import draw_figures, save_figures
     from mgsim.results import results_metrics
     from mgsim.results_file import read_results_file, write_results
+    from mgsim.scenario.files import preset_override
     from mgsim.scenario.loader import load_scenario, parse_override
     from mgsim.scenario.truncate import with_horizon
 
@@ -99,7 +109,8 @@ def run(
     except (OSError, UnicodeDecodeError):
         text = None
     try:
-        sc = load_scenario(scenario, text, tuple(parse_override(s) for s in sets))
+        preset = (preset_override(controller),) if controller is not None else ()
+        sc = load_scenario(scenario, text, (*preset, *(parse_override(s) for s in sets)))
     except InputError as exc:
         report_input_error(exc)
     if t_end is not None:
@@ -120,7 +131,10 @@ def run(
             results,
             results_metrics(results),
             out,
-            Provenance(_command_line(scenario, out, sets, t_end, no_plots, quiet), sets),
+            Provenance(
+                _command_line(scenario, out, sets, controller, t_end, no_plots, quiet),
+                (*([f"controller={controller}"] if controller else []), *sets),
+            ),
         )
         stored = read_results_file(path)
         figure_paths: list[Path] = []
@@ -141,12 +155,15 @@ def _command_line(
     scenario: Path,
     out: Path,
     sets: tuple[str, ...],
+    controller: Path | None,
     t_end: float | None,
     no_plots: bool,
     quiet: bool,
 ) -> str:
     """The ``mgsim run`` command line that reproduces this run."""
     args = ["mgsim", "run", str(scenario), "-o", str(out)]
+    if controller is not None:
+        args += ["--controller", str(controller)]
     for item in sets:
         args += ["--set", item]
     if t_end is not None:

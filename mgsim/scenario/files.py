@@ -9,6 +9,7 @@ from pydantic import ValidationError
 from mgsim.scenario.configs import ControllerPreset, SweepConfig
 from mgsim.scenario.loader import (
     InputError,
+    Override,
     Problem,
     explain,
     format_path,
@@ -116,3 +117,31 @@ def _validate_sweep(path: Path, doc: YamlDocument) -> str:
     for size in sizes:
         points *= size
     return f"sweep {sweep.name!r}: {points} points over {len(axes)} parameters of {sweep.scenario}"
+
+
+def preset_override(path: str | Path) -> Override:
+    """Read a controller preset (``kind: controller_preset``) as an override of ``controller``.
+
+    Raises
+    ------
+    InputError
+        If the file is not a valid controller preset (located in that file).
+    """
+    path = Path(path)
+    doc = read_document(path)
+    if doc.data.get("kind") != "controller_preset":
+        pos = doc.locate(("kind",))
+        raise InputError(
+            [
+                Problem(
+                    str(path),
+                    pos.line,
+                    pos.column,
+                    "kind",
+                    "a controller preset needs 'kind: controller_preset' "
+                    "(see configs/controllers/)",
+                )
+            ]
+        )
+    validate_document(ControllerPreset, doc, str(path))
+    return Override(f"controller from {path}", ("controller",), doc.data["controller"])

@@ -87,7 +87,8 @@ class _SourceMap:
     ) -> Problem:
         for override in reversed(self.overrides):
             if loc[: len(override.loc)] == override.loc:
-                return Problem(f"--set {override.text}", 0, 0, format_path(loc), message)
+                label = override.text if " from " in override.text else f"--set {override.text}"
+                return Problem(label, 0, 0, format_path(loc), message)
         pos = self.doc.locate(loc[:-1] if parent else loc, key=key)
         return Problem(self.file, pos.line, pos.column, format_path(loc), message)
 
