@@ -63,7 +63,7 @@ def _step_matrices(model: Model, m: int) -> _Step:
 
 
 def _advance(
-    model: Model, st: _Step, x: Array, u: Array, w0: Array, load: tuple[Array, Array, Array]
+    model: Model, st: _Step, x: Array, u: Array, w0: Array, load: Callable[[Array], Array]
 ) -> Array | None:
     sv = slice(2 * model.plant.n, 4 * model.plant.n)
     tol = 1e-13 * model.plant.pu.i_base
@@ -73,7 +73,7 @@ def _advance(
         w1 = w0
         for _ in range(MAX_ITERATIONS):
             x1 = base + st.GL1 @ w1
-            w_new = model.loads.current(x1[sv], *load)
+            w_new = load(x1[sv])
             done = bool(np.max(np.abs(w_new - w1)) <= tol)
             w1 = w_new
             if done:
@@ -116,7 +116,7 @@ def run_nonlinear(
             y = measure(model, x[None], P[i : i + 1], Q[i : i + 1], R[i : i + 1])[0]
             u = control_output(model, y[None], z[None])[0]
             w0 = y[mi.i_load]
-            load = (P[i], Q[i], ang[i])
+            load = model.loads.current_at(P[i], Q[i], ang[i])
             xc = _advance(model, coarse, x, u, w0, load)
             xf = _advance(model, fine, x, u, w0, load)
             if xc is None or xf is None:

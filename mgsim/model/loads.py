@@ -7,6 +7,7 @@ the ramp evaluated at ``t_k`` and held over ``[t_k, t_k+1)``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,10 @@ class LoadSet:
         """
         if self.nonlinear:
             raise ValueError("constant-power loads are not linear")
+        return self._affine_part(p, q, angle)
+
+    def _affine_part(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array]:
+        """``Y, i_0`` of the constant-impedance and constant-current loads only."""
         n = len(self.model)
         z, c = self.model == 0, self.model == 1
         g, b = ph.admittance(
@@ -95,6 +100,28 @@ class LoadSet:
             angle,
         )
         return Y, np.concatenate([i_d, i_q])
+
+    def current_at(self, p: Array, q: Array, angle: Array) -> Callable[[Array], Array]:
+        """:meth:`current` for one sample's load settings, as a fast function of ``v`` [V].
+
+        The settings' constants are computed once; the returned function gives ``[i_Ld;
+        i_Lq]`` [A] for a bus-voltage vector ``v = [v_d; v_q]`` of shape ``(2n,)`` (the inner
+        loop of the constant-power path calls it many times per sample).
+        """
+        n = len(self.model)
+        Y, i0 = self._affine_part(p, q, angle)
+        w = np.flatnonzero(self.model == 2)
+        sp, sq = p[w] * self.s_base, q[w] * self.s_base
+
+        def current(v: Array) -> Array:
+            out: Array = Y @ v + i0
+            if w.size:
+                pd, pq = ph.constant_power(sp, sq, v[w], v[n + w])
+                out[w] += pd
+                out[n + w] += pq
+            return out
+
+        return current
 
     def current(self, v: Array, p: Array, q: Array, angle: Array) -> Array:
         """Load currents ``[i_Ld; i_Lq]`` [A] for bus voltages ``v = [v_d; v_q]`` [V].
