@@ -135,3 +135,28 @@ def test_cli_bad_input_exit_2(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("schema_version: 1\nname: x\n", encoding="utf-8")
     assert runner.invoke(app, ["eig", str(bad)]).exit_code == 2
+
+
+def test_cli_rejects_a_time_past_the_horizon() -> None:
+    res = runner.invoke(app, ["eig", str(THREE), "--at", "100"])
+    assert res.exit_code == 2
+    assert "past the scenario's horizon (2.5 s)" in res.output
+
+
+def test_cli_sweep_is_planned_like_mgsim_sweep() -> None:
+    pi = ROOT / "scenarios" / "three_dg_pi.yaml"
+    res = runner.invoke(app, ["eig", str(pi), "--aij", "0:1:0.5"])
+    assert res.exit_code == 2
+    assert res.output.startswith("--aij 0:1:0.5: the scenario's controller is 'pi'")
+    res = runner.invoke(app, ["eig", str(THREE), "--param", "controller.K_i=-5"])
+    assert res.exit_code == 2 and res.output.startswith("--param controller.K_i=-5:")
+
+
+def test_sign_plus_threshold_is_the_designed_one() -> None:
+    """Sign +, a_ij relative to K_v: the difference modes sit at -K_v (1 - 3 a_ij) on the
+    triangle, so the loop turns unstable at a_ij = 1/3 (sampling moves it little)."""
+    from mgsim.analysis.cases import Case
+    from mgsim.analysis.experiments import stability_threshold
+
+    case = Case("plus", "three_dg.yaml", ("controller.consensus_sign=plus",))
+    assert abs(stability_threshold(case, 0.0, 1.0) - 1 / 3) < 0.01

@@ -63,3 +63,28 @@ def test_variant_at_rest_has_the_same_operating_point() -> None:
     scale = base.plant.scale
     assert np.max(np.abs(a.x[0] - b.x[0]) / scale) < 1e-9
     assert np.max(np.abs(b.x - b.x[0]) / scale) < 1e-9
+
+
+def test_continuous_sag_matches_the_closed_form() -> None:
+    """The continuous FBL loop at a_ij = 0: the engine's peak |v - v*| after the load step
+    equals the closed form of e_i' = -K_i e_i, e_v' = -K_v e_v + e_i/C_f."""
+    from mgsim.analysis.cases import run_case
+    from mgsim.analysis.experiments import sag_estimate
+
+    rec, _ = run_case(
+        Case("c", "three_dg.yaml", ("simulation.control=continuous", "controller.a_ij=0")),
+        horizon=0.6,
+    )
+    est = sag_estimate()
+    assert abs(est.step_pu - 0.1) < 1e-12
+    assert abs(rec.peak_v_dev - est.peak_pu) < 1e-3 * est.peak_pu
+
+
+def test_moved_modes_table_lists_every_mode() -> None:
+    from mgsim.analysis.experiments import PROPOSED, eig_aij
+    from mgsim.analysis.report import moved_modes_table
+
+    spectra = eig_aij(PROPOSED, (0.0, 1.0))
+    text = moved_modes_table(spectra[0], spectra[1])
+    assert text.count("\n") == 1 + sum(1 for m in spectra[0][1].modes if m.s.imag >= 0)
+    assert "| 3 | -7.066" in text and "| 1.000 |" in text  # the mode a_ij leaves alone

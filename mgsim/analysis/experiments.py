@@ -16,6 +16,7 @@ from mgsim.analysis.eigen import Spectrum, spectrum
 from mgsim.api import build_model, load_scenario
 from mgsim.physics.per_unit import per_unit_base
 from mgsim.results import Results
+from mgsim.scenario.control import ConsensusFBL
 from mgsim.scenario.loader import parse_override
 from mgsim.secondary import SecondaryController
 
@@ -160,6 +161,7 @@ def base_study(horizon: float | None = None) -> list[dict[str, object]]:
         rows.append(
             {
                 "base": f"{s}, {v}",
+                "sag_bound": sag_estimate("three_dg.yaml", ov).bound_pu,
                 "i_base": pu.i_base,
                 "z_base": pu.z_base,
                 "line_z_pu": abs(0.151 + 1j * pu.omega * 0.42e-3) / pu.z_base,
@@ -206,3 +208,65 @@ def nyquist_radius(case: Case) -> float:
     """Largest ``|lambda|`` among the modes with ``Re lambda < 0`` (near Nyquist) [-]."""
     modes = spectrum(build_case(case)).modes
     return max((abs(m.lam) for m in modes if m.lam.real < 0), default=0.0)
+
+
+def stability_threshold(case: Case, lo: float, hi: float, tol: float = 1e-3) -> float:
+    """The a_ij [-] at which a case's sampled loop turns unstable, by bisection in
+    ``[lo, hi]`` (stable at ``lo``, unstable at ``hi``; nan if not so bracketed)."""
+
+    def stable(a: float) -> bool:
+        return spectrum(build_case(case.with_overrides(f"controller.a_ij={a}"))).stable
+
+    if not stable(lo) or stable(hi):
+        return float("nan")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def ki_sweep(
+    case: Case, values: tuple[float, ...] = (10.0, 25.0, 50.0)
+) -> list[tuple[float, float]]:
+    """``(K_i [1/s], slowest Re s [1/s])`` of a case's sampled loop over K_i."""
+    return [
+        (k, spectrum(build_case(case.with_overrides(f"controller.K_i={k}"))).slowest)
+        for k in values
+    ]
+
+
+@dataclass(frozen=True)
+class SagEstimate:
+    """The designed (continuous) loop's answer to a load-current step that d i*/dt misses.
+
+    With ``e_i`` jumping by ``di`` and decaying at ``K_i`` and ``e_v' = -K_v e_v + e_i/C_f``
+    (a_ij = 0), ``|e_v|`` peaks at ``di/(C_f (K_v - K_i)) (exp(-K_i t*) - exp(-K_v t*))``,
+    ``t* = ln(K_v/K_i)/(K_v - K_i)``; ``di/(C_f K_v)`` is the quasi-static bound. All [pu].
+    """
+
+    step_pu: float
+    bound_pu: float
+    peak_pu: float
+
+
+def sag_estimate(scenario: str = "three_dg.yaml", overrides: tuple[str, ...] = ()) -> SagEstimate:
+    """:class:`SagEstimate` for the first load step of a scenario (its bus's DG filter)."""
+    from mgsim.scenario.events import LoadStep
+
+    model = build_case(Case("sag", scenario, overrides))
+    sc = model.scenario
+    step = next(e for e in sc.events if isinstance(e, LoadStep))
+    bus = next(k for k, b in enumerate(sc.buses) if b.id == step.bus)
+    load = sc.buses[bus].load
+    assert load is not None
+    di = abs(step.P - load.P)  # [pu] at 1 pu voltage
+    dg = next(k for k, d in enumerate(sc.dgs) if d.bus == step.bus)
+    spec = sc.controller
+    if not isinstance(spec, ConsensusFBL):
+        raise ValueError("the sag estimate is for the consensus_fbl controller")
+    K_v, K_i = float(spec.K_v), float(spec.K_i)
+    pu = model.plant.pu
+    scale = di * pu.i_base / (float(model.plant.C_f[dg]) * pu.v_base)  # [pu/s]
+    t_star = np.log(K_v / K_i) / (K_v - K_i)
+    peak = scale / (K_v - K_i) * (np.exp(-K_i * t_star) - np.exp(-K_v * t_star))
+    return SagEstimate(di, scale / K_v, float(peak))

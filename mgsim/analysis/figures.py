@@ -97,20 +97,38 @@ def six_dg_figure(runs: Sequence[tuple[str, Results]]) -> Figure:
     """
     fig = Figure(figsize=(9, 7), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 1, sharex=True)
+    axes = fig.subplots(3, 1, sharex=True, height_ratios=(0.6, 1.2, 1.2))
     res0 = runs[0][1]
     f0 = res0.model.scenario.base.f_nominal
     axes[0].plot(res0.time, np.full(len(res0.time), f0), color="k", linewidth=1.0)
     axes[0].set_ylabel("f [Hz]")
-    axes[0].set_title("(a) frequency: fixed 60 Hz frame (no PLL in the averaged model)", loc="left")
-    for label, res in runs:
+    axes[0].set_title("(a) frequency: not modelled", loc="left")
+    axes[0].text(
+        0.5,
+        0.25,
+        f"the averaged model runs in one dq frame at a fixed {f0:g} Hz (no PLL, no machine):\n"
+        "f is constant by construction, not a result (the paper's Fig 9(a) is from its "
+        "switch-level model)",
+        transform=axes[0].transAxes,
+        ha="center",
+        va="center",
+        fontsize=8,
+        bbox={"facecolor": "white", "edgecolor": "0.6"},
+    )
+    colors = [f"C{k}" for k in range(len(runs))]
+    for (label, res), color in zip(runs, colors, strict=True):
         v = res.bus_v_dq
-        axes[1].plot(res.time, magnitude(v[..., 0], v[..., 1]), linewidth=0.8)
+        mags = magnitude(v[..., 0], v[..., 1])
+        for b in range(mags.shape[1]):
+            axes[1].plot(
+                res.time, mags[:, b], color=color, linewidth=0.8, label=label if b == 0 else None
+            )
         k = res.model.plant.topology.line_ids.index("L12")
         i = res.line_i_dq[:, k]
-        axes[2].plot(res.time, magnitude(i[:, 0], i[:, 1]), linewidth=1.0, label=label)
+        axes[2].plot(res.time, magnitude(i[:, 0], i[:, 1]), color=color, linewidth=1.0, label=label)
     axes[1].set_ylabel("|v_o| [pu]")
-    axes[1].set_title("(b) bus-voltage magnitudes (all buses, all runs)", loc="left")
+    axes[1].set_title("(b) bus-voltage magnitudes (one line per bus)", loc="left")
+    axes[1].legend(fontsize=7)
     axes[2].set_ylabel("|i| L12 [pu]")
     axes[2].set_title("(c) line current L12", loc="left")
     axes[2].legend(fontsize=7)
@@ -121,7 +139,8 @@ def six_dg_figure(runs: Sequence[tuple[str, Results]]) -> Figure:
 
 
 def loci(spectra: Sequence[tuple[float, Spectrum]], label: str, title: str) -> Figure:
-    """Eigenvalue loci over a parameter: (a) z-plane near 1, (b) slow continuous equivalents.
+    """Eigenvalue loci over a parameter: (a) every mode's continuous equivalent on a
+    symmetric-log real axis (fast and slow modes in one view), (b) the slow modes, linear.
 
     Parameters
     ----------
@@ -141,19 +160,20 @@ def loci(spectra: Sequence[tuple[float, Spectrum]], label: str, title: str) -> F
     values = [v for v, _ in spectra]
     norm = Normalize(min(values), max(values) if max(values) > min(values) else min(values) + 1)
     cmap = colormaps["viridis"]
-    theta = np.linspace(0, 2 * np.pi, 400)
-    ax_z.plot(np.cos(theta), np.sin(theta), color="0.5", linewidth=0.8)
     for v, sp in spectra:
-        lam, s = sp.lam_values(), sp.s_values()
+        s = sp.s_values()
         c = [cmap(norm(v))]
-        ax_z.scatter(lam.real, lam.imag, s=10, c=c * len(lam))
+        ax_z.scatter(s.real, s.imag / (2 * np.pi), s=10, c=c * len(s))
         slow = s[s.real > -60.0]
         ax_s.scatter(slow.real, slow.imag / (2 * np.pi), s=12, c=c * len(slow))
-    ax_z.set_aspect("equal")
-    ax_z.set_xlabel("Re lambda")
-    ax_z.set_ylabel("Im lambda")
-    ax_z.set_title("(a) sampled-map eigenvalues and the unit circle", loc="left", fontsize=9)
-    ax_s.axvline(0.0, color="0.3", linewidth=0.8)
+    ax_z.set_xscale("symlog", linthresh=1.0)
+    ax_z.set_xlabel("Re s [1/s] (symmetric log)")
+    ax_z.set_ylabel("Im s / 2 pi [Hz]")
+    ax_z.set_title(
+        "(a) all modes, s = ln(lambda)/T_s; right of 0: unstable", loc="left", fontsize=9
+    )
+    for ax in (ax_z, ax_s):
+        ax.axvline(0.0, color="0.3", linewidth=0.8)
     ax_s.set_xlabel("Re s [1/s]")
     ax_s.set_ylabel("Im s / 2 pi [Hz]")
     ax_s.set_title("(b) slow modes, s = ln(lambda)/T_s (Re s > -60/s)", loc="left", fontsize=9)

@@ -197,6 +197,7 @@ def base_table(rows: Sequence[dict[str, object]]) -> str:
                 num(float(str(row["z_base"])), 4),
                 num(float(str(row["line_z_pu"])), 3),
                 num(float(str(row["filter_x_pu"])), 3),
+                num(float(str(row["sag_bound"])), 3),
                 *(_cell(r) for r in recs),
             ]
         )
@@ -207,12 +208,19 @@ def base_table(rows: Sequence[dict[str, object]]) -> str:
             "Z_base [ohm]",
             "line abs(z) L12 [pu]",
             "filter X_f [pu]",
+            "Δi/(C_f K_v) [pu]",
             "PI",
             "proposed (defaults, a_ij 0.7)",
             "variant (a_ij 0.7)",
         ],
         out,
     )
+
+
+def slow_real_parts(sp: Spectrum, count: int | None = 3) -> list[float]:
+    """Re s [1/s] of the slowest modes, a complex pair once, slowest first (None: all)."""
+    out = [m.s.real for m in sp.modes if m.s.imag >= 0]
+    return out if count is None else out[:count]
 
 
 def slow_modes_table(spectra: Sequence[tuple[float, Spectrum]], count: int = 3) -> str:
@@ -231,4 +239,31 @@ def slow_modes_table(spectra: Sequence[tuple[float, Spectrum]], count: int = 3) 
         rows.append([f"{a:g}", num(sp.radius, 8), *seen])
     return table(
         ["a_ij", "max abs(lambda)", *(f"mode {k + 1}: Re s [1/s]" for k in range(count))], rows
+    )
+
+
+def moved_modes_table(first: tuple[float, Spectrum], last: tuple[float, Spectrum]) -> str:
+    """Every mode (a pair once, k-th slowest) at two a_ij values, and how much it moved."""
+    (a0, s0), (a1, s1) = first, last
+    m0 = [m for m in s0.modes if m.s.imag >= 0]
+    m1 = [m for m in s1.modes if m.s.imag >= 0]
+    rows = []
+    for k, (x, y) in enumerate(zip(m0, m1, strict=False)):
+        ratio = y.s.real / x.s.real if x.s.real else float("nan")
+        rows.append(
+            [
+                str(k + 1),
+                f"{num(x.s.real, 4)} ± {num(x.frequency_hz, 3)} Hz",
+                f"{num(y.s.real, 4)} ± {num(y.frequency_hz, 3)} Hz",
+                f"{ratio:.3f}",
+            ]
+        )
+    return table(
+        [
+            "k-th slowest mode",
+            f"a_ij = {a0:g}: Re s [1/s], f",
+            f"a_ij = {a1:g}: Re s [1/s], f",
+            f"Re s ratio ({a1:g} / {a0:g})",
+        ],
+        rows,
     )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 from typing import Annotated
 
@@ -10,25 +9,39 @@ import typer
 
 from mgsim.commands.common import bad_option, report_input_error
 from mgsim.scenario.loader import InputError
+from mgsim.scenario.scenario import Scenario
+
+Value = float | str
+"""One sweep value: a number, or the text of a categorical value (``minus``)."""
 
 
-def _sweep_axes(aij: str | None, params: list[str]) -> list[tuple[str, list[float]]]:
-    from mgsim.scenario.overrides import OverrideError, parse_values
+def _text(value: Value) -> str:
+    return value if isinstance(value, str) else f"{value:g}"
 
-    axes: list[tuple[str, list[float]]] = []
+
+def _points(
+    scenario: Path, aij: str | None, params: tuple[str, ...], sets: tuple[str, ...]
+) -> tuple[list[str], list[tuple[tuple[Value, ...], Scenario]]]:
+    """Axis names and ``(values, scenario)`` per point; one point without axes.
+
+    A sweep is planned exactly as ``mgsim sweep`` plans it (:func:`mgsim.sweep.plan.make_plan`):
+    ``--aij`` sets ``controller.a_ij`` and every link's own ``a_ij``, and every point is
+    validated first, its problems reported against the option that caused them.
+    """
+    from mgsim.scenario.loader import load_scenario, parse_override
+    from mgsim.sweep.plan import make_plan
+
     try:
-        if aij is not None:
-            axes.append(("controller.a_ij", parse_values(aij)))
-        for text in params:
-            if "=" not in text:
-                bad_option(
-                    "--param", f"expected PATH=VALUES, e.g. controller.K_i=10:50:10, got {text!r}"
-                )
-            path, values = text.split("=", 1)
-            axes.append((path.strip(), parse_values(values)))
-    except OverrideError as exc:
-        bad_option("--aij/--param", str(exc))
-    return axes
+        if aij is None and not params:
+            sc = load_scenario(scenario, overrides=tuple(parse_override(s) for s in sets))
+            return [], [((), sc)]
+        plan = make_plan(scenario, aij, params, sets)
+    except InputError as exc:
+        report_input_error(exc)
+    points: list[tuple[tuple[Value, ...], Scenario]] = [
+        (tuple(p), sc) for p, sc in zip(plan.points, plan.scenarios, strict=True)
+    ]
+    return [a.name for a in plan.axes], points
 
 
 def eig(
@@ -70,39 +83,34 @@ def eig(
     """
     from mgsim.analysis.eigen import format_rows, mode_table, spectrum
     from mgsim.api import build_model
-    from mgsim.scenario.loader import load_scenario, parse_override
 
     if not at >= 0:
         bad_option("--at", f"must be a time >= 0 s, got {at:g}")
     if modes < 0:
         bad_option("--modes", "must be >= 0")
-    axes = _sweep_axes(aij, list(param or ()))
-    base = tuple(set_ or ())
-    points = list(itertools.product(*(v for _, v in axes))) if axes else [()]
+    names, points = _points(scenario, aij, tuple(param or ()), tuple(set_ or ()))
     spectra = []
-    for values in points:
-        sets = base + tuple(f"{p}={v}" for (p, _), v in zip(axes, values, strict=True))
-        try:
-            sc = load_scenario(scenario, overrides=tuple(parse_override(s) for s in sets))
-        except InputError as exc:
-            report_input_error(exc)
+    for values, sc in points:
+        if at > sc.simulation.horizon:
+            bad_option(
+                "--at", f"{at:g} s is past the scenario's horizon ({sc.simulation.horizon:g} s)"
+            )
         try:
             spec = spectrum(build_model(sc), at)
         except ValueError as exc:
             bad_option(str(scenario), str(exc))
         spectra.append((values, spec))
-        if not axes:
+        if not names:
             typer.echo(f"{scenario}: closed-loop modes at t = {at:g} s ({spec.control} control)")
             typer.echo(format_rows(mode_table(spec, modes or None)))
             typer.echo(spec.verdict())
-    if not axes:
+    if not names:
         return
-    names = [p for p, _ in axes]
     rows = [[*names, "max |lambda|", "slowest Re s [1/s]", "verdict"]]
     for values, spec in spectra:
         rows.append(
             [
-                *(f"{v:g}" for v in values),
+                *(_text(v) for v in values),
                 f"{spec.radius:.8f}",
                 f"{spec.slowest:.5g}",
                 "stable" if spec.stable else "UNSTABLE",
@@ -111,10 +119,12 @@ def eig(
     typer.echo(format_rows(rows))
     from mgsim.analysis import figures as fg
 
-    label = names[0] if len(names) == 1 else f"sweep point ({', '.join(names)})"
-    pairs = [(float(v[0]) if len(names) == 1 else float(k), s) for k, (v, s) in enumerate(spectra)]
-    target = out or Path("results") / f"{sc.name}_eig.png"
-    fg.save(fg.loci(pairs, label, f"{sc.name}: eigenvalue loci"), target)
+    numeric = len(names) == 1 and not any(isinstance(v[0], str) for v, _ in spectra)
+    label = names[0] if numeric else f"sweep point # ({', '.join(names)})"
+    pairs = [(float(v[0]) if numeric else float(k), s) for k, (v, s) in enumerate(spectra)]
+    name = points[0][1].name
+    target = out or Path("results") / f"{name}_eig.png"
+    fg.save(fg.loci(pairs, label, f"{name}: eigenvalue loci"), target)
     typer.echo(f"loci figure: {target}")
 
 
