@@ -227,3 +227,113 @@ def test_dask_missing_is_a_clear_message(
     )
     assert code == 2
     assert "pip install 'mgsim[dask]'" in err
+
+
+def test_a_categorical_axis_gives_one_line_per_option(root: Path, tmp_path: Path) -> None:
+    scenario = root / "scenarios" / "three_dg.yaml"
+    options = "analytic,two_sample_difference"
+    args = [str(scenario), "--aij", "0,1", "--param", f"controller.di_ref_dt={options}"]
+    code, out, err = _sweep([*args, *SHORT, "-o", str(tmp_path)])
+    assert code == 0, err
+    assert "4 points over a_ij, controller.di_ref_dt" in out
+    rows = list(csv.DictReader((tmp_path / "summary.csv").read_text().splitlines()))
+    assert [r["controller.di_ref_dt"] for r in rows] == options.split(",") * 2
+    assert [r["a_ij"] for r in rows] == ["0.0", "0.0", "1.0", "1.0"]
+    with h5py.File(tmp_path / "sweep.h5") as f:
+        assert f["parameters/categorical"][()].tolist() == [0, 1]
+        assert f["parameters/units"].asstr()[()].tolist() == ["fraction of K_v", ""]
+        assert f["parameters/text"].asstr()[:, 1].tolist() == options.split(",") * 2
+        assert np.isnan(f["parameters/values"][:, 1]).all()
+        peak = f["metrics/peak_line_current_pu"][()]
+    for key in METRICS:
+        assert (tmp_path / f"{key}.png").stat().st_size > 0
+    # each point is the scenario with that option, as `mgsim run --set` would run it
+    sc = load_scenario(
+        scenario,
+        overrides=(
+            parse_override("simulation.horizon=0.6"),
+            parse_override("controller.a_ij=1"),
+            parse_override("controller.di_ref_dt=two_sample_difference"),
+        ),
+    )
+    want = results_metrics(simulate(build_model(sc))).headline()["peak_line_current_pu"]
+    assert peak[3] == pytest.approx(want, rel=1e-9)
+    assert peak[3] != pytest.approx(peak[2], rel=1e-3)  # the option matters
+
+
+def test_a_categorical_point_that_diverges_fails_alone(root: Path, tmp_path: Path) -> None:
+    scenario = root / "scenarios" / "three_dg.yaml"
+    args = [str(scenario), "--aij", "20", "--param", "controller.consensus_sign=minus,plus"]
+    code, _, err = _sweep([*args, *SHORT, "-o", str(tmp_path)])
+    assert code == 0, err
+    assert "point 1 failed: numerical failure" in err
+    rows = list(csv.DictReader((tmp_path / "summary.csv").read_text().splitlines()))
+    assert [(r["controller.consensus_sign"], r["status"]) for r in rows] == [
+        ("minus", "done"),
+        ("plus", "failed"),
+    ]
+    assert (tmp_path / "peak_line_current_pu.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "expect"),
+    [
+        (
+            ["--param", "controller.K_v=abc,2"],
+            "controller.K_v = abc: Input should be a valid number",
+        ),
+        (["--param", "controller.K_q=1,2"], ": controller.K_q: unknown field 'K_q'; did you mean"),
+        (["--param", "controler.K_v=1,2"], ": controler: unknown field 'controler'; did you mean"),
+        (["--param", "controller.consensus_sign=plus,mnus"], "did you mean 'minus'?"),
+        (["--aij", "0,1", "--param", "controller.a_ij=0,1"], "swept twice (also by the a_ij"),
+        (["--param", "controller.K_v=1,2", "--set", "controller.K_v=3"], "also fixed by --set"),
+        (["--param", "controller.K_v=["], "cannot read value '['"),
+    ],
+)
+def test_bad_param_is_one_clear_line(
+    root: Path, tmp_path: Path, args: list[str], expect: str
+) -> None:
+    scenario = root / "scenarios" / "three_dg.yaml"
+    code, _, err = _sweep([str(scenario), *args, "-o", str(tmp_path / "out")])
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert expect in lines[0]
+    assert lines[0].startswith("--")  # located at the option that caused it
+    assert not (tmp_path / "out").exists()
+
+
+def test_eig_plans_stay_numeric(root: Path) -> None:
+    from mgsim.scenario.loader import InputError
+
+    scenario = root / "scenarios" / "three_dg.yaml"
+    with pytest.raises(InputError, match="must be numbers"):
+        make_plan(scenario, params=("controller.di_ref_dt=analytic,omit",))
+
+
+def test_figures_label_axes_with_units_and_mark_failed_points(
+    root: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import matplotlib.figure
+
+    scenario = root / "scenarios" / "three_dg.yaml"
+    seen: list[tuple[str, str, list[str]]] = []
+    save = matplotlib.figure.Figure.savefig
+
+    def spy(fig: Any, *a: Any, **kw: Any) -> None:
+        ax = fig.axes[0]
+        legend = ax.get_legend()
+        texts = [t.get_text() for t in legend.get_texts()] if legend else []
+        seen.append((ax.get_xlabel(), ax.get_ylabel(), texts))
+        save(fig, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    args = [str(scenario), "--param", "controller.K_v=250,1e5", "--param", "controller.K_i=20,25"]
+    code, _, err = _sweep([*args, *SHORT, "-o", str(tmp_path)])
+    assert code == 0, err
+    assert len(seen) == len(METRICS)
+    xlabel, ylabel, legend = seen[0]
+    assert xlabel == "controller.K_v [1/s]"
+    assert ylabel == "peak line current |i_l| [pu]"
+    assert legend[:2] == ["controller.K_i=20", "controller.K_i=25"]
+    assert legend[2].startswith("failed (2 points")

@@ -32,8 +32,10 @@ def sweep(
         list[str] | None,
         typer.Option(
             "--param",
-            help="Sweep a numeric field, PATH=VALUES (repeatable; the sweep is the cartesian "
-            "product): --param controller.K_v=100,250,500 --param 'dgs[0].P_max=0.5:1:0.1'.",
+            help="Sweep a field, PATH=VALUES (repeatable; the sweep is the cartesian "
+            "product). VALUES: start:stop:step, a,b,c, or a list of texts for a choice field: "
+            "--param controller.K_v=100,250,500 --param 'dgs[0].P_max=0.5:1:0.1' "
+            "--param controller.di_ref_dt=analytic,two_sample_difference.",
         ),
     ] = None,
     set_: Annotated[
@@ -42,7 +44,7 @@ def sweep(
     ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("-o", "--out", help="Output folder [default: results/sweeps/<name>]."),
+        typer.Option("-o", "--out", help="Output folder (default: results/sweeps/NAME)."),
     ] = None,
     stride: Annotated[
         int | None,
@@ -50,24 +52,27 @@ def sweep(
             "--stride",
             min=1,
             help="Store every n-th control sample of each point's time series (a multiple of "
-            "simulation.output_stride) [default: about 250 samples per point].",
+            "simulation.output_stride; default: about 250 samples per point).",
         ),
     ] = None,
     executor: Annotated[
         str,
         typer.Option(
             "--executor",
-            help="serial, process (all cores) or dask; auto: process from 200 points on.",
+            help="serial, process (all cores) or dask; auto: process from 200 points on "
+            "with several cores, else serial.",
         ),
     ] = "auto",
     workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="Processes [default: all cores].")
+        int | None,
+        typer.Option("--workers", min=1, help="Worker processes (default: all cores)."),
     ] = None,
     scheduler: Annotated[
         str | None,
         typer.Option(
             "--scheduler",
-            help="Dask scheduler address, tcp://host:port [default: a LocalCluster here].",
+            help="Dask scheduler address, tcp://host:port (implies --executor dask; "
+            "default: a LocalCluster on this machine).",
         ),
     ] = None,
     batch_size: Annotated[int, typer.Option("--batch-size", min=1, help="Points per batch.")] = 32,
@@ -93,7 +98,9 @@ def sweep(
     if scheduler and executor not in ("dask", "auto"):
         bad_option("--scheduler", "only the dask executor uses a scheduler")
     try:
-        plan = make_plan(target, aij, tuple(param or ()), tuple(set_ or ()), stride)
+        plan = make_plan(
+            target, aij, tuple(param or ()), tuple(set_ or ()), stride, categorical=True
+        )
     except InputError as exc:
         report_input_error(exc)
     n_workers = workers or cpu_count()
@@ -107,7 +114,8 @@ def sweep(
     if not quiet:
         typer.echo(
             f"{target}: {len(plan.points)} points over {', '.join(a.name for a in plan.axes)}; "
-            f"executor {chosen}" + (f" ({n_workers} workers)" if chosen != "serial" else "")
+            f"executor {chosen}"
+            + (f" ({n_workers} worker{'s' * (n_workers > 1)})" if chosen != "serial" else "")
         )
     bar = _progress(len(plan.points), enabled=not quiet)
     try:
@@ -135,12 +143,16 @@ def sweep(
         skipped = f", {outcome.skipped} already done" if outcome.skipped else ""
         typer.echo(
             f"wrote {folder} ({outcome.run} points run{skipped}, {outcome.failed} failed; "
-            f"engine {outcome.engine_seconds:.2f} s, wall {outcome.wall_seconds:.1f} s)"
+            f"engine {_seconds(outcome.engine_seconds)}, wall {outcome.wall_seconds:.1f} s)"
         )
         for path in outcome.files:
             typer.echo(f"  {path}")
     if outcome.run and outcome.failed == outcome.run:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _seconds(value: float) -> str:
+    return f"{value * 1e3:.1f} ms" if value < 1 else f"{value:.2f} s"
 
 
 def _progress(total: int, enabled: bool) -> Progress:
@@ -159,7 +171,7 @@ def _progress(total: int, enabled: bool) -> Progress:
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
-        TextColumn("points"),
+        TextColumn("points, elapsed"),
         TimeElapsedColumn(),
         TextColumn("left"),
         TimeRemainingColumn(),

@@ -9,8 +9,10 @@ cancels the batches not yet started.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import signal
+import threading
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -48,6 +50,25 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _children_deaf_to_ctrl_c() -> Iterator[None]:
+    """Block SIGINT in this thread while worker processes (and their threads) start.
+
+    A terminal's Ctrl-C goes to every process of the foreground group; children inherit the
+    blocked mask (through fork and exec, so spawned and Dask's nanny-started workers too) and
+    never see it, so they print no tracebacks and the parent alone stops the sweep. A Ctrl-C
+    pressed meanwhile is delivered to this process when the block ends.
+    """
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _serial(jobs: Sequence[BatchJob]) -> Iterator[BatchResult]:
     for job in jobs:
         yield run_batch(job)
@@ -59,7 +80,8 @@ def _process(jobs: Sequence[BatchJob], workers: int) -> Iterator[Iterator[BatchR
         max_workers=workers, mp_context=get_context("spawn"), initializer=_ignore_sigint
     )
     try:
-        futures = [pool.submit(run_batch, job) for job in jobs]
+        with _children_deaf_to_ctrl_c():  # the pool starts its processes at the first submit
+            futures = [pool.submit(run_batch, job) for job in jobs]
         yield (f.result() for f in as_completed(futures))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
@@ -77,6 +99,25 @@ def require_dask() -> Any:
 
 
 @contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT while a Dask LocalCluster starts its worker processes.
+
+    Its nannies start the workers from threads of their own event loop (where a blocked
+    mask does not reach), but an ignored SIGINT is inherited by every child and Python keeps
+    it ignored, so a terminal's Ctrl-C reaches this process only and the workers print no
+    tracebacks. A Ctrl-C pressed while the cluster starts (a second or two) is lost.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
 def _dask(
     jobs: Sequence[BatchJob], workers: int, scheduler: str | None
 ) -> Iterator[Iterator[BatchResult]]:
@@ -85,14 +126,16 @@ def _dask(
         if scheduler:
             client = stack.enter_context(dd.Client(scheduler))
         else:
-            cluster = stack.enter_context(
-                dd.LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
+            with _sigint_ignored():
+                cluster = stack.enter_context(
+                    dd.LocalCluster(
+                        n_workers=workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,  # no warnings on cancelled batches
+                    )
                 )
-            )
             client = stack.enter_context(dd.Client(cluster))
         futures = [client.submit(run_batch, job, pure=False) for job in jobs]
         try:

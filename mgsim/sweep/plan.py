@@ -12,8 +12,12 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 from mgsim.model.loads import sample_index
 from mgsim.scenario.configs import SweepConfig
@@ -28,12 +32,15 @@ from mgsim.scenario.loader import (
 )
 from mgsim.scenario.overrides import OverrideError, parse_path, parse_values
 from mgsim.scenario.scenario import Scenario
-from mgsim.scenario.yaml_source import YamlDocument
+from mgsim.scenario.yaml_source import YamlDocument, YamlSourceError, parse_scalar
 
 MAX_PROBLEMS = 20
 """Problems printed at most (the rest are counted)."""
 SERIES_POINTS = 250
 """Default: store about this many samples of each point's time series."""
+
+Value = float | str
+"""One value of an axis: a number, or the text of a categorical value (``analytic``)."""
 
 
 @dataclass(frozen=True)
@@ -42,9 +49,16 @@ class Axis:
 
     name: str
     paths: tuple[str, ...]
-    values: tuple[float, ...]
+    values: tuple[Value, ...]
     source: Problem
     """Where the axis was given (``file``, ``line``, ``column``, ``path``), for messages."""
+    units: str = ""
+    """Units of the values, from the field's description (``1/s``); '' when unknown."""
+
+    @property
+    def categorical(self) -> bool:
+        """Whether the values are texts (each read as YAML: ``analytic``, ``"4 mH"``)."""
+        return any(isinstance(v, str) for v in self.values)
 
 
 @dataclass(frozen=True)
@@ -56,7 +70,7 @@ class SweepPlan:
     scenario_text: str
     definition: str
     axes: tuple[Axis, ...]
-    points: tuple[tuple[float, ...], ...]
+    points: tuple[tuple[Value, ...], ...]
     scenarios: tuple[Scenario, ...]
     series_stride: int | None
     """Series stride [control samples]; None when the points do not share one time grid."""
@@ -75,8 +89,31 @@ def _option(flag: str, text: str, message: str, path: str = "") -> Problem:
     return Problem(f"{flag} {text}", 0, 0, path, message)
 
 
-def _number(value: float) -> float | int:
+def _number(value: Value) -> Any:
+    if isinstance(value, str):
+        return parse_scalar(value)
     return int(value) if value.is_integer() and abs(value) < 2**53 else value
+
+
+def format_value(value: Value) -> str:
+    """A value as written in labels, messages and ``/parameters/text``."""
+    return value if isinstance(value, str) else f"{value:.12g}"
+
+
+def _units(base: Scenario, loc: tuple[str | int, ...]) -> str:
+    """The units in the description of the field at ``loc`` (``[1/s]`` -> ``1/s``), or ''."""
+    node: Any = base
+    for part in loc[:-1]:
+        try:
+            node = node[part] if isinstance(part, int) else getattr(node, part)
+        except (AttributeError, IndexError, TypeError):
+            return ""
+    fields = getattr(type(node), "model_fields", {})
+    info = fields.get(loc[-1]) if isinstance(loc[-1], str) else None
+    found = re.search(r"\[([^\]]+)\]", (info.description or "") if info else "")
+    if not found or found[1].startswith("see") or len(found[1]) > 20:
+        return ""
+    return found[1]
 
 
 def _aij_paths(base: Scenario, source: Problem) -> tuple[str, ...]:
@@ -97,13 +134,25 @@ def _aij_paths(base: Scenario, source: Problem) -> tuple[str, ...]:
     return ("controller.a_ij", *(f"communication.edges[{i}].a_ij" for i in range(len(edges))))
 
 
-def _axis_values(text: str, source: Problem) -> tuple[float, ...]:
+def _axis_values(text: str, source: Problem, categorical: bool = False) -> tuple[Value, ...]:
+    """Numbers (``start:stop:step`` or ``a,b,c``); with ``categorical``, a comma list that is
+    not all numbers is a list of texts (``analytic,two_sample_difference``)."""
     try:
         return tuple(parse_values(text))
     except OverrideError as exc:
-        raise InputError(
-            [Problem(source.file, source.line, source.column, source.path, str(exc))]
-        ) from None
+        message = str(exc)
+    items = tuple(t.strip() for t in text.split(",") if t.strip())
+    if categorical and ":" not in text and items:
+        message = ""
+        for item in items:
+            try:
+                parse_scalar(item)
+            except (YamlSourceError, yaml.YAMLError):
+                message = f"cannot read value {item!r}"
+                break
+        if not message:
+            return items
+    raise InputError([Problem(source.file, source.line, source.column, source.path, message)])
 
 
 def _located(doc: YamlDocument, file: str, loc: tuple[str | int, ...]) -> Problem:
@@ -143,6 +192,7 @@ def make_plan(
     params: tuple[str, ...] = (),
     sets: tuple[str, ...] = (),
     stride: int | None = None,
+    categorical: bool = False,
 ) -> SweepPlan:
     """Read a scenario or sweep file, build the grid and validate every point.
 
@@ -158,6 +208,9 @@ def make_plan(
         ``--set PATH=VALUE`` fixed overrides applied to every point.
     stride
         Series stride [control samples]; default: about 250 samples per point.
+    categorical
+        Accept ``--param`` lists of texts (``controller.di_ref_dt=analytic,omit``), each item
+        read as a YAML value; without it every value must be a number.
 
     Raises
     ------
@@ -202,21 +255,21 @@ def make_plan(
     base = scenario_from_document(base_doc, str(scenario_path), fixed)
     axes = []
     for label, text, source in axes_in:
-        values = _axis_values(text, source)
         if label == "aij":
-            axes.append(Axis("a_ij", _aij_paths(base, source), values, source))
+            values = _axis_values(text, source)
+            relative = getattr(base.controller, "a_ij_scale", "") == "relative_to_K_v"
+            units = "fraction of K_v" if relative else "1/s"
+            axes.append(Axis("a_ij", _aij_paths(base, source), values, source, units))
             continue
         try:
-            parse_path(label)
+            loc = parse_path(label)
         except OverrideError as exc:
             raise InputError(
                 [Problem(source.file, source.line, source.column, label, str(exc))]
             ) from None
-        axes.append(Axis(label, (label,), values, source))
-    names = [a.name for a in axes]
-    if len(set(names)) != len(names):
-        dup = next(a for a in reversed(axes) if names.count(a.name) > 1).source
-        raise InputError([Problem(dup.file, dup.line, dup.column, dup.path, "swept twice")])
+        values = _axis_values(text, source, categorical)
+        axes.append(Axis(label, (label,), values, source, _units(base, loc)))
+    _check_overlaps(axes, fixed)
     points = tuple(itertools.product(*(a.values for a in axes)))
     scenarios = _validate_points(base_doc, str(scenario_path), fixed, tuple(axes), points)
     if not definition:
@@ -235,9 +288,43 @@ def make_plan(
     )
 
 
-def point_label(axes: tuple[Axis, ...], point: tuple[float, ...]) -> str:
+def _check_overlaps(axes: list[Axis], fixed: tuple[Override, ...]) -> None:
+    """Each field is set by one axis at most, and not also by ``--set``."""
+    owner: dict[tuple[str | int, ...], Axis] = {}
+    for axis in axes:
+        for path in axis.paths:
+            loc = parse_path(path)
+            other = owner.get(loc)
+            if other is None:
+                set_by = next((o for o in fixed if o.loc == loc), None)
+                if set_by is None:
+                    owner[loc] = axis
+                    continue
+                why = f"swept and also fixed by --set {set_by.text}"
+            else:
+                why = "swept twice" + (
+                    f" (also by the {other.name} axis)" if other.name != axis.name else ""
+                )
+            s = axis.source
+            raise InputError([Problem(s.file, s.line, s.column, s.path or path, why)])
+
+
+def point_label(axes: tuple[Axis, ...], point: tuple[Value, ...]) -> str:
     """``a_ij=0.3, controller.K_v=250``."""
-    return ", ".join(f"{a.name}={v:g}" for a, v in zip(axes, point, strict=True))
+    return ", ".join(f"{a.name}={format_value(v)}" for a, v in zip(axes, point, strict=True))
+
+
+def _owner_by_path(axes: tuple[Axis, ...], path: str) -> Axis | None:
+    """The axis whose field lies at or under ``path`` (an unknown ``controler`` in
+    ``controler.K_v`` is reported at the parent key)."""
+    try:
+        loc = parse_path(path)
+    except OverrideError:
+        return None
+    for axis in axes:
+        if any(parse_path(p)[: len(loc)] == loc for p in axis.paths):
+            return axis
+    return None
 
 
 def _validate_points(
@@ -245,50 +332,64 @@ def _validate_points(
     file: str,
     fixed: tuple[Override, ...],
     axes: tuple[Axis, ...],
-    points: tuple[tuple[float, ...], ...],
+    points: tuple[tuple[Value, ...], ...],
 ) -> tuple[Scenario, ...]:
-    problems: dict[str, Problem] = {}
+    # per (axis, field, message): the values that gave it; a message that every value of its
+    # axis gives is about the field, not the value, and is printed once without the value
+    by_axis: dict[tuple[str, str, str], tuple[Axis, str, list[str]]] = {}
+    others: dict[str, Problem] = {}
     out = []
     for point in points:
         overrides = list(fixed)
-        owner: dict[str, tuple[Axis, float]] = {}
-        for axis, value in zip(axes, point, strict=True):
-            for path in axis.paths:
-                ov = Override(f"{path}={value:g}", parse_path(path), _number(value))
-                overrides.append(ov)
-                owner[f"--set {ov.text}"] = (axis, value)
+        owner: dict[str, tuple[Axis, Value]] = {}
         try:
+            for axis, value in zip(axes, point, strict=True):
+                for path in axis.paths:
+                    text = f"{path}={format_value(value)}"
+                    ov = Override(text, parse_path(path), _number(value))
+                    overrides.append(ov)
+                    owner[f"--set {ov.text}"] = (axis, value)
             out.append(scenario_from_document(doc, file, tuple(overrides)))
         except InputError as exc:
             for p in exc.problems:
-                if p.file in owner:
-                    axis, value = owner[p.file]
-                    s = axis.source
-                    p = Problem(
-                        s.file,
-                        s.line,
-                        s.column,
-                        s.path or p.path,
-                        f"{axis.name} = {value:g}: "
-                        + ("" if p.path in axis.paths else f"{p.path}: ")
-                        + p.message,
-                    )
-                else:
-                    p = Problem(
+                axis_value = owner.get(p.file)
+                if axis_value is None and p.path:
+                    found = _owner_by_path(axes, p.path)
+                    if found is not None:
+                        axis_value = (found, point[axes.index(found)])
+                if axis_value is None:
+                    q = Problem(
                         p.file,
                         p.line,
                         p.column,
                         p.path,
                         f"{p.message} (at sweep point {point_label(axes, point)})",
                     )
-                problems.setdefault(str(p), p)
+                    others.setdefault(str(q), q)
+                    continue
+                axis, value = axis_value
+                key = (axis.name, p.path, p.message)
+                entry = by_axis.setdefault(key, (axis, p.path, []))
+                if format_value(value) not in entry[2]:
+                    entry[2].append(format_value(value))
+    problems = []
+    for (_, _, message), (axis, path, values) in by_axis.items():
+        s = axis.source
+        if len(values) == len(set(map(format_value, axis.values))):  # about the field
+            problems.append(Problem(s.file, s.line, s.column, path, message))
+            continue
+        where = "" if path in axis.paths else f"{path}: "
+        problems += [
+            Problem(s.file, s.line, s.column, "", f"{axis.name} = {v}: {where}{message}")
+            for v in values
+        ]
+    problems += others.values()
     if problems:
-        listed = list(problems.values())
-        if len(listed) > MAX_PROBLEMS:
-            more = len(listed) - MAX_PROBLEMS
-            listed = [
-                *listed[:MAX_PROBLEMS],
+        if len(problems) > MAX_PROBLEMS:
+            more = len(problems) - MAX_PROBLEMS
+            problems = [
+                *problems[:MAX_PROBLEMS],
                 Problem("sweep", 0, 0, "", f"... and {more} more problems"),
             ]
-        raise InputError(listed)
+        raise InputError(problems)
     return tuple(out)

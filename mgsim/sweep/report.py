@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import csv
-import itertools
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -17,63 +17,156 @@ from mgsim.sweep.worker import METRICS
 
 STATUS = {0: "pending", DONE: "done", FAILED: "failed"}
 
+LABELS = {
+    "peak_line_current_pu": "peak line current |i_l|",
+    "peak_voltage_deviation_pu": "peak bus-voltage deviation |v - v*|",
+    "peak_voltage_magnitude_deviation_pu": "peak voltage-magnitude deviation ||v| - |v*||",
+    "max_sharing_error_pu": "largest sharing error |P_G - P_G*| at the end",
+    "first_trip_s": "first overcurrent trip",
+}
+"""Axis labels of the headline metrics (the window is the first event's, as Table III)."""
 
-def _table(
-    h5: Path,
-) -> tuple[
-    list[str], NDArray[np.float64], NDArray[np.int8], list[str], dict[str, NDArray[np.float64]]
-]:
+EMPTY = {"first_trip_s": "no line reaches the overcurrent pickup at any point"}
+"""What a metric that is nan at every finished point means."""
+
+MAX_LEGEND = 12
+"""Lines labelled at most (more: the legend is left out)."""
+
+
+def _text(raw: object) -> str:
+    return raw.decode() if isinstance(raw, bytes) else str(raw)
+
+
+@dataclass(frozen=True)
+class _Table:
+    names: list[str]
+    units: list[str]
+    categorical: list[bool]
+    values: NDArray[np.float64]
+    text: list[list[str]]
+    status: NDArray[np.int8]
+    errors: list[str]
+    metrics: dict[str, NDArray[np.float64]]
+    title: str
+
+
+def _table(h5: Path) -> _Table:
     with h5py.File(h5, "r") as f:
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["parameters/param"][()]]
+        names = [_text(n) for n in f["parameters/param"][()]]
         values = f["parameters/values"][()]
-        status = f["points/status"][()]
-        errors = [e.decode() if isinstance(e, bytes) else str(e) for e in f["points/error"][()]]
-        metrics = {k: f[f"metrics/{k}"][()] for k in METRICS}
-    return names, values, status, errors, metrics
+        if "parameters/text" in f:  # written since categorical axes
+            text = [[_text(t) for t in row] for row in f["parameters/text"][()]]
+            units = [_text(u) for u in f["parameters/units"][()]]
+            categorical = [bool(c) for c in f["parameters/categorical"][()]]
+        else:
+            text = [[f"{v:.12g}" for v in row] for row in values]
+            units, categorical = [""] * len(names), [False] * len(names)
+        sweep, scenario = (
+            _text(f.attrs.get("sweep_name", "")),
+            _text(f.attrs.get("scenario_name", "")),
+        )
+        title = scenario if sweep in ("", f"{scenario}_sweep") else f"{scenario}: sweep {sweep}"
+        return _Table(
+            names=names,
+            units=units,
+            categorical=categorical,
+            values=values,
+            text=text,
+            status=f["points/status"][()],
+            errors=[_text(e) for e in f["points/error"][()]],
+            metrics={k: f[f"metrics/{k}"][()] for k in METRICS},
+            title=title,
+        )
 
 
 def write_summary(h5: Path, out: Path) -> Path:
     """Write ``summary.csv``: one row per point, its parameters, status and metrics."""
-    names, values, status, errors, metrics = _table(h5)
+    t = _table(h5)
     with atomic_path(out) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["point", *names, "status", *METRICS, "error"])
-        for i, row in enumerate(values):
-            ms = ["" if math.isnan(metrics[k][i]) else repr(float(metrics[k][i])) for k in METRICS]
-            w.writerow([i, *(repr(float(v)) for v in row), STATUS[int(status[i])], *ms, errors[i]])
+        w.writerow(["point", *t.names, "status", *METRICS, "error"])
+        for i, row in enumerate(t.values):
+            ms = [
+                "" if math.isnan(t.metrics[k][i]) else repr(float(t.metrics[k][i])) for k in METRICS
+            ]
+            params = [
+                t.text[i][j] if t.categorical[j] else repr(float(v)) for j, v in enumerate(row)
+            ]
+            w.writerow([i, *params, STATUS[int(t.status[i])], *ms, t.errors[i]])
     return out
+
+
+def _label(name: str, units: str) -> str:
+    return f"{name} [{units}]" if units else name
+
+
+def _in_order(items: list[str]) -> list[str]:
+    return list(dict.fromkeys(items))
 
 
 def write_figures(h5: Path, folder: Path) -> list[Path]:
     """One PNG per headline metric against the first swept parameter; one line per value
-    combination of the other parameters. Failed or pending points are gaps."""
+    combination of the other parameters (labelled when there are at most 12). Failed points
+    are marked with a red x at the bottom; pending points are gaps. A categorical first
+    parameter is drawn at equally spaced positions, labelled with its values."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.transforms import blended_transform_factory
 
-    names, values, status, _, metrics = _table(h5)
-    others = [sorted(set(values[:, j])) for j in range(1, len(names))]
+    t = _table(h5)
+    n = len(t.values)
+    first = [row[0] for row in t.text]
+    ticks = _in_order(first) if t.categorical[0] else []
+    x_all = np.array([ticks.index(v) for v in first], dtype=float) if ticks else t.values[:, 0]
+    combos = _in_order(["\0".join(row[1:]) for row in t.text])
+    combo_of = ["\0".join(row[1:]) for row in t.text]
+    failed = t.status == FAILED
     written = []
     for key, units in METRICS.items():
-        fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
-        for combo in itertools.product(*others):
-            rows = (
-                np.all(values[:, 1:] == np.array(combo), axis=1)
-                if combo
-                else np.ones(len(values), bool)
-            )
-            x = values[rows, 0]
-            y = np.where(status[rows] == DONE, metrics[key][rows], np.nan)
+        fig, ax = plt.subplots(figsize=(7.0, 4.4), layout="constrained")
+        for combo in combos:
+            rows = np.array([c == combo for c in combo_of]) if n else np.zeros(0, bool)
+            x = x_all[rows]
+            y = np.where(t.status[rows] == DONE, t.metrics[key][rows], np.nan)
             order = np.argsort(x, kind="stable")
-            label = ", ".join(f"{n}={v:g}" for n, v in zip(names[1:], combo, strict=True))
+            parts = combo.split("\0") if len(t.names) > 1 else []
+            label = ", ".join(f"{nm}={v}" for nm, v in zip(t.names[1:], parts, strict=True))
             marker = "o" if len(x) <= 30 else None
             ax.plot(x[order], y[order], marker=marker, ms=3, label=label or None)
-        ax.set_xlabel(names[0])
-        ax.set_ylabel(f"{key} [{units}]")
+        if failed.any():
+            ax.plot(
+                x_all[failed],
+                np.full(int(failed.sum()), 0.03),
+                "x",
+                color="tab:red",
+                ms=7,
+                transform=blended_transform_factory(ax.transData, ax.transAxes),
+                label=f"failed ({int(failed.sum())} points, see summary.csv)",
+                clip_on=False,
+            )
+        done = t.status == DONE
+        if done.any() and not np.isfinite(t.metrics[key][done]).any():
+            note = EMPTY.get(key, "no value at any point")
+            ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center")
+            ax.set_yticks([])
+            if not ticks and np.ptp(x_all) > 0:
+                ax.set_xlim(float(x_all.min()), float(x_all.max()))
+        if ticks:
+            ax.set_xticks(range(len(ticks)), ticks)
+            ax.set_xlim(-0.5, len(ticks) - 0.5)
+        ax.set_xlabel(_label(t.names[0], t.units[0]))
+        ax.set_ylabel(f"{LABELS.get(key, key)} [{units}]")
+        ax.set_title(t.title, fontsize="medium")
         ax.grid(True, alpha=0.3)
-        if others and len(list(itertools.product(*others))) <= 12:
-            ax.legend(fontsize="small")
+        labelled = len(combos) > 1 and len(combos) <= MAX_LEGEND
+        if labelled or failed.any():
+            handles, labels = ax.get_legend_handles_labels()
+            keep = [
+                (h, lb) for h, lb in zip(handles, labels, strict=True) if labelled or "failed" in lb
+            ]
+            ax.legend([h for h, _ in keep], [lb for _, lb in keep], fontsize="small")
         path = folder / f"{key}.png"
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=110)

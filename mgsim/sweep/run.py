@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
+from typing import TypeVar
 
 import h5py
 
@@ -13,6 +18,8 @@ from mgsim.sweep import report, store
 from mgsim.sweep.executors import execute
 from mgsim.sweep.plan import SweepPlan
 from mgsim.sweep.worker import BatchJob
+
+T = TypeVar("T")
 
 BATCH_SIZE = 32
 """Points per batch (fixed, so every executor runs the same batches)."""
@@ -47,6 +54,55 @@ def make_jobs(plan: SweepPlan, indices: list[int], batch_size: int = BATCH_SIZE)
         )
         for chunk in (indices[a : a + batch_size] for a in range(0, len(indices), batch_size))
     ]
+
+
+class _Interrupt:
+    """Ctrl-C as a request: it stops the sweep while it waits for a batch (at once) or after
+    the batch being written, never in the middle of writing one. (A ``KeyboardInterrupt``
+    raised inside h5py's clean-up callbacks would be swallowed, and one raised between two
+    datasets of a batch would leave it half written.)"""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.waiting = False
+
+    def handler(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+        if self.waiting:
+            raise KeyboardInterrupt
+
+    def between(self, results: Iterator[T]) -> Iterator[T]:
+        """``results``, stopping with ``KeyboardInterrupt`` once Ctrl-C was pressed."""
+        while True:
+            self.waiting = True
+            try:
+                if self.requested:
+                    raise KeyboardInterrupt
+                item = next(results, None)
+            finally:
+                self.waiting = False
+            if item is None:
+                return
+            yield item
+            if self.requested:
+                raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interruptible() -> Iterator[_Interrupt]:
+    """Install :class:`_Interrupt`'s SIGINT handler (main thread, default handler only)."""
+    guard = _Interrupt()
+    own = (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    )
+    if own:
+        signal.signal(signal.SIGINT, guard.handler)
+    try:
+        yield guard
+    finally:
+        if own:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def run_sweep(
@@ -85,10 +141,10 @@ def run_sweep(
     skipped = len(plan.points) - len(todo)
     engine, failures = 0.0, []
     try:
-        with h5py.File(h5, "r+") as f:
+        with h5py.File(h5, "r+") as f, _interruptible() as stop:
             jobs = make_jobs(plan, todo, batch_size)
             with execute(jobs, executor, workers, scheduler) as results:
-                for batch in results:
+                for batch in stop.between(results):
                     store.write_points(f, batch.points, batch.engine_seconds)
                     engine += batch.engine_seconds
                     failures += [(p.index, p.error) for p in batch.points if not p.ok]

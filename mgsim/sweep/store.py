@@ -6,7 +6,10 @@ one set per group, so each group opens as an xarray Dataset with named dimension
 
     /parameters/param        (param,)                swept labels ('a_ij', 'controller.K_v')
     /parameters/paths        (param,)                fields each sets (';'-separated)
-    /parameters/values       (point, param)          the grid, in point order
+    /parameters/values       (point, param)          the grid, in point order (nan: categorical)
+    /parameters/text         (point, param)  str     the grid as written ('0.3', 'analytic')
+    /parameters/units        (param,)        str     units of each axis ('1/s'; '' unknown)
+    /parameters/categorical  (param,)        int8    1 where the axis's values are texts
     /points/status           (point,)   int8         0 pending, 1 done, 2 failed
     /points/error            (point,)   str          why a point failed ('' otherwise)
     /metrics/<name>          (point,)                Table III metrics (pu, s; nan if failed)
@@ -39,7 +42,7 @@ from mgsim import __version__
 from mgsim.atomic import atomic_path
 from mgsim.model.loads import sample_index
 from mgsim.results_file import ScaleWriter
-from mgsim.sweep.plan import SweepPlan
+from mgsim.sweep.plan import SweepPlan, format_value
 from mgsim.sweep.worker import METRICS, SERIES, PointResult
 
 PENDING, DONE, FAILED = 0, 1, 2
@@ -127,8 +130,17 @@ def create(path: Path, plan: SweepPlan, batch_size: int = 32) -> None:
         w.scale("parameters", "param", [a.name for a in plan.axes])
         paths = [";".join(a.paths) for a in plan.axes]
         w.variable("parameters", "paths", ("param",), "1", data=paths, dtype=string)
-        values = np.array(plan.points, dtype=float)
+        values = np.array(
+            [[np.nan if isinstance(v, str) else v for v in p] for p in plan.points], dtype=float
+        )
+        values = values.reshape(n_pt, len(plan.axes))
         w.variable("parameters", "values", ("point", "param"), "1", data=values)
+        text = [[format_value(v) for v in p] for p in plan.points]
+        w.variable("parameters", "text", ("point", "param"), "1", data=text, dtype=string)
+        axis_units = [a.units for a in plan.axes]
+        w.variable("parameters", "units", ("param",), "1", data=axis_units, dtype=string)
+        categorical = np.array([a.categorical for a in plan.axes], np.int8)
+        w.variable("parameters", "categorical", ("param",), "1", data=categorical)
         status = w.variable("points", "status", ("point",), "1", data=np.zeros(n_pt, np.int8))
         status.attrs["meaning"] = "0 pending, 1 done, 2 failed"
         w.variable("points", "error", ("point",), "1", data=[""] * n_pt, dtype=string)
