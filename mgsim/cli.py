@@ -10,8 +10,8 @@ import typer
 from mgsim import __version__
 from mgsim.commands import discover
 from mgsim.commands.common import EXIT_BAD_INPUT
+from mgsim.inputs import validate_input
 from mgsim.scenario.docs import json_schema, markdown_reference
-from mgsim.scenario.files import validate_file
 from mgsim.scenario.loader import InputError
 
 app = typer.Typer(
@@ -20,6 +20,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts carry units in brackets, e.g. "[s]": print them as is
 )
 
 
@@ -54,7 +55,7 @@ def validate(
     failed = False
     for path in files:
         try:
-            summary = validate_file(path)
+            summary = validate_input(path)
         except InputError as exc:
             failed = True
             for problem in exc.problems:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from mgsim.scenario.files import validate_file
+from mgsim.inputs import validate_input as validate_file
 from mgsim.scenario.loader import InputError
 
 
@@ -29,7 +29,7 @@ def test_sweep_counts_cartesian_points(tmp_path: Path, root: Path) -> None:
         ('params:\n  controller.K_v: "-1,2"\n', 5, "greater than 0"),
         ('params:\n  dgs[7].P_max: "1"\n', 5, "no item [7]"),
         ('aij: "1:0:0.1"\n', 4, "stop is below start"),
-        ("", 1, "needs 'aij' or at least one entry"),
+        ("", 0, "nothing to sweep: give 'aij' or 'params'"),
         ("executor: dask\n", 4, "unknown field 'executor'"),
     ],
 )
@@ -50,7 +50,7 @@ def test_sweep_of_a_missing_scenario(tmp_path: Path) -> None:
     with pytest.raises(InputError) as info:
         validate_file(path)
     assert info.value.problems[0].line == 3
-    assert "no such file" in info.value.problems[0].message
+    assert "no scenario file" in info.value.problems[0].message
 
 
 def test_unknown_file_kind(tmp_path: Path) -> None:

@@ -92,3 +92,17 @@ def test_saved_png_has_paper_resolution(tmp_path: Path) -> None:
     image = imread(path)
     assert image.shape[1] == int(10 * DPI) and image.shape[0] == int(8.5 * DPI)
     assert [p.name for p in tmp_path.iterdir()] == ["f.png"]
+
+
+def test_written_files_get_the_usual_permissions(tmp_path: Path) -> None:
+    import os
+
+    from mgsim.atomic import atomic_path
+
+    umask = os.umask(0o022)
+    try:
+        with atomic_path(tmp_path / "x.txt") as tmp:
+            tmp.write_text("x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "x.txt").stat().st_mode & 0o777 == 0o644

@@ -1,25 +1,22 @@
-"""Validate any mgsim input file (scenario, sweep definition or controller preset)."""
+"""Validate scenario files and controller presets; turn a preset into an override.
+
+Sweep files are validated through their plan: :func:`mgsim.inputs.validate_input`.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import ValidationError
-
-from mgsim.scenario.configs import ControllerPreset, SweepConfig
+from mgsim.scenario.configs import ControllerPreset
 from mgsim.scenario.loader import (
     InputError,
     Override,
     Problem,
-    explain,
-    format_path,
     read_document,
     scenario_from_document,
     validate_document,
 )
-from mgsim.scenario.overrides import OverrideError, apply_override, parse_values
 from mgsim.scenario.scenario import Scenario
-from mgsim.scenario.yaml_source import YamlDocument
 
 CONFIG_KINDS = ("sweep", "controller_preset")
 
@@ -50,7 +47,9 @@ def validate_file(path: str | Path) -> str:
     if kind is None:
         return scenario_summary(scenario_from_document(doc, str(path)))
     if kind == "sweep":
-        return _validate_sweep(path, doc)
+        raise ValueError(
+            "sweep files are validated by mgsim.inputs.validate_input (through their plan)"
+        )
     if kind == "controller_preset":
         preset = validate_document(ControllerPreset, doc, str(path))
         return f"controller preset {preset.name!r}: {preset.controller.kind}"
@@ -67,56 +66,6 @@ def validate_file(path: str | Path) -> str:
             )
         ]
     )
-
-
-def _validate_sweep(path: Path, doc: YamlDocument) -> str:
-    sweep = validate_document(SweepConfig, doc, str(path))
-    file = str(path)
-    scenario_path = (path.parent / sweep.scenario).resolve()
-    problems: list[Problem] = []
-
-    def problem(loc: tuple[str | int, ...], message: str) -> None:
-        pos = doc.locate(loc)
-        problems.append(Problem(file, pos.line, pos.column, ".".join(map(str, loc)), message))
-
-    try:
-        base_doc = read_document(scenario_path)
-        scenario_from_document(base_doc, str(scenario_path))
-    except InputError as exc:
-        problem(("scenario",), f"the scenario does not validate: {exc.problems[0]}")
-        raise InputError(problems) from None
-
-    sizes: list[int] = []
-    axes: list[tuple[tuple[str | int, ...], str, str]] = []
-    if sweep.aij is not None:
-        axes.append((("aij",), "controller.a_ij", sweep.aij))
-    axes.extend((("params", key), key, text) for key, text in sweep.params.items())
-    if not axes:
-        problem(("kind",), "a sweep needs 'aij' or at least one entry in 'params'")
-    for loc, field, text in axes:
-        try:
-            values = parse_values(text)
-            for value in (values[0], values[-1]):
-                data = apply_override(base_doc.data, field, value)
-                Scenario.model_validate(data)
-        except OverrideError as exc:
-            problem(loc, str(exc))
-            continue
-        except ValidationError as exc:
-            where, message = explain(exc, Scenario, data)[0]
-            problem(
-                loc,
-                f"setting {field} = {value:g} gives an invalid scenario: "
-                f"{format_path(where)}: {message}",
-            )
-            continue
-        sizes.append(len(values))
-    if problems:
-        raise InputError(problems)
-    points = 1
-    for size in sizes:
-        points *= size
-    return f"sweep {sweep.name!r}: {points} points over {len(axes)} parameters of {sweep.scenario}"
 
 
 def preset_override(path: str | Path) -> Override:

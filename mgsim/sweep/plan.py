@@ -8,6 +8,7 @@ option or the sweep-file entry that caused them.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -224,6 +225,10 @@ def make_plan(
     if doc.data.get("kind") == "sweep":
         cfg = validate_document(SweepConfig, doc, str(target))
         scenario_path = target.parent / cfg.scenario
+        if not scenario_path.is_file():
+            where = _located(doc, str(target), ("scenario",))
+            message = f"no scenario file {str(scenario_path)!r} (the path is relative to this file)"
+            raise InputError([dataclasses.replace(where, message=message)])
         name, definition = cfg.name, target.read_text(encoding="utf-8")
         if cfg.aij is not None and aij is None:
             axes_in.append(("aij", cfg.aij, _located(doc, str(target), ("aij",))))
@@ -243,9 +248,12 @@ def make_plan(
             )
         axes_in.append((path.strip(), given, _option("--param", text, "", path.strip())))
     if not axes_in:
-        raise InputError(
-            [Problem(str(target), 0, 0, "", "nothing to sweep: give --aij or --param")]
+        hint = (
+            "give --aij or --param"
+            if doc.data.get("kind") != "sweep"
+            else ("give 'aij' or 'params' in the file, or --aij / --param")
         )
+        raise InputError([Problem(str(target), 0, 0, "", f"nothing to sweep: {hint}")])
     fixed = tuple(parse_override(s) for s in sets)
     try:
         scenario_text = scenario_path.read_text(encoding="utf-8")
