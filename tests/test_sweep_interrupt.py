@@ -57,9 +57,9 @@ def test_ctrl_c_keeps_a_valid_file_and_resume_completes_it(
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    if proc.returncode == 0:
-        pytest.skip("the sweep finished before the interrupt arrived")
-    assert proc.returncode == 130, err
+    # 501 points in batches of 4 cannot all finish in the moment between the first batch and
+    # the signal; exit 0 would mean the interrupt was lost
+    assert proc.returncode == 130, (proc.returncode, err)
     assert "Traceback" not in err, err
     assert "run again with --resume" in err
     with h5py.File(out / "sweep.h5") as f:

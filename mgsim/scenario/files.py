@@ -17,6 +17,7 @@ from mgsim.scenario.loader import (
     validate_document,
 )
 from mgsim.scenario.scenario import Scenario
+from mgsim.scenario.yaml_source import YamlDocument
 
 CONFIG_KINDS = ("sweep", "controller_preset")
 
@@ -53,19 +54,17 @@ def validate_file(path: str | Path) -> str:
     if kind == "controller_preset":
         preset = validate_document(ControllerPreset, doc, str(path))
         return f"controller preset {preset.name!r}: {preset.controller.kind}"
-    pos = doc.locate(("kind",))
-    raise InputError(
-        [
-            Problem(
-                str(path),
-                pos.line,
-                pos.column,
-                "kind",
-                f"unknown file kind {kind!r}; a scenario has no 'kind' key, and files under "
-                f"configs/ use one of: {', '.join(CONFIG_KINDS)}",
-            )
-        ]
+    raise _kind_error(
+        doc,
+        path,
+        f"unknown file kind {kind!r}; a scenario has no 'kind' key, and files under "
+        f"configs/ use one of: {', '.join(CONFIG_KINDS)}",
     )
+
+
+def _kind_error(doc: YamlDocument, path: Path, message: str) -> InputError:
+    pos = doc.locate(("kind",))
+    return InputError([Problem(str(path), pos.line, pos.column, "kind", message)])
 
 
 def preset_override(path: str | Path) -> Override:
@@ -79,18 +78,10 @@ def preset_override(path: str | Path) -> Override:
     path = Path(path)
     doc = read_document(path)
     if doc.data.get("kind") != "controller_preset":
-        pos = doc.locate(("kind",))
-        raise InputError(
-            [
-                Problem(
-                    str(path),
-                    pos.line,
-                    pos.column,
-                    "kind",
-                    "a controller preset needs 'kind: controller_preset' "
-                    "(see configs/controllers/)",
-                )
-            ]
+        raise _kind_error(
+            doc,
+            path,
+            "a controller preset needs 'kind: controller_preset' (see configs/controllers/)",
         )
     validate_document(ControllerPreset, doc, str(path))
     return Override(f"controller from {path}", ("controller",), doc.data["controller"])
