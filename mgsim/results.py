@@ -54,6 +54,10 @@ class Results:
         The scenario file's text, if known.
     engine_seconds
         Wall time of steady state + propagation [s].
+    engine_path
+        Which engine path ran: ``"linear"`` (sampled control, linear loads),
+        ``"constant_power"`` (sampled control, per-sample load iteration), ``"continuous"``
+        (continuous control); ``""`` when not recorded.
     """
 
     model: Model
@@ -68,6 +72,7 @@ class Results:
     ref_index: NDArray[np.int64]
     scenario_text: str | None
     engine_seconds: float
+    engine_path: str = ""
 
     @property
     def time(self) -> Array:

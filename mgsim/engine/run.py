@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,7 +146,9 @@ def simulate(
                     "continuous control is not available with constant-power loads", 0.0, "loads"
                 )
             X = run_continuous(model, X0 / model.scale, stored, check) * model.scale
+            path = "continuous"
         elif model.loads.nonlinear:
+            path = "constant_power"
             try:
                 X = run_nonlinear(model, X0, stored, check)
             except ConvergenceError as exc:
@@ -155,5 +158,7 @@ def simulate(
                 ) from None
         else:
             X = run_linear(model, X0 / model.scale, stored, check) * model.scale
+            path = "linear"
     engine_s = _time.perf_counter() - t0
-    return assemble_results(model, stored, X, engine_s, scenario_text)
+    results = assemble_results(model, stored, X, engine_s, scenario_text)
+    return replace(results, engine_path=path)
