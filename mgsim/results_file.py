@@ -6,6 +6,9 @@ so each group opens as an xarray Dataset with named dimensions:
 
     /time                         s      (time)
     /scenario                     the scenario YAML exactly as read (string)
+    /scenario_effective           the scenario that ran, after --set, --controller and
+                                  --t-end, as YAML (string; every field, SI numbers); it
+                                  loads back with mgsim.api.load_scenario
     /bus    v_dq, v_ref_dq        pu     (time, bus, axis)      axis = d, q
             v_mag                 pu     (time, bus)
     /line   i_dq                  pu     (time, line, axis)
@@ -22,9 +25,14 @@ so each group opens as an xarray Dataset with named dimensions:
 Each group carries its own coordinate scales (``time``, ``bus``, ``line``, ``dg``, ``axis``,
 ``update``, ``window``). Root attributes: ``mgsim_version``, ``numpy_version``,
 ``scipy_version``, ``created`` (UTC), ``scenario_name``, ``scenario_sha256``,
-``command_line``, ``git_commit`` (when mgsim runs from a checkout), ``overrides``,
-``horizon_s``, ``controller``. Time series are chunked along time (about 1,000 samples
-per chunk) with the scenario's compression.
+``command_line``, ``git_commit`` (when mgsim runs from a checkout), ``overrides`` (one
+``--set``/``--controller`` per line), ``horizon_s`` [s], ``T_s`` [s] (control sample time),
+``output_stride`` (every n-th control sample is stored), ``n_samples`` (control samples
+simulated, ``horizon / T_s``), ``engine_path`` (``linear``, ``constant_power`` or
+``continuous``), ``controller``. Files written before ``/scenario_effective``, ``T_s``,
+``output_stride``, ``n_samples`` and ``engine_path`` existed lack them; readers treat them
+as not recorded. Time series are chunked along time (about 1,000 samples per chunk) with the
+scenario's compression.
 """
 
 from __future__ import annotations
@@ -45,6 +53,7 @@ from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.plots import OverviewData, SecondaryData
 from mgsim.results import Results, event_start_times
+from mgsim.scenario.dump import scenario_yaml
 
 Array = NDArray[np.float64]
 CHUNK_TIME = 1000
@@ -223,13 +232,18 @@ def write_results(
         f.attrs["overrides"] = "\n".join(provenance.overrides)
         f.attrs["git_commit"] = git_commit()
         f.attrs["horizon_s"] = sc.simulation.horizon
+        f.attrs["T_s"] = sc.simulation.T_s
+        f.attrs["output_stride"] = sc.simulation.output_stride
+        f.attrs["n_samples"] = res.model.n_samples
+        f.attrs["engine_path"] = res.engine_path
         f.attrs["controller"] = sc.controller.kind
         f.attrs["secondary_update"] = sc.secondary.update.policy
         f.attrs["event_times_s"] = np.array(event_start_times(sc), dtype=np.float64)
         w = ScaleWriter(f, _compression(res))
         w.scale("", "time", res.time, "s")
-        f.create_dataset("scenario", data=text, dtype=h5py.string_dtype("utf-8"))
-        f["scenario"].attrs["units"] = "1"
+        for name, value in (("scenario", text), ("scenario_effective", scenario_yaml(sc))):
+            f.create_dataset(name, data=value, dtype=h5py.string_dtype("utf-8"))
+            f[name].attrs["units"] = "1"
         for group, ids in (
             ("bus", res.model.plant.topology.bus_ids),
             ("line", res.model.plant.topology.line_ids),
@@ -260,7 +274,11 @@ def _names(f: Any, group: str) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class StoredResults:
-    """What ``inspect`` and ``plot`` need from a results file."""
+    """What ``inspect`` and ``plot`` need from a results file.
+
+    ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
+    ``/scenario_effective``; None where the file has no such dataset (older files).
+    """
 
     path: Path
     attrs: dict[str, Any]
@@ -269,6 +287,8 @@ class StoredResults:
     metrics: dict[str, Array]
     window_labels: tuple[str, ...]
     periodic_secondary: bool
+    scenario_as_read: str | None = None
+    scenario_effective: str | None = None
 
 
 def read_results_file(path: Path) -> StoredResults:
@@ -326,4 +346,15 @@ def _read(path: Path, f: Any) -> StoredResults:
     for key, value in f["metrics"].attrs.items():
         attrs[f"metrics.{key}"] = value
     periodic = attrs.get("secondary_update") == "periodic"
-    return StoredResults(path, attrs, overview, secondary, metrics, labels, periodic)
+    as_read, effective = (_text(f, name) for name in ("scenario", "scenario_effective"))
+    return StoredResults(
+        path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective
+    )
+
+
+def _text(f: Any, name: str) -> str | None:
+    """The string dataset ``name``, or None where the file does not have it."""
+    if name not in f:
+        return None
+    value = f[name][()]
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)

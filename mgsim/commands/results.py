@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from mgsim.commands.common import bad_option
@@ -20,24 +21,85 @@ def _read(path: Path) -> object:
         bad_option(str(path), str(exc).removeprefix(f"{path}: "))
 
 
+NOT_RECORDED = "not recorded"
+"""What ``inspect`` shows for a value an older results file does not hold."""
+SCENARIO_TEXTS = ("effective", "as-read")
+"""The scenario texts ``inspect --scenario`` prints."""
+
+
+def _recorded(attrs: dict[str, object], key: str, unit: str = "") -> str:
+    """A root attribute as text (with its unit), or :data:`NOT_RECORDED`."""
+    value = attrs.get(key)
+    if value is None or value == "":
+        return NOT_RECORDED
+    text = f"{value:g}" if isinstance(value, float | np.floating) else str(value)
+    return f"{text} {unit}".rstrip()
+
+
+def _effective_lines(stored: object) -> list[str]:
+    """What ran: horizon, sampling, engine path, controller, overrides."""
+    from mgsim.results_file import StoredResults
+
+    assert isinstance(stored, StoredResults)
+    a, ov = stored.attrs, stored.overview
+    overrides = str(a.get("overrides", "")).splitlines()
+    step = f"every {ov.time[1] - ov.time[0]:.3g} s" if len(ov.time) > 1 else "one sample"
+    return [
+        f"  horizon {float(a.get('horizon_s', ov.time[-1])):g} s, T_s {_recorded(a, 'T_s', 's')}, "
+        f"output_stride {_recorded(a, 'output_stride')}, control samples "
+        f"{_recorded(a, 'n_samples')}, {len(ov.time)} stored samples ({step})",
+        f"  engine path {_recorded(a, 'engine_path')}, controller {a.get('controller', '?')}, "
+        f"secondary {a.get('secondary_update', '?')} ({len(stored.secondary.update_time)} "
+        "updates)",
+        f"  overrides {'; '.join(overrides) if overrides else '(none)'}",
+        "  effective scenario "
+        + (
+            "recorded (mgsim inspect FILE --scenario effective)"
+            if stored.scenario_effective is not None
+            else NOT_RECORDED
+        ),
+    ]
+
+
+def _print_scenario(file: Path, stored: object, which: str) -> None:
+    """Print the effective or as-read scenario text of a results file to stdout."""
+    from mgsim.results_file import StoredResults
+
+    assert isinstance(stored, StoredResults)
+    if which not in SCENARIO_TEXTS:
+        bad_option("--scenario", f"{which!r}: choose from {', '.join(SCENARIO_TEXTS)}")
+    text = stored.scenario_effective if which == "effective" else stored.scenario_as_read
+    if not text:
+        bad_option(str(file), f"the {which} scenario is {NOT_RECORDED} in this file")
+    typer.echo(text, nl=not text.endswith("\n"))
+
+
 def inspect(
     file: Annotated[Path, typer.Argument(help="Results file (.h5) written by mgsim run.")],
+    scenario: Annotated[
+        str | None,
+        typer.Option(
+            "--scenario",
+            help="Print only a scenario text of the file: 'effective' (what ran, after "
+            "--set, --controller and --t-end; loads back with mgsim run) or 'as-read' (the "
+            "file as given).",
+        ),
+    ] = None,
 ) -> None:
-    """Show what is in a results file: scenario, horizon, components, metrics, provenance."""
+    """Show what is in a results file: scenario, what ran, components, metrics, provenance."""
     from mgsim.commands.report import print_metrics
     from mgsim.results_file import StoredResults
 
     stored = _read(file)
     assert isinstance(stored, StoredResults)
+    if scenario is not None:
+        _print_scenario(file, stored, scenario)
+        return
     a, ov = stored.attrs, stored.overview
     console = make_console()
     console.print(f"{file}: mgsim results of scenario {a['scenario_name']!r}")
-    console.print(
-        f"  horizon {float(a.get('horizon_s', ov.time[-1])):g} s, {len(ov.time)} stored samples "
-        f"(every {ov.time[1] - ov.time[0]:.3g} s), controller {a.get('controller', '?')}, "
-        f"secondary {a.get('secondary_update', '?')} ({len(stored.secondary.update_time)} "
-        "updates)"
-    )
+    for line in _effective_lines(stored):
+        console.print(line)
     console.print(f"  DGs   {', '.join(ov.dg_names)}")
     console.print(f"  buses {', '.join(ov.bus_names)}")
     console.print(f"  lines {', '.join(ov.line_names) or '(none)'}")
@@ -51,7 +113,6 @@ def inspect(
         "scipy_version",
         "created",
         "command_line",
-        "overrides",
         "scenario_sha256",
         "git_commit",
     ):
