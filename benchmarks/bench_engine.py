@@ -20,7 +20,7 @@ from scipy.integrate import solve_ivp
 
 from mgsim.api import build_model, load_scenario, simulate
 from mgsim.engine.closed_loop import control_output, measure
-from mgsim.model.model import Model
+from mgsim.assembly import Model
 
 ROOT = Path(__file__).resolve().parent.parent
 Array = NDArray[np.float64]

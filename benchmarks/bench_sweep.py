@@ -25,7 +25,7 @@ from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
 from mgsim.engine.batched import simulate_batch
 from mgsim.engine.run import simulate
-from mgsim.model.model import build_model
+from mgsim.assembly import build_model
 from mgsim.results import Results
 from mgsim.sweep import make_plan
 

@@ -13,11 +13,10 @@ from numpy.typing import NDArray
 
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
-from mgsim.scenario.events import LoadStep
 from mgsim.scenario.scenario import Scenario
 
 if TYPE_CHECKING:
-    from mgsim.model.model import Model
+    from mgsim.assembly import Model
 
 Array = NDArray[np.float64]
 
@@ -186,8 +185,8 @@ class Results:
 
 
 def event_start_times(scenario: Scenario) -> list[float]:
-    """Start times of the scenario's load events [s] (a step's time, a ramp's start)."""
-    return [e.time if isinstance(e, LoadStep) else e.start for e in scenario.events]
+    """Start times of the scenario's events [s] (a step's time, a ramp's start)."""
+    return [e.start_time for e in scenario.events]
 
 
 def results_metrics(res: Results) -> MetricsReport:

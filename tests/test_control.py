@@ -9,9 +9,9 @@ import pytest
 from test_engine_support import closed_loop_measurements, fake_secondary, scenario
 
 from mgsim.api import build_model, load_scenario
+from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.linear import scaled_map
-from mgsim.model.model import Model
 
 ROOT = Path(__file__).resolve().parent.parent
 

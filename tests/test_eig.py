@@ -12,8 +12,8 @@ import scipy.linalg
 from typer.testing import CliRunner
 
 from mgsim.analysis.eigen import participation, spectrum
+from mgsim.assembly import build_model
 from mgsim.cli import app
-from mgsim.model.model import build_model
 from mgsim.scenario.loader import load_scenario, parse_override
 
 runner = CliRunner()

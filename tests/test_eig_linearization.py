@@ -42,10 +42,10 @@ from numpy.typing import NDArray
 
 from mgsim.analysis.eigen import closed_loop_matrix
 from mgsim.api import build_model
+from mgsim.assembly import Model
 from mgsim.engine.linear import scaled_map
-from mgsim.engine.nonlinear import run_nonlinear
+from mgsim.engine.nonlinear import PerSamplePath
 from mgsim.engine.steady import steady_state
-from mgsim.model.model import Model
 from mgsim.scenario.loader import load_scenario, parse_override
 
 Array = NDArray[np.float64]
@@ -81,9 +81,7 @@ def _model(name: str, sets: tuple[str, ...] = ()) -> Model:
 def _one_sample(model: Model, X: Array) -> Array:
     """The engine's constant-power path advanced one sample from ``X`` [SI], loads and
     references of sample 0."""
-    one = dataclasses.replace(model, n_samples=1)
-    out = run_nonlinear(one, X, np.array([0, 1]), lambda a, b, s: None, substeps=SUBSTEPS)
-    X1: Array = out[1]
+    _, X1 = PerSamplePath(model, substeps=SUBSTEPS).advance(X, 0, 1, np.array([0, 1]))
     return X1
 
 
@@ -100,18 +98,15 @@ def _fd_jacobian(model: Model, X: Array) -> Array:
 
 def _shifted(model: Model, time: float) -> Model:
     """The model with sample ``round(time / T_s)`` moved to sample 0: loads and the
-    references in effect there, so that ``steady_state`` and ``run_nonlinear`` (which start at
+    references in effect there, so that ``steady_state`` and the per-sample path (which start at
     sample 0) see the operating point that ``mgsim eig --at time`` uses."""
     k = round(time / model.T_s)
     idx = int(model.reference_index(np.array([k]))[0])
     loads = dataclasses.replace(model.loads, knots_k=tuple(kk - k for kk in model.loads.knots_k))
-    return dataclasses.replace(
-        model,
-        loads=loads,
-        updates=model.updates[idx:],
-        apply_k=np.zeros(1, dtype=np.int64),
-        n_samples=1,
+    schedule = dataclasses.replace(
+        model.schedule, apply_k=np.zeros(1, dtype=np.int64), n_samples=1, changes=()
     )
+    return dataclasses.replace(model, loads=loads, updates=model.updates[idx:], schedule=schedule)
 
 
 def _check_against_fd(model: Model, Phi: Array) -> float:

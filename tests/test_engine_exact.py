@@ -25,12 +25,12 @@ from test_engine_support import (
     simulated,
 )
 
+from mgsim.assembly import build_model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import closed_loop_map
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
 from mgsim.engine.run import simulate
-from mgsim.model.model import build_model
 from mgsim.physics.discretize import zoh
 
 Array = NDArray[np.float64]

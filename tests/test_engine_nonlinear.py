@@ -14,8 +14,8 @@ from test_engine_support import (
     scenario,
 )
 
+from mgsim.assembly import build_model
 from mgsim.engine.run import simulate
-from mgsim.model.model import build_model
 
 Array = NDArray[np.float64]
 MODELS = ("constant_power", "constant_impedance", "constant_power")

@@ -12,7 +12,6 @@ from mgsim.model.layout import StateLayout
 from mgsim.model.plant import build_plant
 from mgsim.physics import loads as ph
 from mgsim.physics.discretize import foh, zoh
-from mgsim.physics.network import stored_energy
 
 
 def test_matrices_match_the_equations_component_by_component() -> None:
@@ -46,15 +45,20 @@ def test_unforced_network_is_passive_and_decays() -> None:
     pl = build_plant(sc)
     Ad, _ = zoh(pl.net.A, pl.net.B_u, 1e-4)
     # energy inner product: M A + A^T M must be negative semidefinite
-    M = np.diag(np.concatenate([np.tile(pl.L_f, 2), np.tile(pl.C_f, 2), np.tile(pl.L_l, 2)]))
+    lay = pl.layout
+    weight = np.zeros(pl.nx)
+    for d, q, c in (("i_ad", "i_aq", pl.L_f), ("v_od", "v_oq", pl.C_f), ("i_ld", "i_lq", pl.L_l)):
+        weight[lay[d]] = weight[lay[q]] = c
+    M = np.diag(weight)
     sym = M @ pl.net.A + pl.net.A.T @ M
     assert np.linalg.eigvalsh(sym).max() <= 1e-12 * np.abs(sym).max()
-    x = np.random.default_rng(2).normal(size=pl.nx) * pl.scale
-    energy = [float(stored_energy(x, pl.L_f, pl.C_f, pl.L_l, pl.n, pl.m)[0])]
+    x = x0 = np.random.default_rng(2).normal(size=pl.nx) * pl.scale
+    energy = [float(pl.energy(x)[0])]
     for _ in range(2000):
         x = Ad @ x
-        energy.append(float(stored_energy(x, pl.L_f, pl.C_f, pl.L_l, pl.n, pl.m)[0]))
+        energy.append(float(pl.energy(x)[0]))
     e = np.array(energy)
+    assert np.isclose(e[0], 0.5 * 1.5 * x0 @ M @ x0, rtol=1e-12)
     assert np.all(np.diff(e) <= 1e-12 * e[0])
     assert e[-1] < 1e-6 * e[0]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from test_engine_support import PI, fake_secondary, scenario, simulated
 
+from mgsim.assembly import build_model
 from mgsim.engine.run import simulate
-from mgsim.model.model import build_model
 
 
 def _phasors(d: np.ndarray, q: np.ndarray) -> np.ndarray:

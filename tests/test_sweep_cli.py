@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from mgsim.assembly import build_model
 from mgsim.cli import app
 from mgsim.engine.run import simulate
-from mgsim.model.model import build_model
 from mgsim.results import results_metrics
 from mgsim.scenario.loader import load_scenario, parse_override
 from mgsim.sweep import make_plan, run_sweep

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mgsim.assembly import Model, build_model
 from mgsim.engine.batched import advance_constant_batch, shared_scaled_map, simulate_batch
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.run import SimulationError, simulate
-from mgsim.model.model import Model, build_model
 from mgsim.results import Results
 from mgsim.scenario.loader import load_scenario, parse_override
 

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from mgsim.api import build_model, load_scenario, simulate
 from mgsim.scenario.events import LoadRamp
-from mgsim.scenario.truncate import with_horizon
+from mgsim.schedule.truncate import with_horizon
 
 
 def test_events_after_t_end_are_dropped_and_ramps_cut(root: Path) -> None:

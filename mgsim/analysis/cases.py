@@ -4,7 +4,6 @@ ablation of the controller, run to plain numbers (:class:`Record`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,9 +11,10 @@ from numpy.typing import NDArray
 from mgsim.analysis.eigen import spectrum
 from mgsim.analysis.variant import with_split_derivative
 from mgsim.api import build_model, load_scenario, simulate
+from mgsim.assembly import Model
+from mgsim.bundled import scenarios_dir
 from mgsim.engine.run import SimulationError
 from mgsim.engine.steady import SteadyStateError
-from mgsim.model.model import Model
 from mgsim.physics.power import magnitude
 from mgsim.results import Results, results_metrics
 from mgsim.scenario.loader import parse_override
@@ -22,8 +22,8 @@ from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
 
-SCENARIOS = Path(__file__).resolve().parent.parent.parent / "scenarios"
-"""The shipped scenarios folder."""
+SCENARIOS = scenarios_dir()
+"""The shipped scenarios folder (the repository's in a checkout, the wheel's when installed)."""
 
 TWO_SAMPLE = "controller.di_ref_dt=two_sample_difference"
 """The override of the report's variant (section 7): a scenario option, not an ablation."""
@@ -93,11 +93,7 @@ def build_case(case: Case, horizon: float | None = None) -> Model:
 def _shortened(sc: Scenario, horizon: float) -> Scenario:
     """The scenario cut at ``horizon`` [s]: events starting later dropped (a ramp still
     running keeps its schedule, of which the run sees the part before the horizon)."""
-    from mgsim.scenario.events import LoadStep
-
-    events = tuple(
-        e for e in sc.events if (e.time if isinstance(e, LoadStep) else e.start) < horizon
-    )
+    events = tuple(e for e in sc.events if e.start_time < horizon)
     sim = sc.simulation.model_copy(update={"horizon": float(horizon)})
     return sc.model_copy(update={"simulation": sim, "events": events})
 

@@ -22,10 +22,10 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
 from mgsim.engine.continuous import scaled_generator
 from mgsim.engine.linear import scaled_map
-from mgsim.model.model import Model
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -125,14 +125,14 @@ def _operating_map(model: Model, k: int) -> Array:
     if not model.loads.nonlinear:
         return scaled_map(model, k, ref)
     p, q = model.loads.powers(np.array([k]))
-    n = model.plant.n
+    sv = model.plant.layout.span("v_od", "v_oq")
     X = np.zeros(model.size)
-    X[2 * n : 4 * n] = ref  # start the load linearization at the reference voltages
+    X[sv] = ref  # start the load linearization at the reference voltages
     sc = np.append(model.scale, 1.0)
     ang = ref_angle(model, ref)
     phi = np.eye(len(sc))
     for _ in range(30):  # Newton on the fixed point, loads linearized at the iterate
-        v = X[2 * n : 4 * n]
+        v = X[sv]
         J = model.loads.jacobian(v, p[0], q[0])
         i0 = model.loads.current(v, p[0], q[0], ang) - J @ v
         phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])

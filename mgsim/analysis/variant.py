@@ -33,9 +33,8 @@ import dataclasses
 
 import numpy as np
 
+from mgsim.assembly import Model, control_layout
 from mgsim.control.base import ControlLaw, MeasurementIndex
-from mgsim.model.layout import StateLayout
-from mgsim.model.model import Model
 from mgsim.scenario.control import ConsensusFBL
 
 HYBRID_BLOCKS = ("iload_d_prev", "iload_q_prev")
@@ -72,10 +71,7 @@ def hybrid_law(model: Model) -> ControlLaw:
 def with_hybrid_derivative(model: Model) -> Model:
     """A copy of ``model`` whose primary law uses the hybrid ``d i*/dt`` (see module doc)."""
     law: ControlLaw = hybrid_law(model)
-    layout = StateLayout(list(model.plant.layout.blocks))
-    for name in law.blocks:
-        layout.add(name, "DG", model.plant.topology.dg_ids)
-    return dataclasses.replace(model, law=law, layout=layout)
+    return dataclasses.replace(model, law=law, layout=control_layout(model.plant, law))
 
 
 def split_law(model: Model) -> ControlLaw:

@@ -72,10 +72,13 @@ class ControlLaw:
     F, F_z
         State-update matrices, shapes ``(nz, ny)`` and ``(nz, nz)``.
     blocks
-        Names of the controller-state blocks, in order, each ``n`` states (one per DG).
+        Names of the controller-state blocks, in order.
     units
         Per block, ``"v"`` or ``"i"``: whether the block scales like a voltage (its
         per-unit base is V_base) or a current (I_base); used to scale the engine's state.
+    owners
+        Per block, the DGs that own its states (one state each); empty: every block has one
+        state per DG, in DG order (what a builder returns for one controller on all DGs).
     """
 
     kind: str
@@ -85,6 +88,7 @@ class ControlLaw:
     F_z: Array
     blocks: tuple[str, ...]
     units: tuple[str, ...] = ()
+    owners: tuple[tuple[str, ...], ...] = ()
 
     @property
     def nz(self) -> int:
@@ -151,7 +155,7 @@ def register(kind: str) -> Callable[[Builder], Builder]:
 
 
 def build_control_law(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> ControlLaw:
-    """Build the control law of a scenario's primary controller.
+    """Build the control law of one primary controller acting on every DG.
 
     Parameters
     ----------
@@ -162,7 +166,10 @@ def build_control_law(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) 
     T_s
         Control sample time [s].
     """
-    import mgsim.control.consensus_fbl
-    import mgsim.control.pi  # noqa: F401  (registers the builders)
-
-    return _REGISTRY[spec.kind](plant, spec, T_s)
+    try:
+        builder = _REGISTRY[spec.kind]
+    except KeyError:
+        raise ValueError(
+            f"no control law is registered for controller kind {spec.kind!r}"
+        ) from None
+    return builder(plant, spec, T_s)

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.engine.closed_loop import PlantTerms, plant_terms, ref_angle, sampled_map, to_scaled
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.run import (
@@ -39,7 +40,6 @@ from mgsim.engine.run import (
 )
 from mgsim.engine.segments import ramp_segment, segments
 from mgsim.engine.steady import SteadyStateError
-from mgsim.model.model import Model
 from mgsim.results import Results
 
 Array = NDArray[np.float64]
@@ -208,7 +208,7 @@ def simulate_batch(models: Sequence[Model], bound_pu: float = BOUND_PU) -> list[
     Parameters
     ----------
     models
-        From :func:`mgsim.model.model.build_model`, in any mix of structures.
+        From :func:`mgsim.assembly.build_model`, in any mix of structures.
     bound_pu
         Physical bound on every plant state [pu] (as :func:`mgsim.engine.run.simulate`).
 
@@ -222,7 +222,7 @@ def simulate_batch(models: Sequence[Model], bound_pu: float = BOUND_PU) -> list[
     out: list[Outcome | None] = [None] * len(models)
     groups: dict[tuple[object, ...], list[int]] = {}
     for i, m in enumerate(models):
-        if m.loads.nonlinear or getattr(m.scenario.simulation, "control", "sampled") != "sampled":
+        if m.loads.nonlinear or m.control != "sampled":
             out[i] = _single(m, bound_pu)
             continue
         key = (m.size, m.n_samples, m.stride, tuple(segments(m)))

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
-from mgsim.model.model import Model
 from mgsim.physics.discretize import zoh
 
 Array = NDArray[np.float64]
@@ -39,8 +39,8 @@ def measure(model: Model, x: Array, p: Array, q: Array, ref: Array) -> Array:
     ref
         References ``[v_d*; v_q*]`` [V], shape ``(k, 2n)``.
     """
-    pl, n = model.plant, model.plant.n
-    sv = slice(2 * n, 4 * n)  # [v_od; v_oq] are contiguous in the plant layout
+    pl = model.plant
+    sv = pl.layout.span("v_od", "v_oq")
     v = x[:, sv]
     angle = ref_angle(model, ref)
     i_l = model.loads.current(v, p, q, angle)
@@ -94,7 +94,7 @@ def load_terms(model: Model, Y: Array, i0: Array, ref: Array) -> LoadTerms:
     pl, n, nx = model.plant, model.plant.n, model.plant.nx
     mi = MeasurementIndex(nx, n)
     S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    S_v[:, pl.layout.span("v_od", "v_oq")] = np.eye(2 * n)
     Yx = Y @ S_v
     A_cl = pl.net.A + pl.net.B_L @ Yx
     e = pl.net.B_L @ i0

@@ -23,9 +23,9 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle, to_scaled
 from mgsim.engine.segments import Check, run_segments
-from mgsim.model.model import Model
 
 Array = NDArray[np.float64]
 

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.engine.closed_loop import closed_loop_map, to_scaled
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, run_segments, segments
-from mgsim.model.model import Model
 
 Array = NDArray[np.float64]
 

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import control_output, measure, ref_angle
-from mgsim.model.model import Model
 from mgsim.physics.discretize import foh
 
 Array = NDArray[np.float64]
@@ -65,7 +65,7 @@ def _step_matrices(model: Model, m: int) -> _Step:
 def _advance(
     model: Model, st: _Step, x: Array, u: Array, w0: Array, load: Callable[[Array], Array]
 ) -> Array | None:
-    sv = slice(2 * model.plant.n, 4 * model.plant.n)
+    sv = model.plant.layout.span("v_od", "v_oq")
     tol = 1e-13 * model.plant.pu.i_base
     ub = st.Gu @ u
     for _ in range(st.m):
@@ -85,45 +85,57 @@ def _advance(
     return x
 
 
-def run_nonlinear(
-    model: Model,
-    X0: Array,
-    stored: NDArray[np.int64],
-    check: Callable[[int, int, Array], None],
-    chunk: int = 512,
-    substeps: int = SUBSTEPS,
-) -> Array:
-    """Advance the closed loop (SI state ``[x; z]``) sample by sample; return it at ``stored``.
+class PerSamplePath:
+    """The general per-sample path of one model: constant-power loads today.
 
-    ``check`` is called like in :func:`mgsim.engine.linear.run_linear`, on scaled states.
+    Built once per run (the sub-step matrices); :meth:`advance` steps the SI state
+    ``[x; z]`` sample by sample through one segment.
     """
-    law = model.law
-    n, nx = model.plant.n, model.plant.nx
-    mi = MeasurementIndex(nx, n)
-    coarse, fine = _step_matrices(model, substeps), _step_matrices(model, 2 * substeps)
-    out = np.empty((len(stored), len(X0)))
-    out[0] = X0
-    X, pos = X0.copy(), 1
-    for a in range(0, model.n_samples, chunk):
-        b = min(a + chunk, model.n_samples)
-        ks = np.arange(a, b)
-        P, Q = model.loads.powers(ks)
-        R = model.references(ks)
-        ang = ref_angle(model, R)
-        start = pos
+
+    def __init__(self, model: Model, substeps: int = SUBSTEPS) -> None:
+        self.model = model
+        self.coarse = _step_matrices(model, substeps)
+        self.fine = _step_matrices(model, 2 * substeps)
+
+    def step(self, X: Array, k: int, p: Array, q: Array, ref: Array) -> Array:
+        """The state at sample ``k + 1`` from the state ``X`` [SI] at ``k``, with the loads
+        ``p, q`` [pu] and references ``ref`` [V] of sample ``k``.
+
+        Raises
+        ------
+        ConvergenceError
+            If the load-current iteration does not converge.
+        """
+        model, law = self.model, self.model.law
+        mi = MeasurementIndex(model.plant.nx, model.plant.n)
+        x, z = X[: model.plant.nx], X[model.plant.nx :]
+        y = measure(model, x[None], p[None], q[None], ref[None])[0]
+        u = control_output(model, y[None], z[None])[0]
+        w0 = y[mi.i_load]
+        load = model.loads.current_at(p, q, ref_angle(model, ref))
+        xc = _advance(model, self.coarse, x, u, w0, load)
+        xf = _advance(model, self.fine, x, u, w0, load)
+        if xc is None or xf is None:
+            raise ConvergenceError(int(k))
+        return np.concatenate([(4.0 * xf - xc) / 3.0, law.F @ y + law.F_z @ z])
+
+    def advance(self, X: Array, k0: int, k1: int, stored: NDArray[np.int64]) -> tuple[Array, Array]:
+        """Advance the SI state from sample ``k0`` to ``k1``.
+
+        Returns
+        -------
+        tuple
+            The states at the stored samples in ``(k0, k1]`` and the state at ``k1``.
+        """
+        ks = np.arange(k0, k1)
+        P, Q = self.model.loads.powers(ks)
+        R = self.model.references(ks)
+        lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
+        out = np.empty((int(hi - lo), len(X)))
+        pos = 0
         for i, k in enumerate(ks):
-            x, z = X[:nx], X[nx:]
-            y = measure(model, x[None], P[i : i + 1], Q[i : i + 1], R[i : i + 1])[0]
-            u = control_output(model, y[None], z[None])[0]
-            w0 = y[mi.i_load]
-            load = model.loads.current_at(P[i], Q[i], ang[i])
-            xc = _advance(model, coarse, x, u, w0, load)
-            xf = _advance(model, fine, x, u, w0, load)
-            if xc is None or xf is None:
-                raise ConvergenceError(int(k))
-            X = np.concatenate([(4.0 * xf - xc) / 3.0, law.F @ y + law.F_z @ z])
-            if pos < len(stored) and stored[pos] == k + 1:
+            X = self.step(X, int(k), P[i], Q[i], R[i])
+            if pos < len(out) and stored[lo + pos] == k + 1:
                 out[pos] = X
                 pos += 1
-        check(start, pos, out[start:pos] / model.scale)
-    return out
+        return out, X

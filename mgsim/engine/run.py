@@ -9,13 +9,14 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
+from mgsim.control import MeasurementIndex
 from mgsim.engine.closed_loop import control_output, measure
-from mgsim.engine.continuous import run_continuous
-from mgsim.engine.linear import run_linear
-from mgsim.engine.nonlinear import ConvergenceError, run_nonlinear
-from mgsim.engine.segments import Check
+from mgsim.engine.continuous import continuous_scaled_map
+from mgsim.engine.linear import scaled_map
+from mgsim.engine.nonlinear import ConvergenceError
+from mgsim.engine.segments import CHUNK_SAMPLES, Check, run_segments
 from mgsim.engine.steady import steady_state
-from mgsim.model.model import Model
 from mgsim.results import Results
 
 Array = NDArray[np.float64]
@@ -99,7 +100,7 @@ def assemble_results(
         x=X[:, :nx],
         z=X[:, nx:],
         u=control_output(model, y, X[:, nx:]),
-        i_load=y[:, nx : nx + 2 * n],
+        i_load=y[:, MeasurementIndex(nx, n).i_load],
         v_ref=ref,
         p_set=p,
         q_set=q,
@@ -107,6 +108,18 @@ def assemble_results(
         scenario_text=scenario_text,
         engine_seconds=engine_seconds,
     )
+
+
+def engine_path(model: Model) -> str:
+    """Which path advances the model: ``"continuous"`` (continuous-time control, linear
+    loads), ``"constant_power"`` (the per-sample path) or ``"linear"`` (exact maps)."""
+    if model.control == "continuous":
+        if model.loads.nonlinear:
+            raise SimulationError(
+                "continuous control is not available with constant-power loads", 0.0, "loads"
+            )
+        return "continuous"
+    return "constant_power" if model.loads.nonlinear else "linear"
 
 
 def simulate(
@@ -120,7 +133,7 @@ def simulate(
     Parameters
     ----------
     model
-        From :func:`mgsim.model.model.build_model`.
+        From :func:`mgsim.assembly.build_model`.
     bound_pu
         Physical bound on every plant state [pu]; exceeding it stops the run.
     scenario_text
@@ -139,26 +152,19 @@ def simulate(
     stored = stored_samples(model)
     check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
+    path = engine_path(model)
+    segment_map = {"continuous": continuous_scaled_map, "linear": scaled_map}.get(path)
+    # continuous control: constant segments whole (the numbers of single-segment stepping)
+    chunk = None if path == "continuous" else CHUNK_SAMPLES
     with np.errstate(over="ignore", invalid="ignore"):
-        if model.scenario.simulation.control == "continuous":
-            if model.loads.nonlinear:
-                raise SimulationError(
-                    "continuous control is not available with constant-power loads", 0.0, "loads"
-                )
-            X = run_continuous(model, X0 / model.scale, stored, check) * model.scale
-            path = "continuous"
-        elif model.loads.nonlinear:
-            path = "constant_power"
-            try:
-                X = run_nonlinear(model, X0, stored, check)
-            except ConvergenceError as exc:
-                t = exc.k * model.T_s
-                raise SimulationError(
-                    f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
-                ) from None
-        else:
-            X = run_linear(model, X0 / model.scale, stored, check) * model.scale
-            path = "linear"
+        try:
+            X = run_segments(model, X0 / model.scale, stored, check, segment_map, chunk)
+        except ConvergenceError as exc:
+            t = exc.k * model.T_s
+            raise SimulationError(
+                f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
+            ) from None
+        X = X * model.scale
     engine_s = _time.perf_counter() - t0
     results = assemble_results(model, stored, X, engine_s, scenario_text)
     return replace(results, engine_path=path)

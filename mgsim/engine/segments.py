@@ -1,16 +1,19 @@
-"""The segment driver shared by the linear engines (sampled and continuous control).
+"""The engine driver: one walk over the schedule's segments for every path.
 
-Between two breakpoints (load steps, ramp starts and ends, reference updates) the closed
-loop's map is either constant or, during a ramp, an analytic function of the ramp parameter.
-:func:`run_segments` walks the segments with the map that ``segment_map(model, k, ref)``
-gives for the loads at (possibly fractional) sample ``k``:
+The engine sees the model's segments (:meth:`mgsim.schedule.Schedule.segments`) and its
+state layout, never the scenario. Each segment applies its state reset on entry, then
+advances by the path its system needs:
 
-* constant segment: the deviation from the segment's fixed point is advanced by cached
-  powers of the map (maps, fixed points and powers are cached by loads and references, so
-  chunks of one segment and repeated settings share them);
-* ramp segment: the maps of the samples come from a Chebyshev interpolant of the family.
+* linear, constant: the deviation from the segment's fixed point is advanced by cached
+  powers of the exact one-sample map (maps, fixed points and powers are cached by loads and
+  references, so chunks of one segment and repeated settings share them);
+* linear, ramp: the maps of the samples come from a Chebyshev interpolant of the family;
+* per sample (a nonlinear system: constant-power loads today; limiters, machines and
+  switching next): :class:`mgsim.engine.nonlinear.PerSamplePath`, one sample at a time.
 
-Every map acts on the scaled state ``X / scale`` (per unit), written homogeneously.
+Every path returns the scaled homogeneous state ``[X / scale; 1]`` at the stored samples;
+the same bound check, progress and Ctrl-C handling (the check is called after every chunk)
+apply to all of them.
 """
 
 from __future__ import annotations
@@ -21,8 +24,9 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
-from mgsim.model.model import Model
+from mgsim.schedule import Segment
 
 Array = NDArray[np.float64]
 SegmentMap = Callable[[Model, float, Array], Array]
@@ -31,30 +35,31 @@ sample ``k`` with the references ``ref`` [V]."""
 Check = Callable[[int, int, Array], None]
 
 CHUNK_SAMPLES = 5000
-"""Constant segments are advanced (and checked, and progress reported) in chunks of at most
-this many samples; the maps and fixed points are shared between chunks."""
+"""Constant linear segments are advanced (and checked, and progress reported) in chunks of
+at most this many samples; the maps and fixed points are shared between chunks."""
+
+PER_SAMPLE_CHUNK = 512
+"""Per-sample segments are checked (and progress reported) every this many samples."""
 
 
 def segments(model: Model) -> list[tuple[int, int, bool]]:
-    """``(k0, k1, ramp)`` for each stretch between breakpoints; ``ramp`` if the loads vary."""
-    bps = model.breakpoints()
-    out = []
-    for k0, k1 in itertools.pairwise(bps):
-        p, q = model.loads.powers(np.array([k0, k1 - 1]))
-        ramp = bool(np.any(p[0] != p[1]) or np.any(q[0] != q[1]))
-        out.append((k0, k1, ramp))
-    return out
+    """``(k0, k1, ramp)`` of each segment of the model's schedule."""
+    return [(s.first, s.last, s.ramp) for s in model.schedule.segments()]
 
 
-def split(segs: list[tuple[int, int, bool]], size: int) -> list[tuple[int, int, bool]]:
-    """Constant segments cut into chunks of at most ``size`` samples (ramps kept whole)."""
-    out: list[tuple[int, int, bool]] = []
-    for k0, k1, ramp in segs:
-        if ramp:
-            out.append((k0, k1, ramp))
+def split(segs: list[Segment], size: int | None, per_sample: bool = False) -> list[Segment]:
+    """Segments cut into chunks of at most ``size`` samples (linear ramps kept whole); only
+    the first chunk keeps the segment's reset."""
+    out: list[Segment] = []
+    for seg in segs:
+        if size is None or (seg.ramp and not per_sample):
+            out.append(seg)
             continue
-        edges = [*range(k0, k1, size), k1]
-        out.extend((a, b, False) for a, b in itertools.pairwise(edges))
+        edges = [*range(seg.first, seg.last, size), seg.last]
+        out.extend(
+            Segment(a, b, seg.ramp, seg.reset if a == seg.first else None)
+            for a, b in itertools.pairwise(edges)
+        )
     return out
 
 
@@ -88,12 +93,75 @@ def ramp_segment(
     )
 
 
+class LinearPath:
+    """The exact linear path: cached one-sample maps, fixed points and matrix powers.
+
+    ``segment_map(model, k, ref)`` gives the homogeneous scaled map of one sample at
+    (possibly fractional) sample ``k`` (:data:`SegmentMap`).
+    """
+
+    def __init__(self, model: Model, segment_map: SegmentMap) -> None:
+        self.model = model
+        self.segment_map = segment_map
+        self.maps: dict[bytes, tuple[Array, Array | None]] = {}
+        self.powers: dict[bytes, dict[int, Array]] = {}
+
+    def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
+        """Advance the scaled homogeneous state through one segment (or chunk of one)."""
+        model, k0, k1 = self.model, seg.first, seg.last
+        if seg.ramp:
+            return ramp_segment(model, self.segment_map, X, k0, k1, stored)
+        ref = model.references(np.array([k0]))[0]
+        p, q = model.loads.powers(np.array([k0]))
+        key = p.tobytes() + ref.tobytes() + q.tobytes()
+        entry = self.maps.get(key)
+        if entry is None:
+            entry = self.maps[key] = with_fixed_point(self.segment_map(model, k0, ref))
+        phi, xs = entry
+        powers = self.powers.setdefault(key, {})
+        if xs is None:
+            return advance_constant(phi, X, k0, k1, stored, powers)
+        # propagate the deviation from the segment's fixed point: a run at rest stays
+        # exactly at rest, and round-off scales with the deviation
+        rec, dX = advance_constant(phi[:-1, :-1], X[:-1] - xs, k0, k1, stored, powers)
+        return np.hstack([rec + xs, np.ones((len(rec), 1))]), np.append(dX + xs, 1.0)
+
+
+class ScaledPerSample:
+    """:class:`mgsim.engine.nonlinear.PerSamplePath` on the scaled homogeneous state."""
+
+    def __init__(self, model: Model) -> None:
+        from mgsim.engine.nonlinear import PerSamplePath
+
+        self.scale = model.scale
+        self.path = PerSamplePath(model)
+        self.last: tuple[Array, Array] | None = None
+
+    def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
+        """Advance the scaled homogeneous state through one segment (or chunk of one); the
+        SI state carries over between chunks unless a reset changed it (no round trip)."""
+        si = self.last[1] if self.last is not None and self.last[0] is X else X[:-1] * self.scale
+        rec, X1 = self.path.advance(si, seg.first, seg.last, stored)
+        scaled = np.append(X1 / self.scale, 1.0)
+        self.last = (scaled, X1)
+        return np.hstack([rec / self.scale, np.ones((len(rec), 1))]), scaled
+
+
+def apply_reset(model: Model, X: Array, seg: Segment) -> Array:
+    """The scaled homogeneous state after the segment's state reset (if any)."""
+    if seg.reset is None:
+        return X
+    out = X.copy()
+    out[seg.reset.indices] = seg.reset.values / model.scale[seg.reset.indices]
+    return out
+
+
 def run_segments(
     model: Model,
     X0: Array,
     stored: NDArray[np.int64],
     check: Check,
-    segment_map: SegmentMap,
+    segment_map: SegmentMap | None,
     chunk: int | None = CHUNK_SAMPLES,
 ) -> Array:
     """Advance the scaled closed-loop state from sample 0 and return it at ``stored``.
@@ -101,7 +169,7 @@ def run_segments(
     Parameters
     ----------
     model
-        A model without constant-power loads.
+        The model.
     X0
         Scaled initial state ``X_0 / scale``, shape ``(N,)``.
     stored
@@ -110,37 +178,26 @@ def run_segments(
         ``check(k_a, k_b, X)`` is called after each segment (or chunk) with the stored
         states ``X`` of the stored samples ``k_a .. k_b`` and raises to stop the run.
     segment_map
-        The map of one sample, see :data:`SegmentMap`.
+        The map of one sample for the linear path (see :data:`SegmentMap`); None: the
+        per-sample path.
     chunk
-        Constant segments are cut into chunks of at most this many samples (None: whole).
+        Linear constant segments are cut into chunks of at most this many samples (None:
+        whole); per-sample segments always into :data:`PER_SAMPLE_CHUNK`.
     """
     out = np.empty((len(stored), len(X0) + 1))
     out[0] = np.append(X0, 1.0)
     X = out[0]
     pos = 1
-    cache: dict[bytes, tuple[Array, Array | None]] = {}
-    power_cache: dict[bytes, dict[int, Array]] = {}
-    segs = segments(model)
-    for k0, k1, ramp in segs if chunk is None else split(segs, chunk):
-        if ramp:
-            rec, X = ramp_segment(model, segment_map, X, k0, k1, stored)
-        else:
-            ref = model.references(np.array([k0]))[0]
-            p, q = model.loads.powers(np.array([k0]))
-            key = p.tobytes() + ref.tobytes() + q.tobytes()
-            entry = cache.get(key)
-            if entry is None:
-                entry = cache[key] = with_fixed_point(segment_map(model, k0, ref))
-            phi, xs = entry
-            powers = power_cache.setdefault(key, {})
-            if xs is None:
-                rec, X = advance_constant(phi, X, k0, k1, stored, powers)
-            else:
-                # propagate the deviation from the segment's fixed point: a run at rest
-                # stays exactly at rest, and round-off scales with the deviation
-                rec, dX = advance_constant(phi[:-1, :-1], X[:-1] - xs, k0, k1, stored, powers)
-                rec = np.hstack([rec + xs, np.ones((len(rec), 1))])
-                X = np.append(dX + xs, 1.0)
+    path: LinearPath | ScaledPerSample
+    if segment_map is None:
+        path, segs = (
+            ScaledPerSample(model),
+            split(model.schedule.segments(), PER_SAMPLE_CHUNK, True),
+        )
+    else:
+        path, segs = LinearPath(model, segment_map), split(model.schedule.segments(), chunk)
+    for seg in segs:
+        rec, X = path.advance(apply_reset(model, X, seg), seg, stored)
         out[pos : pos + len(rec)] = rec
         check(pos, pos + len(rec), out[pos : pos + len(rec), :-1])
         pos += len(rec)

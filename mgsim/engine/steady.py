@@ -17,10 +17,10 @@ import dataclasses
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
 from mgsim.engine.linear import scaled_map
-from mgsim.model.model import Model
 
 Array = NDArray[np.float64]
 
@@ -56,22 +56,23 @@ def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
     N = nx + law.nz
     sc = model.scale
     last = np.inf
+    sv = pl.layout.span("v_od", "v_oq")
     for _ in range(max_iter):
         x, z = X[:nx], X[nx:]
-        v = x[2 * n : 4 * n]
+        v = x[sv]
         iL = model.loads.current(v, p0, q0, ang)
         Jg = model.loads.jacobian(v, p0, q0)
         y = np.concatenate([x, iL, np.zeros(2 * n), ref])
         dy = np.zeros((mi.size, nx))
         dy[mi.x] = np.eye(nx)
-        dy[mi.i_load, 2 * n : 4 * n] = Jg
+        dy[mi.i_load, sv] = Jg
         u = law.D @ y + law.D_z @ z
         res = np.concatenate(
             [pl.net.A @ x + pl.net.B_u @ u + pl.net.B_L @ iL, law.F @ y + law.F_z @ z - z]
         )
         jac = np.zeros((N, N))
         jac[:nx, :nx] = pl.net.A + pl.net.B_u @ law.D @ dy
-        jac[:nx, 2 * n : 4 * n] += pl.net.B_L @ Jg
+        jac[:nx, sv] += pl.net.B_L @ Jg
         jac[:nx, nx:] = pl.net.B_u @ law.D_z
         jac[nx:, :nx] = law.F @ dy
         jac[nx:, nx:] = law.F_z - np.eye(law.nz)
@@ -89,17 +90,16 @@ def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int =
     """Newton steps on the sampled map itself: linearize the loads at the current voltages
     (``i_L ~ g(v0) + J (v - v0)``, exact at the fixed point) and solve ``(I - Phi) X = c``,
     which is far better conditioned than the continuous-time equations."""
-    n, nx = model.plant.n, model.plant.nx
+    sv = model.plant.layout.span("v_od", "v_oq")
     ang = ref_angle(model, ref)
     sc = np.append(model.scale, 1.0)
     for _ in range(steps):
-        v = X[2 * n : 4 * n]
+        v = X[sv]
         J = model.loads.jacobian(v, p, q)
         i0 = model.loads.current(v, p, q, ang) - J @ v
         phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])
         N = len(X)
         X = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]) * model.scale
-    del nx
     return X
 
 

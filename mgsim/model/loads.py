@@ -1,21 +1,21 @@
 """Loads of a scenario: per-sample schedule of (P, Q) per bus and the load-current model.
 
-Events are compiled to the sample grid as data: a step at time ``t`` takes effect from
-sample ``round(t / T_s)``; a ramp is a per-sample staircase whose value at sample ``k`` is
-the ramp evaluated at ``t_k`` and held over ``[t_k, t_k+1)``.
+Events arrive compiled to the sample grid (:mod:`mgsim.schedule.compile`): a step at time
+``t`` takes effect from sample ``round(t / T_s)``; a ramp is a per-sample staircase whose
+value at sample ``k`` is the ramp evaluated at ``t_k`` and held over ``[t_k, t_k+1)``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.physics import loads as ph
-from mgsim.scenario.events import LoadStep
 from mgsim.scenario.scenario import Scenario
+from mgsim.schedule.compile import LoadChange
 
 Array = NDArray[np.float64]
 
@@ -177,39 +177,26 @@ class LoadSet:
         return J
 
 
-def sample_index(t: float, T_s: float) -> int:
-    """The control sample on which a time [s] falls (nearest sample)."""
-    return round(t / T_s)
-
-
-def build_loads(sc: Scenario, bus_ids: tuple[str, ...]) -> LoadSet:
-    """Compile the loads and load events of a scenario to per-sample knots."""
-    T_s = sc.simulation.T_s
+def build_loads(sc: Scenario, bus_ids: tuple[str, ...], changes: Sequence[LoadChange]) -> LoadSet:
+    """The loads of a scenario and their compiled changes as per-sample knots."""
     by_id = {b.id: b for b in sc.buses}
     codes, kk, kp, kq = [], [], [], []
     for bus_id in bus_ids:
         load = by_id[bus_id].load
         codes.append(0 if load is None else MODELS.index(load.model))
-        p0 = 0.0 if load is None else load.P
-        q0 = 0.0 if load is None else load.Q
-        knots: list[tuple[float, float, float]] = [(-2.0, p0, q0)]
-        events = sorted(
-            (e for e in sc.events if e.bus == bus_id),
-            key=lambda e: e.time if isinstance(e, LoadStep) else e.start,
-        )
-        p, q = p0, q0
-        for e in events:
-            if isinstance(e, LoadStep):
-                k = sample_index(e.time, T_s)
-                knots.append((k - 1.0, p, q))
-                p, q = e.P, (q if e.Q is None else e.Q)
-                knots.append((float(k), p, q))
+        p = 0.0 if load is None else load.P
+        q = 0.0 if load is None else load.Q
+        knots: list[tuple[float, float, float]] = [(-2.0, p, q)]
+        for c in sorted((c for c in changes if c.bus == bus_id), key=lambda c: c.k0):
+            knots.append((c.k0 - 1.0, p, q))
+            q = q if c.Q is None else c.Q
+            if c.P0 is None:
+                p = c.P1
+                knots.append((float(c.k0), p, q))
             else:
-                ks, ke = sample_index(e.start, T_s), sample_index(e.end, T_s)
-                knots.append((ks - 1.0, p, q))
-                knots.append((float(ks), e.P_from, q))
-                p = e.P_to
-                knots.append((float(ke), p, q))
+                knots.append((float(c.k0), c.P0, q))
+                p = c.P1
+                knots.append((float(c.k1), p, q))
         knots.sort(key=lambda t: t[0])
         kk.append(np.array([t[0] for t in knots]))
         kp.append(np.array([t[1] for t in knots]))
@@ -222,15 +209,3 @@ def build_loads(sc: Scenario, bus_ids: tuple[str, ...]) -> LoadSet:
         s_base=sc.base.s_base,
         v_rated=float(np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms),
     )
-
-
-def load_breakpoints(sc: Scenario) -> list[int]:
-    """Sample indices where a load changes or starts/stops ramping."""
-    T_s = sc.simulation.T_s
-    out: set[int] = set()
-    for e in sc.events:
-        if isinstance(e, LoadStep):
-            out.add(sample_index(e.time, T_s))
-        else:
-            out.update((sample_index(e.start, T_s), sample_index(e.end, T_s)))
-    return sorted(out)

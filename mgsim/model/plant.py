@@ -7,9 +7,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.model.components import (
+    BusNodes,
+    Component,
+    FilterInductors,
+    NetworkMatrices,
+    RLLines,
+    assemble,
+)
 from mgsim.model.layout import StateLayout
 from mgsim.model.topology import Topology, build_topology
-from mgsim.physics.network import NetworkMatrices, network_matrices
 from mgsim.physics.per_unit import PerUnit
 from mgsim.scenario.scenario import Scenario
 
@@ -24,8 +31,10 @@ class Plant:
     ----------
     topology
         Component order and graphs (DG index == bus index).
+    components
+        The physical components, in state order (filters, bus nodes, lines).
     layout
-        Addresses of the plant states (blocks ``i_ad, i_aq, v_od, v_oq, i_ld, i_lq``).
+        Addresses of the plant states, declared by the components.
     r_f, L_f, C_f
         Filter parameters per DG [ohm, H, F].
     r_l, L_l
@@ -39,6 +48,7 @@ class Plant:
     """
 
     topology: Topology
+    components: tuple[Component, ...]
     layout: StateLayout
     r_f: Array
     L_f: Array
@@ -64,29 +74,28 @@ class Plant:
         """Number of plant states."""
         return self.layout.size
 
+    def energy(self, x: Array) -> Array:
+        """Energy stored in the network at states ``x`` ``(k, nx)`` [J], shape ``(k,)``."""
+        out: Array = np.sum([c.energy(x, self.layout) for c in self.components], axis=0)
+        return out
+
 
 def build_plant(sc: Scenario, topology: Topology | None = None) -> Plant:
-    """Build the plant matrices and state layout of a validated scenario."""
+    """Assemble the plant of a validated scenario from its components."""
     topo = topology or build_topology(sc)
-    layout = StateLayout()
-    for name in ("i_ad", "i_aq"):
-        layout.add(name, "DG", topo.dg_ids)
-    for name in ("v_od", "v_oq"):
-        layout.add(name, "bus", topo.bus_ids)
-    for name in ("i_ld", "i_lq"):
-        layout.add(name, "line", topo.line_ids)
+    w = topo.pu.omega
     r_f = np.array([dg.filter.r for dg in sc.dgs])
     L_f = np.array([dg.filter.L for dg in sc.dgs])
     C_f = np.array([dg.filter.C for dg in sc.dgs])
     r_l = np.array([ln.r for ln in sc.lines])
     L_l = np.array([ln.L for ln in sc.lines])
-    net = network_matrices(r_f, L_f, C_f, r_l, L_l, topo.incidence, topo.pu.omega)
-    n, m = len(topo.dg_ids), len(topo.line_ids)
-    scale = np.concatenate(
-        [
-            np.full(2 * n, topo.pu.i_base),
-            np.full(2 * n, topo.pu.v_base),
-            np.full(2 * m, topo.pu.i_base),
-        ]
+    bus_index = {b: k for k, b in enumerate(topo.bus_ids)}
+    dg_bus = np.array([bus_index[dg.bus] for dg in sc.dgs], dtype=np.intp)
+    components: tuple[Component, ...] = (
+        FilterInductors(topo.dg_ids, dg_bus, r_f, L_f, w),
+        BusNodes(topo.bus_ids, C_f[np.argsort(dg_bus)], w),
+        RLLines(topo.line_ids, topo.incidence, r_l, L_l, w),
     )
-    return Plant(topo, layout, r_f, L_f, C_f, r_l, L_l, net, topo.pu, scale)
+    layout, net = assemble(components, len(topo.dg_ids), len(topo.bus_ids))
+    scale = layout.scale(topo.pu.i_base, topo.pu.v_base)
+    return Plant(topo, components, layout, r_f, L_f, C_f, r_l, L_l, net, topo.pu, scale)

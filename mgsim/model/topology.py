@@ -33,7 +33,9 @@ class Topology:
         Symmetric 0/1 adjacency of the communication graph between DGs.
     a_ij
         Symmetric matrix of primary-consensus weights a_ij on the communication links
-        [1/s, before the controller's a_ij_scale]; zero off the links.
+        [1/s, before the controller's a_ij_scale]; zero off the links and on links with a DG
+        that does not run ``consensus_fbl`` (the consensus term only couples DGs that run
+        it). A link without its own ``a_ij`` takes its first DG's controller's.
     pu
         The per-unit base.
     """
@@ -59,15 +61,20 @@ def build_topology(sc: Scenario) -> Topology:
     line_to = np.array([bus_index[ln.to] for ln in sc.lines], dtype=np.intp)
     n = len(dg_ids)
 
-    default_a = sc.controller.a_ij if isinstance(sc.controller, ConsensusFBL) else 0.0
+    specs = sc.dg_controllers()
+    runs = np.array([isinstance(c, ConsensusFBL) for c in specs])
+    own_a = np.array([c.a_ij if isinstance(c, ConsensusFBL) else 0.0 for c in specs])
     if sc.communication.edges is None:
         ca, cb = line_from, line_to
-        weights = np.full(len(ca), default_a)
+        weights = own_a[ca]
     else:
         edges = sc.communication.edges
         ca = np.array([dg_index[e.from_dg] for e in edges], dtype=np.intp)
         cb = np.array([dg_index[e.to] for e in edges], dtype=np.intp)
-        weights = np.array([default_a if e.a_ij is None else e.a_ij for e in edges])
+        weights = np.array(
+            [own_a[a] if e.a_ij is None else e.a_ij for a, e in zip(ca, edges, strict=True)]
+        )
+    weights = np.where(runs[ca] & runs[cb], weights, 0.0)
     return Topology(
         dg_ids=dg_ids,
         bus_ids=bus_ids,

@@ -128,6 +128,21 @@ PrimaryControl = Annotated[ConsensusFBL | PIControl, Field(discriminator="kind")
 """The primary controller, chosen by ``kind``."""
 
 
+class ControllerGroup(StrictModel):
+    """A named group of DGs that run their own primary controller instead of ``controller``.
+
+    The consensus term of ``consensus_fbl`` only couples DGs that run it: a communication
+    link with a DG of another kind carries no primary-consensus weight.
+    """
+
+    name: Annotated[Identifier, Field(description="Group name (used in state names).")]
+    dgs: Annotated[
+        tuple[Identifier, ...],
+        Field(strict=False, min_length=1, description="DG ids of the group."),
+    ]
+    controller: Annotated[PrimaryControl, Field(description="The group's primary controller.")]
+
+
 class ConsensusSettings(StrictModel):
     """Average consensus of the secondary control (utilization level, section III-A)."""
 

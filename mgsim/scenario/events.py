@@ -1,15 +1,46 @@
-"""Scenario models of events, tagged by ``kind``."""
+"""Scenario models of events, tagged by ``kind``, and the registry of event kinds.
+
+An event kind is one class here (its fields, and the times it spans), one compile function
+in :mod:`mgsim.schedule.compile` (what it changes on the sample grid), and one line in
+:data:`EVENT_KINDS`. Everything that needs an event's times asks the event
+(:meth:`EventBase.span`, :meth:`EventBase.truncated`) or the schedule, never its fields.
+"""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Self
 
 from pydantic import Field
 
 from mgsim.scenario.base import Identifier, StrictModel, Time
 
 
-class LoadStep(StrictModel):
+class EventBase(StrictModel):
+    """What every event kind answers: when it starts and ends, and where it acts."""
+
+    kind: str
+
+    def span(self) -> tuple[float, float]:
+        """``(start, end)`` [s]; equal for an instantaneous event."""
+        raise NotImplementedError
+
+    @property
+    def start_time(self) -> float:
+        """When the event starts [s] (a metrics window opens here)."""
+        return self.span()[0]
+
+    def truncated(self, t_end: float) -> Self | None:
+        """The event as seen by a run that ends at ``t_end`` [s]: None if it starts at or
+        after ``t_end``; an event still in progress then is cut there."""
+        return self if self.span()[0] < t_end else None
+
+    def target(self) -> tuple[str, str]:
+        """``(component kind, id)`` the event acts on, e.g. ``("bus", "B1")``: two events on
+        one target must not overlap in time."""
+        raise NotImplementedError
+
+
+class LoadStep(EventBase):
     """A load changes at once to a new active (and optionally reactive) power."""
 
     kind: Literal["load_step"]
@@ -25,8 +56,16 @@ class LoadStep(StrictModel):
         ),
     ] = None
 
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
 
-class LoadRamp(StrictModel):
+    def target(self) -> tuple[str, str]:
+        """The bus whose load steps."""
+        return "bus", self.bus
+
+
+class LoadRamp(EventBase):
     """A load's active power changes linearly from ``P_from`` to ``P_to``."""
 
     kind: Literal["load_ramp"]
@@ -36,6 +75,28 @@ class LoadRamp(StrictModel):
     P_from: Annotated[float, Field(ge=0, le=100, description="Active power at the start [pu].")]
     P_to: Annotated[float, Field(ge=0, le=100, description="Active power at the end [pu].")]
 
+    def span(self) -> tuple[float, float]:
+        """``(start, end)`` [s]."""
+        return self.start, self.end
+
+    def target(self) -> tuple[str, str]:
+        """The bus whose load ramps."""
+        return "bus", self.bus
+
+    def truncated(self, t_end: float) -> Self | None:
+        """A ramp still running at ``t_end`` ends there, at the power it has reached."""
+        if self.start >= t_end:
+            return None
+        if self.end <= t_end:
+            return self
+        frac = (t_end - self.start) / (self.end - self.start)
+        p_to = self.P_from + frac * (self.P_to - self.P_from)
+        return self.model_copy(update={"end": t_end, "P_to": p_to})
+
+
+EVENT_KINDS = (LoadStep, LoadRamp)
+"""The registered event kinds: a new kind is added here (and compiled in
+:mod:`mgsim.schedule.compile`)."""
 
 Event = Annotated[LoadStep | LoadRamp, Field(discriminator="kind")]
-"""An event, chosen by ``kind``."""
+"""An event, chosen by ``kind`` (the union of :data:`EVENT_KINDS`)."""

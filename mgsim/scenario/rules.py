@@ -7,7 +7,7 @@ from difflib import get_close_matches
 from typing import TYPE_CHECKING
 
 from mgsim.scenario.base import Loc
-from mgsim.scenario.events import LoadRamp, LoadStep
+from mgsim.scenario.events import LoadStep
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -20,16 +20,20 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     network and communication graph; no self-loops or duplicate lines or links; reserved
     options rejected; ``T_s`` below the horizon; events inside the horizon and not overlapping
     on one bus; ramps ending after they start; a periodic secondary period of at least ``T_s``;
-    total load never above total ``P_max``.
+    total load never above total ``P_max``; continuous control only without constant-power
+    loads.
     """
     yield from _reserved_options(sc)
+    yield from _engine_support(sc)
     yield from _unique_ids(sc)
     bus_ids = {b.id for b in sc.buses}
     dg_ids = {d.id for d in sc.dgs}
     yield from _references(sc, bus_ids, dg_ids)
     yield from _network_shape(sc, bus_ids, dg_ids)
     yield from _timing(sc)
+    yield from _sample_counts(sc)
     yield from _feasibility(sc)
+    yield from _controller_groups(sc, dg_ids)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
@@ -51,6 +55,19 @@ def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
         )
 
 
+def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Combinations the engine cannot run, found here rather than at run time."""
+    if sc.simulation.control == "continuous":
+        buses = [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
+        if buses:
+            yield (
+                ("simulation", "control"),
+                "continuous control is not available with constant-power loads (at "
+                f"{', '.join(buses)}): the continuous engine integrates an LTI closed loop, "
+                "which a constant-power load is not; use 'sampled' or another load model",
+            )
+
+
 def _duplicates(ids: list[str]) -> Iterator[tuple[int, str]]:
     seen: set[str] = set()
     for i, ident in enumerate(ids):
@@ -65,12 +82,14 @@ def _unique_ids(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             yield ((group, i, "id"), f"duplicate id {ident!r}")
 
 
-def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
-    def unknown(kind: str, ident: str, known: set[str]) -> str:
-        close = get_close_matches(ident, sorted(known), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
-        return f"unknown {kind} {ident!r}{hint}"
+def unknown(kind: str, ident: str, known: set[str]) -> str:
+    """ "unknown bus 'B9'; did you mean 'B1'?" (or the known ids when none is close)."""
+    close = get_close_matches(ident, sorted(known), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
+    return f"unknown {kind} {ident!r}{hint}"
 
+
+def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
     for i, dg in enumerate(sc.dgs):
         if dg.bus not in bus_ids:
             yield (("dgs", i, "bus"), unknown("bus", dg.bus, bus_ids))
@@ -186,12 +205,6 @@ def _communication_shape(sc: Scenario, dg_ids: set[str]) -> Iterator[tuple[Loc, 
         )
 
 
-def _event_span(event: LoadStep | LoadRamp) -> tuple[float, float]:
-    if isinstance(event, LoadStep):
-        return event.time, event.time
-    return event.start, event.end
-
-
 def _timing(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     horizon = sc.simulation.horizon
     if sc.simulation.T_s >= horizon:
@@ -224,15 +237,50 @@ def _timing(sc: Scenario) -> Iterator[tuple[Loc, str]]:
                     f"ramp end {event.end:g} s is past the horizon ({horizon:g} s)",
                 )
     for i, event in enumerate(sc.events):
-        t0, t1 = _event_span(event)
+        t0, t1 = event.span()
         for j, other in enumerate(sc.events[:i]):
-            o0, o1 = _event_span(other)
-            if other.bus == event.bus and t0 <= o1 and o0 <= t1 and (t0 < t1 or o0 < o1):
+            o0, o1 = other.span()
+            kind, ident = event.target()
+            if other.target() == (kind, ident) and t0 <= o1 and o0 <= t1 and (t0 < t1 or o0 < o1):
                 yield (
                     ("events", i),
-                    f"overlaps event {j} on bus {event.bus!r}: one load cannot step and ramp "
+                    f"overlaps event {j} on {kind} {ident!r}: one load cannot step and ramp "
                     "at the same time",
                 )
+
+
+MAX_CONTROL_SAMPLES = 100_000_000
+"""Most control samples (``horizon / T_s``) a run may take: 1e8 samples are hours of run time."""
+MAX_STORED_SAMPLES = 2_000_000
+"""Most stored samples (``horizon / (T_s output_stride)``): each holds every state, in memory."""
+MAX_SECONDARY_UPDATES = 100_000
+"""Most periodic secondary updates (``horizon / period``), each a consensus and a power flow."""
+
+
+def _sample_counts(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Sample and update counts that no run can hold in time or memory."""
+    sim = sc.simulation
+    samples = sim.horizon / sim.T_s
+    if samples > MAX_CONTROL_SAMPLES:
+        yield (
+            ("simulation", "T_s"),
+            f"horizon {sim.horizon:g} s / T_s {sim.T_s:g} s = {samples:.3g} control samples, "
+            f"more than {MAX_CONTROL_SAMPLES:.0e}: raise T_s or shorten the horizon",
+        )
+    elif samples / sim.output_stride > MAX_STORED_SAMPLES:
+        stride = int(-(-samples // MAX_STORED_SAMPLES))
+        yield (
+            ("simulation", "output_stride"),
+            f"{samples / sim.output_stride:.3g} stored samples (horizon / (T_s output_stride)),"
+            f" more than {MAX_STORED_SAMPLES:.0e}: use output_stride >= {stride}",
+        )
+    update = sc.secondary.update
+    if update.policy == "periodic" and sim.horizon / update.period > MAX_SECONDARY_UPDATES:
+        yield (
+            ("secondary", "update", "period"),
+            f"period {update.period:g} s gives {sim.horizon / update.period:.3g} secondary "
+            f"updates over the horizon, more than {MAX_SECONDARY_UPDATES:.0e}: lengthen it",
+        )
 
 
 def load_profile_breakpoints(sc: Scenario) -> Iterator[tuple[float, dict[str, float]]]:
@@ -268,3 +316,23 @@ def _feasibility(sc: Scenario) -> Iterator[tuple[Loc, str]]:
                 f"{total_max:.4g} pu (utilization above 1 is infeasible)",
             )
             return
+
+
+def _controller_groups(sc: Scenario, dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:
+    """Groups of ``controllers``: unique names, existing DGs, each DG in one group at most."""
+    seen: dict[str, str] = {}
+    for i, ident in _duplicates([g.name for g in sc.controllers]):
+        yield (("controllers", i, "name"), f"duplicate group name {ident!r}")
+    for i, group in enumerate(sc.controllers):
+        if group.name == "default":
+            yield (("controllers", i, "name"), "'default' names the DGs of 'controller'")
+        for j, dg in enumerate(group.dgs):
+            if dg not in dg_ids:
+                yield (("controllers", i, "dgs", j), unknown("DG", dg, dg_ids))
+            elif dg in seen:
+                yield (
+                    ("controllers", i, "dgs", j),
+                    f"DG {dg!r} is already in group {seen[dg]!r}; a DG runs one controller",
+                )
+            else:
+                seen[dg] = group.name

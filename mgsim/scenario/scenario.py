@@ -8,7 +8,7 @@ from pydantic import Field, ValidationInfo, model_validator
 
 from mgsim.scenario.base import StrictModel, Time
 from mgsim.scenario.components import DG, Bus, Communication, Line, PerUnitBase
-from mgsim.scenario.control import PrimaryControl, SecondaryControl
+from mgsim.scenario.control import ControllerGroup, PrimaryControl, SecondaryControl
 from mgsim.scenario.events import Event
 
 SCHEMA_VERSION = 1
@@ -21,14 +21,21 @@ class Simulation(StrictModel):
     horizon: Annotated[Time, Field(gt=0, le=3600, description="Simulated time span [s].")]
     T_s: Annotated[
         Time,
-        Field(gt=0, le=1, description="Control sample time T_s [s] (Table I: 1e-4 s)."),
+        Field(
+            ge=1e-7,
+            le=1,
+            description="Control sample time T_s [s] (Table I: 1e-4 s); 100 ns to 1 s, no "
+            "digital inverter control samples faster. horizon / T_s is at most 1e8 control "
+            "samples, of which at most 2e6 are stored (see output_stride).",
+        ),
     ] = 1e-4
     output_stride: Annotated[
         int,
         Field(
             ge=1,
             le=1_000_000,
-            description="Store every n-th control sample in the results.",
+            description="Store every n-th control sample in the results; at most 2e6 stored "
+            "samples (horizon / (T_s output_stride)) fit in memory.",
         ),
     ] = 1
     model: Annotated[
@@ -124,7 +131,18 @@ class Scenario(StrictModel):
     communication: Annotated[
         Communication, Field(description="Communication graph of the control agents.")
     ] = Communication()
-    controller: Annotated[PrimaryControl, Field(description="Primary controller.")]
+    controller: Annotated[
+        PrimaryControl,
+        Field(description="Primary controller of every DG that no group in 'controllers' names."),
+    ]
+    controllers: Annotated[
+        tuple[ControllerGroup, ...],
+        Field(
+            strict=False,
+            description="Optional groups of DGs with their own primary controller, e.g. "
+            "DG1-DG5 consensus_fbl (the 'controller') and DG6 in a group running pi.",
+        ),
+    ] = ()
     secondary: Annotated[SecondaryControl, Field(description="Secondary control.")] = (
         SecondaryControl()
     )
@@ -135,6 +153,25 @@ class Scenario(StrictModel):
     metrics: Annotated[MetricsSettings, Field(description="Settings of the transient metrics.")] = (
         MetricsSettings()
     )
+
+    def controller_groups(self) -> tuple[tuple[str, PrimaryControl, tuple[str, ...]], ...]:
+        """``(group name, controller, DG ids)`` of every group that has DGs, in DG order of
+        the first member; ``"default"`` is the group of the DGs that run ``controller``."""
+        grouped = {d for g in self.controllers for d in g.dgs}
+        default = tuple(d.id for d in self.dgs if d.id not in grouped)
+        order = {d.id: k for k, d in enumerate(self.dgs)}
+        groups = [
+            (g.name, g.controller, tuple(sorted(g.dgs, key=order.__getitem__)))
+            for g in self.controllers
+        ]
+        if default:
+            groups.insert(0, ("default", self.controller, default))
+        return tuple(groups)
+
+    def dg_controllers(self) -> tuple[PrimaryControl, ...]:
+        """The primary controller of each DG, in DG order."""
+        spec = {d: c for _, c, dgs in self.controller_groups() for d in dgs}
+        return tuple(spec[d.id] for d in self.dgs)
 
     @model_validator(mode="after")
     def _cross_field_checks(self, info: ValidationInfo) -> Scenario:

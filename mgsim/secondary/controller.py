@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 from mgsim.model.topology import Topology, build_topology
 from mgsim.scenario import Scenario
 from mgsim.scenario.control import Periodic
-from mgsim.scenario.events import LoadStep
 from mgsim.secondary.consensus import average_consensus, consensus_weights
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
 
@@ -213,8 +212,5 @@ def update_times(scenario: Scenario) -> NDArray[np.float64]:
         return np.arange(count, dtype=float) * update.period
     times = [0.0]
     for event in scenario.events:
-        if isinstance(event, LoadStep):
-            times.append(event.time)
-        else:
-            times.extend((event.start, event.end))
+        times.extend(event.span())
     return np.unique(np.array([t for t in times if t < horizon], dtype=float))

@@ -20,7 +20,6 @@ from typing import Any
 
 import yaml
 
-from mgsim.model.loads import sample_index
 from mgsim.scenario.configs import SweepConfig
 from mgsim.scenario.loader import (
     InputError,
@@ -34,6 +33,7 @@ from mgsim.scenario.loader import (
 from mgsim.scenario.overrides import OverrideError, parse_path, parse_values
 from mgsim.scenario.scenario import Scenario
 from mgsim.scenario.yaml_source import YamlDocument, YamlSourceError, parse_scalar
+from mgsim.schedule import sample_index
 
 MAX_PROBLEMS = 20
 """Problems printed at most (the rest are counted)."""

@@ -40,8 +40,8 @@ from numpy.typing import NDArray
 
 from mgsim import __version__
 from mgsim.atomic import atomic_path
-from mgsim.model.loads import sample_index
 from mgsim.results_file import ScaleWriter
+from mgsim.schedule import sample_index
 from mgsim.sweep.plan import SweepPlan, format_value
 from mgsim.sweep.worker import METRICS, SERIES, PointResult
 

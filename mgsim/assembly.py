@@ -1,4 +1,6 @@
-"""The assembled model: plant, loads, primary control law, secondary references, schedule."""
+"""The assembly: a validated scenario becomes a model (components, control laws, secondary
+references, schedule). This layer sits above the plant, the controllers and the secondary
+control, and below the engine; nothing below imports it."""
 
 from __future__ import annotations
 
@@ -9,11 +11,12 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.control.base import ControlLaw, build_control_law
+from mgsim.control import ControlLaw, build_primary_law
 from mgsim.model.layout import StateLayout
-from mgsim.model.loads import LoadSet, build_loads, load_breakpoints, sample_index
+from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.scenario import Scenario
+from mgsim.schedule import LoadChange, Schedule, build_schedule
 
 Array = NDArray[np.float64]
 
@@ -43,18 +46,15 @@ class Model:
         Plant matrices, load schedule and primary control law.
     layout
         Addresses of the closed-loop state ``[x; z]`` (plant, then controller blocks).
-    T_s
-        Control sample time [s].
-    n_samples
-        Number of control samples ``N = round(horizon / T_s)``; the run covers
-        ``t_0 = 0 ... t_N``.
+    schedule
+        Sample grid, compiled events, reference-update samples, segments.
     stride
         Output stride (store ``k = 0, stride, 2 stride, ...``).
     updates
         Secondary updates in time order; ``updates[0]`` is the one at ``t = 0``, whose
         references define the initial steady state.
-    apply_k
-        Sample from which each update's references apply.
+    control
+        ``"sampled"`` or ``"continuous"``: how the primary law acts.
     """
 
     scenario: Scenario
@@ -62,11 +62,25 @@ class Model:
     loads: LoadSet
     law: ControlLaw
     layout: StateLayout
-    T_s: float
-    n_samples: int
+    schedule: Schedule
     stride: int
     updates: tuple[SecondaryRecord, ...]
-    apply_k: NDArray[np.int64]
+    control: str = "sampled"
+
+    @property
+    def T_s(self) -> float:
+        """Control sample time [s]."""
+        return self.schedule.T_s
+
+    @property
+    def n_samples(self) -> int:
+        """Number of control samples ``N``; the run covers ``t_0 = 0 ... t_N``."""
+        return self.schedule.n_samples
+
+    @property
+    def apply_k(self) -> NDArray[np.int64]:
+        """Sample from which each update's references apply."""
+        return self.schedule.apply_k
 
     @property
     def size(self) -> int:
@@ -76,12 +90,7 @@ class Model:
     @property
     def scale(self) -> Array:
         """Per-unit base of each closed-loop state [V or A (or V s, A s for integrators)]."""
-        pu = self.plant.pu
-        parts = [self.plant.scale]
-        for unit in self.law.units:
-            parts.append(np.full(self.plant.n, pu.v_base if unit == "v" else pu.i_base))
-        out: Array = np.concatenate(parts)
-        return out
+        return self.layout.scale(self.plant.pu.i_base, self.plant.pu.v_base)
 
     def reference_index(self, k: NDArray[np.int64]) -> NDArray[np.int64]:
         """Index of the update whose references are in effect at samples ``k``."""
@@ -96,17 +105,23 @@ class Model:
         return out
 
     def breakpoints(self) -> list[int]:
-        """Samples where the closed-loop map changes: load events and reference updates."""
-        pts = {0, self.n_samples}
-        pts.update(k for k in load_breakpoints(self.scenario) if k < self.n_samples)
-        pts.update(int(k) for k in self.apply_k if 0 < k < self.n_samples)
-        return sorted(pts)
+        """Samples where the closed-loop map changes (see :meth:`Schedule.breakpoints`)."""
+        return self.schedule.breakpoints()
 
 
 def _default_secondary(sc: Scenario) -> tuple[Any, Sequence[float]]:
     from mgsim.secondary import SecondaryController, update_times
 
     return SecondaryController(sc), list(update_times(sc))
+
+
+def control_layout(plant: Plant, law: ControlLaw) -> StateLayout:
+    """The closed-loop layout: the plant's blocks, then the controller's."""
+    layout = plant.layout.extended()
+    owners = law.owners or tuple(plant.topology.dg_ids for _ in law.blocks)
+    for name, unit, who in zip(law.blocks, law.units, owners, strict=True):
+        layout.add(name, "DG", who, base=unit)
+    return layout
 
 
 def build_model(
@@ -125,31 +140,27 @@ def build_model(
         :mod:`mgsim.secondary`.
     """
     plant = build_plant(sc)
-    loads = build_loads(sc, plant.topology.bus_ids)
-    law = build_control_law(plant, sc.controller, sc.simulation.T_s)
-    layout = StateLayout(list(plant.layout.blocks))
-    for name in law.blocks:
-        layout.add(name, "DG", plant.topology.dg_ids)
-    T_s = sc.simulation.T_s
+    schedule = build_schedule(sc)
+    changes = [c for c in schedule.changes if isinstance(c, LoadChange)]
+    loads = build_loads(sc, plant.topology.bus_ids, changes)
+    law = build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
     controller, times = (secondary or _default_secondary)(sc)
     updates = []
     for t in sorted(times):
-        k = sample_index(float(t), T_s)
-        p, _ = loads.powers(np.array([k]))
+        p, _ = loads.powers(np.array([schedule.sample(float(t))]))
         updates.append(controller.update(float(t), p[0]))
     if not updates or updates[0].time != 0.0:
         raise ValueError("the secondary control must provide an update at t = 0")
-    apply_k = np.array([sample_index(u.apply_time, T_s) for u in updates], dtype=np.int64)
+    apply_k = np.array([schedule.sample(u.apply_time) for u in updates], dtype=np.int64)
     order = np.argsort(apply_k, kind="stable")
     return Model(
         scenario=sc,
         plant=plant,
         loads=loads,
         law=law,
-        layout=layout,
-        T_s=T_s,
-        n_samples=sample_index(sc.simulation.horizon, T_s),
+        layout=control_layout(plant, law),
+        schedule=schedule.with_updates([updates[i].apply_time for i in order]),
         stride=sc.simulation.output_stride,
         updates=tuple(updates[i] for i in order),
-        apply_k=apply_k[order],
+        control=sc.simulation.control,
     )

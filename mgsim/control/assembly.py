@@ -1,0 +1,140 @@
+"""A primary controller per DG: each group's law restricted to its DGs, then combined.
+
+Every registered builder returns the law of one controller acting on all ``n`` DGs (rows
+``[d; q]`` of the inverter voltages, controller blocks of ``n`` states each). A group keeps
+the output rows and the controller states of its own DGs (:func:`restrict`); the groups'
+rows are disjoint, so the combined law (:func:`combine`) stacks them. Restricting is exact
+because a DG's controller states drive only that DG's outputs (checked, never assumed).
+Consensus coupling between DGs of different groups is removed upstream: the consensus
+weights of a link are zero unless both DGs run ``consensus_fbl``
+(:func:`mgsim.model.topology.build_topology`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.control.base import ControlLaw, build_control_law
+from mgsim.model.plant import Plant
+from mgsim.scenario.control import ConsensusFBL, PIControl
+
+Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
+"""``(group name, controller, DG ids)``."""
+
+
+def _kept_states(law: ControlLaw, members: NDArray[np.intp], n: int) -> NDArray[np.intp]:
+    """Indices of the members' states in a law whose blocks have ``n`` states each."""
+    return np.concatenate([b * n + members for b in range(len(law.blocks))]).astype(np.intp)
+
+
+def restrict(
+    law: ControlLaw, members: NDArray[np.intp], n: int
+) -> tuple[ControlLaw, NDArray[np.intp]]:
+    """The law of the DGs ``members`` only: their output rows and controller states.
+
+    Returns
+    -------
+    tuple
+        The restricted law (``D`` still has all ``2n`` rows, zero outside the members') and
+        the member rows (indices into ``[d; q]``).
+
+    Raises
+    ------
+    ValueError
+        If a dropped controller state drives a member's output or state (the law couples
+        DGs through its states and cannot be split).
+    """
+    rows = np.concatenate([members, n + members]).astype(np.intp)
+    keep = _kept_states(law, members, n)
+    drop = np.setdiff1d(np.arange(law.nz), keep)
+    if np.any(law.D_z[np.ix_(rows, drop)]) or np.any(law.F_z[np.ix_(keep, drop)]):
+        raise ValueError(f"the {law.kind} law couples DGs through its states")
+    D = np.zeros_like(law.D)
+    D[rows] = law.D[rows]
+    D_z = np.zeros((law.D.shape[0], len(keep)))
+    D_z[rows] = law.D_z[np.ix_(rows, keep)]
+    part = ControlLaw(
+        law.kind, D, D_z, law.F[keep], law.F_z[np.ix_(keep, keep)], law.blocks, law.units
+    )
+    return part, rows
+
+
+def combine(
+    parts: Sequence[tuple[ControlLaw, NDArray[np.intp]]],
+    owners: Sequence[tuple[str, ...]],
+    names: Sequence[str],
+) -> ControlLaw:
+    """One law from restricted group laws with disjoint rows.
+
+    Parameters
+    ----------
+    parts
+        ``(law, rows)`` per group, from :func:`restrict`.
+    owners
+        DG ids of each group.
+    names
+        Group names: with more than one group, a block ``b`` of group ``g`` is called
+        ``"b[g]"`` (names stay unique in the state layout).
+    """
+    if len(parts) == 1:
+        law, _ = parts[0]
+        return ControlLaw(
+            law.kind,
+            law.D,
+            law.D_z,
+            law.F,
+            law.F_z,
+            law.blocks,
+            law.units,
+            tuple(owners[0] for _ in law.blocks),
+        )
+    nz = sum(p.nz for p, _ in parts)
+    ny = parts[0][0].D.shape[1]
+    D = np.zeros_like(parts[0][0].D)
+    D_z = np.zeros((D.shape[0], nz))
+    F = np.zeros((nz, ny))
+    F_z = np.zeros((nz, nz))
+    blocks: list[str] = []
+    units: list[str] = []
+    block_owners: list[tuple[str, ...]] = []
+    at = 0
+    for (law, rows), who, name in zip(parts, owners, names, strict=True):
+        z = slice(at, at + law.nz)
+        D[rows] = law.D[rows]
+        D_z[rows, z] = law.D_z[rows]
+        F[z], F_z[z, z] = law.F, law.F_z
+        blocks += [f"{b}[{name}]" for b in law.blocks]
+        units += law.units
+        block_owners += [who] * len(law.blocks)
+        at += law.nz
+    kinds = {p.kind for p, _ in parts}
+    kind = kinds.pop() if len(kinds) == 1 else "mixed"
+    return ControlLaw(kind, D, D_z, F, F_z, tuple(blocks), tuple(units), tuple(block_owners))
+
+
+def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> ControlLaw:
+    """The primary control law of a scenario with a controller per group of DGs.
+
+    Parameters
+    ----------
+    plant
+        The assembled plant.
+    groups
+        ``Scenario.controller_groups()``: each DG in exactly one group.
+    T_s
+        Control sample time [s].
+    """
+    ids = plant.topology.dg_ids
+    index = {d: k for k, d in enumerate(ids)}
+    n = len(ids)
+    parts: list[tuple[ControlLaw, NDArray[np.intp]]] = []
+    for _, spec, dgs in groups:
+        law = build_control_law(plant, spec, T_s)
+        if len(dgs) == n:
+            parts.append((law, np.arange(2 * n, dtype=np.intp)))
+            continue
+        parts.append(restrict(law, np.array([index[d] for d in dgs], dtype=np.intp), n))
+    return combine(parts, [g[2] for g in groups], [g[0] for g in groups])
