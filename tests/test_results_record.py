@@ -96,7 +96,7 @@ def test_inspect_reads_a_file_written_before_the_record(
 
 def test_the_python_api_records_the_effective_scenario(tmp_path: Path) -> None:
     from mgsim import api
-    from mgsim.scenario.truncate import with_horizon
+    from mgsim.schedule.truncate import with_horizon
 
     sc = with_horizon(load_scenario(THREE_DG), 0.3)
     sc = sc.model_copy(update={"controller": sc.controller.model_copy(update={"K_v": 280.0})})

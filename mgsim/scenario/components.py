@@ -24,14 +24,31 @@ class PerUnitBase(StrictModel):
     ``V_base`` is the phase peak voltage ``sqrt(2/3) * v_ll``, ``I_base = 2 S / (3 V_base)``.
     """
 
-    s_base: Annotated[Power, Field(gt=0, description="Three-phase apparent power base [VA].")]
-    v_ll_rms: Annotated[Voltage, Field(gt=0, description="Line-to-line RMS voltage base [V].")]
+    s_base: Annotated[
+        Power,
+        Field(
+            ge=1,
+            le=1e9,
+            description="Three-phase apparent power base [VA]; 1 VA to 1 GVA, from a "
+            "laboratory inverter to far beyond any microgrid (a larger base is a unit mistake).",
+        ),
+    ]
+    v_ll_rms: Annotated[
+        Voltage,
+        Field(
+            ge=1,
+            le=1e6,
+            description="Line-to-line RMS voltage base [V]; 1 V to 1 MV, above any "
+            "transmission voltage.",
+        ),
+    ]
     f_nominal: Annotated[
         Frequency,
         Field(
-            gt=0,
+            ge=1,
             le=1000,
-            description="Nominal frequency [Hz]; the common dq frame turns at 2 pi f_nominal.",
+            description="Nominal frequency [Hz]; the common dq frame turns at 2 pi f_nominal "
+            "(1 Hz to 1 kHz: power systems run at 50, 60 or 400 Hz).",
         ),
     ] = 60.0
 
@@ -39,9 +56,33 @@ class PerUnitBase(StrictModel):
 class LCFilter(StrictModel):
     """The LC output filter of a DG (eqs 1-4)."""
 
-    r: Annotated[Resistance, Field(gt=0, description="Filter inductor resistance r_f [ohm].")]
-    L: Annotated[Inductance, Field(gt=0, description="Filter inductance L_f [H].")]
-    C: Annotated[Capacitance, Field(gt=0, description="Filter capacitance C_f [F].")]
+    r: Annotated[
+        Resistance,
+        Field(
+            gt=0,
+            le=1e6,
+            description="Filter inductor resistance r_f [ohm]; at most 1 Mohm, beyond which "
+            "the inductor is an open circuit, not a filter.",
+        ),
+    ]
+    L: Annotated[
+        Inductance,
+        Field(
+            ge=1e-6,
+            le=10,
+            description="Filter inductance L_f [H]; 1 uH to 10 H, from a high-frequency "
+            "converter's choke to beyond any grid inverter's filter.",
+        ),
+    ]
+    C: Annotated[
+        Capacitance,
+        Field(
+            ge=1e-9,
+            le=0.1,
+            description="Filter capacitance C_f [F]; 1 nF to 0.1 F, beyond any AC filter "
+            "capacitor bank.",
+        ),
+    ]
 
 
 class DG(StrictModel):
@@ -120,8 +161,24 @@ class Line(StrictModel):
         ),
     ]
     to: Annotated[Identifier, Field(description="Bus at the receiving end.")]
-    r: Annotated[Resistance, Field(gt=0, description="Line resistance r_l [ohm].")]
-    L: Annotated[Inductance, Field(gt=0, description="Line inductance L_l [H].")]
+    r: Annotated[
+        Resistance,
+        Field(
+            gt=0,
+            le=1e6,
+            description="Line resistance r_l [ohm]; at most 1 Mohm, beyond which the line is "
+            "open (and the power flow's branch weights underflow).",
+        ),
+    ]
+    L: Annotated[
+        Inductance,
+        Field(
+            ge=1e-9,
+            le=10,
+            description="Line inductance L_l [H]; 1 nH (a few millimetres of conductor) to "
+            "10 H, far beyond any line or reactor.",
+        ),
+    ]
 
 
 class CommEdge(StrictModel):

@@ -18,8 +18,9 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 
     The rules: unique ids; references to existing buses and DGs; one DG per bus; connected
     network and communication graph; no self-loops or duplicate lines or links; reserved
-    options rejected; ``T_s`` below the horizon; events inside the horizon and not overlapping
-    on one bus; ramps ending after they start; a periodic secondary period of at least ``T_s``;
+    options rejected; ``T_s`` below the horizon; sample and update counts a run can hold;
+    events inside the horizon and not overlapping on one bus; ramps ending after they start;
+    a periodic secondary period of at least ``T_s``;
     total load never above total ``P_max``; continuous control only without constant-power
     loads.
     """

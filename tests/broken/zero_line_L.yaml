@@ -1,4 +1,4 @@
-# expect: path=lines[1].L line=16 msg=greater than 0
+# expect: path=lines[1].L line=16 msg=greater than or equal to
 schema_version: 1
 name: broken
 base: {s_base: 10 kVA, v_ll_rms: 380 V}
