@@ -94,6 +94,7 @@ def run(
     component, writes no file, exit code 1. Ctrl-C stops cleanly and leaves no partial file.
     """
     from mgsim.api import Provenance, build_model, simulate
+    from mgsim.diagnose import eig_hint, stability_note
     from mgsim.engine.run import SimulationError
     from mgsim.engine.steady import SteadyStateError
     from mgsim.figure_set import draw_figures, save_figures
@@ -143,7 +144,8 @@ def run(
             figures, notes = draw_figures(stored, sc.outputs.figures)
             figure_paths = save_figures(figures, out)
     except (SimulationError, SteadyStateError) as exc:
-        typer.echo(f"{scenario}: {exc}; no results written", err=True)
+        note = stability_note(sc, eig_hint(scenario, sets, controller))
+        typer.echo(f"{scenario}: {exc}{note}; no results written", err=True)
         raise typer.Exit(EXIT_FAILED) from None
     except KeyboardInterrupt:
         typer.echo(f"{scenario}: interrupted; no partial file left behind", err=True)
