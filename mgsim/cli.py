@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from mgsim import __version__
+from mgsim.bundled import resolve_scenario
 from mgsim.commands import discover
 from mgsim.commands.common import EXIT_BAD_INPUT
 from mgsim.inputs import validate_input
@@ -54,6 +55,7 @@ def validate(
     """
     failed = False
     for path in files:
+        path = resolve_scenario(path)
         try:
             summary = validate_input(path)
         except InputError as exc:

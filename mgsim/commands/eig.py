@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import bad_option, report_input_error
 from mgsim.scenario.loader import InputError
 from mgsim.scenario.scenario import Scenario
@@ -88,6 +89,7 @@ def eig(
         bad_option("--at", f"must be a time >= 0 s, got {at:g}")
     if modes < 0:
         bad_option("--modes", "must be >= 0")
+    scenario = resolve_scenario(scenario)
     names, points = _points(scenario, aij, tuple(param or ()), tuple(set_ or ()))
     spectra = []
     for values, sc in points:

@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
 
+from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import EXIT_FAILED, bad_option, report_input_error
 from mgsim.commands.common import console as make_console
 from mgsim.scenario.loader import InputError
@@ -105,6 +106,7 @@ def run(
     from mgsim.scenario.truncate import with_horizon
 
     sets = tuple(set_ or ())
+    scenario = resolve_scenario(scenario)
     try:
         text = scenario.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import EXIT_BAD_INPUT, EXIT_FAILED, bad_option, report_input_error
 from mgsim.scenario.loader import InputError
 
@@ -97,6 +98,7 @@ def sweep(
         bad_option("--executor", f"{executor!r} is not one of auto, serial, process, dask")
     if scheduler and executor not in ("dask", "auto"):
         bad_option("--scheduler", "only the dask executor uses a scheduler")
+    target = resolve_scenario(target)
     try:
         plan = make_plan(
             target, aij, tuple(param or ()), tuple(set_ or ()), stride, categorical=True
