@@ -19,8 +19,8 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from mgsim.api import build_model, load_scenario, simulate
-from mgsim.engine.closed_loop import control_output, measure
 from mgsim.assembly import Model
+from mgsim.engine.closed_loop import control_output, measure
 
 ROOT = Path(__file__).resolve().parent.parent
 Array = NDArray[np.float64]

@@ -23,9 +23,9 @@ from pathlib import Path
 from bench_engine import lsoda_restarted
 from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
+from mgsim.assembly import build_model
 from mgsim.engine.batched import simulate_batch
 from mgsim.engine.run import simulate
-from mgsim.assembly import build_model
 from mgsim.results import Results
 from mgsim.sweep import make_plan
 

@@ -28,6 +28,11 @@ sharing error
 overcurrent
     The first time each line's current magnitude reaches the instantaneous pickup [s], or
     ``nan`` if it never does.
+continuous peaks
+    Every metric above reads every control sample (whatever the output stride). Peaks are
+    also given between samples (``*_continuous``): the largest value of the exact solution
+    inside the sample intervals of the window (``[t_k, t_k+1]`` with both ends in it),
+    from :mod:`mgsim.engine.intersample`; ``nan`` where not computed.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from mgsim.series import IntersamplePeaks
 
 FloatArray = NDArray[np.float64]
 
@@ -176,13 +183,19 @@ class MetricsReport:
     overcurrent_time: FloatArray
     pickup: float
     band: float
+    line_peak_continuous: FloatArray | None = None
+    v_dev_vec_continuous: FloatArray | None = None
+    v_dev_mag_continuous: FloatArray | None = None
+    continuous_method: str = ""
 
     def headline(self) -> dict[str, float]:
         """Table III numbers: the first event's window (or the whole run without events).
 
         Keys: ``peak_line_current_pu`` (over all lines), ``peak_voltage_deviation_pu``
         (``|v - v*|`` over all buses), ``peak_voltage_magnitude_deviation_pu``,
-        ``max_sharing_error_pu`` (end of the run), ``first_trip_s`` (nan if none).
+        ``max_sharing_error_pu`` (end of the run), ``first_trip_s`` (nan if none), and
+        the peaks between samples ``peak_line_current_continuous_pu``,
+        ``peak_voltage_deviation_continuous_pu`` (nan if not computed).
         """
         row = 1 if len(self.windows) > 1 else 0
         trips = self.overcurrent_time[np.isfinite(self.overcurrent_time)]
@@ -192,11 +205,38 @@ class MetricsReport:
             "peak_voltage_magnitude_deviation_pu": _max(self.v_dev_mag[row]),
             "max_sharing_error_pu": _max(self.sharing_error[0]),
             "first_trip_s": float(trips.min()) if trips.size else float("nan"),
+            "peak_line_current_continuous_pu": _row_max(self.line_peak_continuous, row),
+            "peak_voltage_deviation_continuous_pu": _row_max(self.v_dev_vec_continuous, row),
         }
 
 
 def _max(values: FloatArray) -> float:
     return float(values.max()) if values.size else 0.0
+
+
+def _row_max(values: FloatArray | None, row: int) -> float:
+    return float("nan") if values is None else _max(values[row])
+
+
+def continuous_peaks(
+    time: FloatArray,
+    at_sample: FloatArray,
+    intervals: NDArray[np.int64],
+    inside: FloatArray,
+    windows: tuple[Window, ...],
+) -> FloatArray:
+    """Per window, the largest value between samples: the at-sample peaks ``(window, k)``
+    raised by the interval maxima ``inside`` ``(C, k)`` of the intervals (by first sample)
+    that lie in the window."""
+    out = at_sample.copy()
+    if len(intervals) == 0 or len(time) < 2:
+        return out
+    t0, t1 = time[intervals], time[np.minimum(intervals + 1, len(time) - 1)]
+    for r, w in enumerate(windows):
+        sel = (t0 >= w.start) & (t1 <= w.end)
+        if sel.any():
+            out[r] = np.maximum(out[r], inside[sel].max(axis=0))
+    return out
 
 
 def compute_metrics(
@@ -209,6 +249,7 @@ def compute_metrics(
     event_times: list[float],
     pickup: float,
     band: float = 0.02,
+    peaks: IntersamplePeaks | None = None,
 ) -> MetricsReport:
     """Compute every metric of a run from its per-unit time series.
 
@@ -228,18 +269,29 @@ def compute_metrics(
         Instantaneous overcurrent pickup [pu].
     band
         Settling band, a fraction of each signal's change [-].
+    peaks
+        Maxima between samples (:mod:`mgsim.engine.intersample`), or None.
     """
     windows = tuple(event_windows(event_times, float(time[-1])))
     dev_mag, dev_vec = voltage_deviation(bus_v_dq, bus_v_ref_dq)
     v_mag = np.hypot(bus_v_dq[..., 0], bus_v_dq[..., 1])
 
-    peaks = [peak(time, line_i_mag, w) for w in windows]
+    line_peaks = [peak(time, line_i_mag, w) for w in windows]
+    v_vec = np.array([peak(time, dev_vec, w)[0] for w in windows])
+    v_mag_peak = np.array([peak(time, dev_mag, w)[0] for w in windows])
+    line_peak = np.array([p[0] for p in line_peaks])
+    cont: dict[str, FloatArray | None] = dict.fromkeys(("line", "vec", "mag"))
+    if peaks is not None:
+        ks = peaks.interval
+        cont["line"] = continuous_peaks(time, line_peak, ks, peaks.line_i_mag, windows)
+        cont["vec"] = continuous_peaks(time, v_vec, ks, peaks.v_dev_vec, windows)
+        cont["mag"] = continuous_peaks(time, v_mag_peak, ks, peaks.v_dev_mag, windows)
     return MetricsReport(
         windows=windows,
-        line_peak=np.array([p[0] for p in peaks]),
-        line_peak_time=np.array([p[1] for p in peaks]),
-        v_dev_mag=np.array([peak(time, dev_mag, w)[0] for w in windows]),
-        v_dev_vec=np.array([peak(time, dev_vec, w)[0] for w in windows]),
+        line_peak=line_peak,
+        line_peak_time=np.array([p[1] for p in line_peaks]),
+        v_dev_mag=v_mag_peak,
+        v_dev_vec=v_vec,
         line_overshoot=np.array([overshoot(time, line_i_mag, w) for w in windows]),
         v_overshoot=np.array([overshoot(time, v_mag, w) for w in windows]),
         p_overshoot=np.array([overshoot(time, dg_p, w) for w in windows]),
@@ -250,4 +302,8 @@ def compute_metrics(
         overcurrent_time=overcurrent_times(time, line_i_mag, pickup),
         pickup=pickup,
         band=band,
+        line_peak_continuous=cont["line"],
+        v_dev_vec_continuous=cont["vec"],
+        v_dev_mag_continuous=cont["mag"],
+        continuous_method="" if peaks is None else peaks.method,
     )

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
 from mgsim.scenario.scenario import Scenario
+from mgsim.series import MetricSeries
 
 if TYPE_CHECKING:
     from mgsim.assembly import Model
@@ -57,6 +58,9 @@ class Results:
         Which engine path ran: ``"linear"`` (sampled control, linear loads),
         ``"constant_power"`` (sampled control, per-sample load iteration), ``"continuous"``
         (continuous control); ``""`` when not recorded.
+    series
+        The metric signals at every control sample (whatever the stride) and the
+        continuous-time peaks between samples; None: the metrics use the stored samples.
     """
 
     model: Model
@@ -72,6 +76,7 @@ class Results:
     scenario_text: str | None
     engine_seconds: float
     engine_path: str = ""
+    series: MetricSeries | None = None
 
     @property
     def time(self) -> Array:
@@ -162,25 +167,42 @@ class Results:
         out: Array = r_pu * np.sum(self.line_i_dq**2, axis=-1)
         return out
 
+    def metric_series(self) -> MetricSeries:
+        """The signals the metrics read: every control sample when the engine kept them,
+        else the stored samples."""
+        if self.series is not None:
+            return self.series
+        i = self.line_i_dq
+        return MetricSeries(
+            self.time,
+            magnitude(i[..., 0], i[..., 1]),
+            self.bus_v_dq,
+            self.bus_v_ref_dq,
+            self.dg_p,
+            self.dg_p_ref,
+        )
+
     def summary(self) -> dict[str, Any]:
-        """Headline numbers: peak line current, peak bus-voltage deviation, final sharing."""
-        i_mag = magnitude(self.line_i_dq[..., 0], self.line_i_dq[..., 1])
-        dev = self.bus_v_dq - self.bus_v_ref_dq
+        """Headline numbers at every control sample: peak line current, peak bus-voltage
+        deviation, final sharing."""
+        s = self.metric_series()
+        i_mag = s.line_i_mag
+        dev = s.bus_v_dq - s.bus_v_ref_dq
         dev_mag = magnitude(dev[..., 0], dev[..., 1])
-        v_mag = magnitude(self.bus_v_dq[..., 0], self.bus_v_dq[..., 1])
+        v_mag = magnitude(s.bus_v_dq[..., 0], s.bus_v_dq[..., 1])
         v_set = np.array([dg.V_set for dg in self.model.scenario.dgs])
         t_peak, l_peak = np.unravel_index(np.argmax(i_mag), i_mag.shape)
         topo = self.model.plant.topology
         return {
             "peak_line_current_pu": float(i_mag.max()),
             "peak_line": topo.line_ids[int(l_peak)] if topo.line_ids else "",
-            "peak_line_time_s": float(self.time[t_peak]),
+            "peak_line_time_s": float(s.time[t_peak]),
             "initial_line_current_pu": float(i_mag[0].max()) if i_mag.size else 0.0,
             "peak_voltage_deviation_pu": float(dev_mag.max()),
             "peak_voltage_magnitude_deviation_pu": float(np.abs(v_mag - v_set).max()),
-            "final_p_pu": self.dg_p[-1].tolist(),
-            "final_p_ref_pu": self.dg_p_ref[-1].tolist(),
-            "final_sharing_error_pu": float(np.abs(self.dg_p[-1] - self.dg_p_ref[-1]).max()),
+            "final_p_pu": s.dg_p[-1].tolist(),
+            "final_p_ref_pu": s.dg_p_ref[-1].tolist(),
+            "final_sharing_error_pu": float(np.abs(s.dg_p[-1] - s.dg_p_ref[-1]).max()),
         }
 
 
@@ -192,15 +214,16 @@ def event_start_times(scenario: Scenario) -> list[float]:
 def results_metrics(res: Results) -> MetricsReport:
     """Every metric of a run (see :mod:`mgsim.metrics`), with the scenario's settings."""
     settings = res.model.scenario.metrics
-    i = res.line_i_dq
+    s = res.metric_series()
     return compute_metrics(
-        res.time,
-        magnitude(i[..., 0], i[..., 1]),
-        res.bus_v_dq,
-        res.bus_v_ref_dq,
-        res.dg_p,
-        res.dg_p_ref,
-        event_start_times(res.model.scenario),
+        s.time,
+        s.line_i_mag,
+        s.bus_v_dq,
+        s.bus_v_ref_dq,
+        s.dg_p,
+        s.dg_p_ref,
+        list(res.model.schedule.event_starts),
         pickup=settings.overcurrent_pickup,
         band=settings.settling_band,
+        peaks=s.peaks,
     )

@@ -191,6 +191,13 @@ METRIC_DATASETS: tuple[tuple[str, str, str], ...] = (
     ("p_settling", "dg", "s"),
     ("sharing_error", "dg", "pu"),
 )
+
+CONTINUOUS_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("line_peak_continuous", "line", "pu"),
+    ("v_dev_vec_continuous", "bus", "pu"),
+    ("v_dev_mag_continuous", "bus", "pu"),
+)
+"""Peaks between samples (exact solution); absent in files from before they existed."""
 """Per-window metric datasets: name, component dimension, units."""
 
 
@@ -203,8 +210,13 @@ def _write_metrics(w: ScaleWriter, res: Results, report: MetricsReport) -> None:
     w.data("metrics", "window_end", [win.end for win in report.windows], ("window",), "s")
     for name, dim, units in METRIC_DATASETS:
         w.data("metrics", name, getattr(report, name), ("window", dim), units)
+    for name, dim, units in CONTINUOUS_METRICS:
+        values = getattr(report, name)
+        if values is not None:
+            w.data("metrics", name, values, ("window", dim), units)
     w.data("metrics", "overcurrent_time", report.overcurrent_time, ("line",), "s")
     group = w.f["metrics"]
+    group.attrs["continuous_method"] = report.continuous_method
     group.attrs["overcurrent_pickup_pu"] = report.pickup
     group.attrs["settling_band"] = report.band
     for key, value in report.headline().items():
@@ -341,6 +353,13 @@ def _read(path: Path, f: Any) -> StoredResults:
         title=title,
     )
     metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
+    metrics.update(
+        {
+            name: f[f"metrics/{name}"][()]
+            for name, _, _ in CONTINUOUS_METRICS
+            if name in f["metrics"]
+        }
+    )
     metrics["overcurrent_time"] = f["metrics/overcurrent_time"][()]
     labels = tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f["metrics/window"][()])
     for key, value in f["metrics"].attrs.items():

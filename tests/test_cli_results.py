@@ -49,8 +49,13 @@ def test_every_group_opens_with_xarray_and_named_dimensions(three_dg_file: Path)
         ds.close()
 
 
-def test_stored_metrics_match_the_stored_time_series(three_dg_file: Path) -> None:
-    with h5py.File(three_dg_file) as f:
+def test_stored_metrics_match_the_stored_time_series(tmp_path: Path) -> None:
+    """With every sample stored, the file's metrics are those of its own time series (with a
+    stride the metrics still read every sample: tests/test_intersample.py)."""
+    args = ["run", str(THREE_DG), "-o", str(tmp_path), "--t-end", "0.6", "--no-plots"]
+    result = runner.invoke(app, [*args, "--set", "simulation.output_stride=1"])
+    assert result.exit_code == 0, result.output
+    with h5py.File(tmp_path / "three_dg.h5") as f:
         t = f["time"][()]
         i_mag = f["line/i_mag"][()]
         after = t >= 0.5
@@ -58,6 +63,7 @@ def test_stored_metrics_match_the_stored_time_series(three_dg_file: Path) -> Non
         np.testing.assert_allclose(f["metrics/line_peak"][0], i_mag.max(axis=0))
         dev = np.hypot(*np.moveaxis(f["bus/v_dq"][()] - f["bus/v_ref_dq"][()], -1, 0))
         np.testing.assert_allclose(f["metrics/v_dev_vec"][1], dev[after].max(axis=0))
+        assert np.all(f["metrics/line_peak_continuous"][()] >= f["metrics/line_peak"][()])
         assert f["metrics"].attrs["peak_line_current_pu"] == pytest.approx(i_mag[after].max())
         pickup = f["metrics"].attrs["overcurrent_pickup_pu"]
         for k in range(i_mag.shape[1]):

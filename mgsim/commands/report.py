@@ -28,12 +28,22 @@ def metrics_table(stored: StoredResults) -> Table:
     """Table III metrics and beyond, one row per window (the whole run, then each event)."""
     m = stored.metrics
     ov = stored.overview
-    table = Table(title="Transient metrics (pu of the scenario base)", title_justify="left")
+    cont = "line_peak_continuous" in m
+    table = Table(
+        title="Transient metrics (pu of the scenario base), at every control sample",
+        title_justify="left",
+        caption="between samples: the peak of the exact solution inside the sample intervals"
+        if cont
+        else None,
+        caption_justify="left",
+    )
     headers = (
         "window",
         "max |i_l|",
+        *(["between samples"] if cont else []),
         "line",
         "max |v-v*|",
+        *(["between samples"] if cont else []),
         "max ||v|-|v*||",
         "i_l overshoot",
         "P_G settling",
@@ -51,11 +61,21 @@ def metrics_table(stored: StoredResults) -> Table:
             if settling.size
             else "—"
         )
+        between = (
+            (
+                [_fmt(float(m["line_peak_continuous"][row].max(initial=0.0)))],
+                [_fmt(float(m["v_dev_vec_continuous"][row].max(initial=0.0)))],
+            )
+            if cont
+            else ([], [])
+        )
         table.add_row(
             label,
             _fmt(peak),
+            *between[0],
             line,
             _fmt(float(m["v_dev_vec"][row].max())),
+            *between[1],
             _fmt(float(m["v_dev_mag"][row].max())),
             _fmt(
                 float(m["line_overshoot"][row].max())

@@ -103,7 +103,7 @@ def run(
     from mgsim.results_file import read_results_file, write_results
     from mgsim.scenario.files import preset_override
     from mgsim.scenario.loader import load_scenario, parse_override
-    from mgsim.scenario.truncate import with_horizon
+    from mgsim.schedule.truncate import with_horizon
 
     sets = tuple(set_ or ())
     scenario = resolve_scenario(scenario)

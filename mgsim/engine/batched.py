@@ -33,10 +33,9 @@ from mgsim.engine.linear import scaled_map
 from mgsim.engine.run import (
     BOUND_PU,
     SimulationError,
-    assemble_results,
     bound_failure,
+    full_resolution,
     simulate,
-    stored_samples,
 )
 from mgsim.engine.segments import ramp_segment, segments
 from mgsim.engine.steady import SteadyStateError
@@ -139,7 +138,7 @@ def advance_constant_batch(
 def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
     t0 = _time.perf_counter()
     m0, B = models[0], len(models)
-    stored = stored_samples(m0)
+    stored = np.arange(m0.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     cache: dict[bytes, PlantTerms] = {}
     out = np.empty((B, len(stored), m0.size + 1))
     xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]))
@@ -191,8 +190,24 @@ def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
     seconds = (_time.perf_counter() - t0) / B
     for b, m in enumerate(models):
         if outcome[b] is None:
-            outcome[b] = assemble_results(m, stored, out[b, :, :-1] * m.scale, seconds)
+            outcome[b] = full_resolution(m, out[b, :, :-1] * m.scale, seconds)
     return [o for o in outcome if o is not None]
+
+
+SUB_BATCH_BYTES = 256 * 2**20
+"""States of at most this many bytes are held at once: a group runs in sub-batches."""
+
+
+def _run_in_sub_batches(models: Sequence[Model], bound: float) -> list[Outcome]:
+    """:func:`_run_group` on sub-batches small enough that every sample of every point
+    fits in :data:`SUB_BATCH_BYTES` (each point's result does not depend on its batch)."""
+    m0 = models[0]
+    per_point = (m0.n_samples + 1) * (m0.size + 1) * 8
+    size = max(1, SUB_BATCH_BYTES // per_point)
+    out: list[Outcome] = []
+    for a in range(0, len(models), size):
+        out.extend(_run_group(models[a : a + size], bound))
+    return out
 
 
 def _single(model: Model, bound: float) -> Outcome:
@@ -228,6 +243,7 @@ def simulate_batch(models: Sequence[Model], bound_pu: float = BOUND_PU) -> list[
         key = (m.size, m.n_samples, m.stride, tuple(segments(m)))
         groups.setdefault(key, []).append(i)
     for idx in groups.values():
-        for i, res in zip(idx, _run_group([models[i] for i in idx], bound_pu), strict=True):
+        group = [models[i] for i in idx]
+        for i, res in zip(idx, _run_in_sub_batches(group, bound_pu), strict=True):
             out[i] = res
     return [r for r in out if r is not None]

@@ -13,11 +13,13 @@ from mgsim.assembly import Model
 from mgsim.control import MeasurementIndex
 from mgsim.engine.closed_loop import control_output, measure
 from mgsim.engine.continuous import continuous_scaled_map
+from mgsim.engine.intersample import intersample_peaks
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, run_segments
 from mgsim.engine.steady import steady_state
 from mgsim.results import Results
+from mgsim.series import MetricSeries, metric_series
 
 Array = NDArray[np.float64]
 
@@ -87,9 +89,10 @@ def assemble_results(
     X: Array,
     engine_seconds: float,
     scenario_text: str | None = None,
+    series: MetricSeries | None = None,
 ) -> Results:
     """The run's outputs (measurements, control, loads, references) from its SI states ``X``
-    ``[x; z]`` at the samples ``stored``."""
+    ``[x; z]`` at the samples ``stored``, and the full-resolution metric signals."""
     nx, n = model.plant.nx, model.plant.n
     p, q = model.loads.powers(stored)
     ref = model.references(stored)
@@ -107,7 +110,21 @@ def assemble_results(
         ref_index=model.reference_index(stored),
         scenario_text=scenario_text,
         engine_seconds=engine_seconds,
+        series=series,
     )
+
+
+def full_resolution(
+    model: Model, X: Array, engine_seconds: float, scenario_text: str | None = None
+) -> Results:
+    """Results from the SI states ``X`` at every sample: the metric signals (and the
+    continuous peaks between samples) from all of them, the stored outputs from every
+    ``stride``-th."""
+    samples = np.arange(model.n_samples + 1, dtype=np.int64)
+    series = metric_series(model, samples, X)
+    series = replace(series, peaks=intersample_peaks(model, X, series))
+    stored = stored_samples(model)
+    return assemble_results(model, stored, X[stored], engine_seconds, scenario_text, series)
 
 
 def engine_path(model: Model) -> str:
@@ -149,7 +166,7 @@ def simulate(
         sample), or the constant-power iteration fails.
     """
     t0 = _time.perf_counter()
-    stored = stored_samples(model)
+    stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
     path = engine_path(model)
@@ -166,5 +183,5 @@ def simulate(
             ) from None
         X = X * model.scale
     engine_s = _time.perf_counter() - t0
-    results = assemble_results(model, stored, X, engine_s, scenario_text)
+    results = full_resolution(model, X, engine_s, scenario_text)
     return replace(results, engine_path=path)

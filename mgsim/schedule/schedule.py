@@ -9,6 +9,7 @@ apply, the breakpoints where the closed loop changes, and the segments between t
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -81,6 +82,8 @@ class Schedule:
         assembly once the updates are known, :meth:`with_updates`).
     resets
         State resets by the sample they apply on.
+    event_starts
+        When each event starts [s] (the metrics' event windows open there).
     """
 
     T_s: float
@@ -88,6 +91,12 @@ class Schedule:
     changes: tuple[Change, ...]
     apply_k: NDArray[np.int64] = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
     resets: tuple[tuple[int, StateReset], ...] = ()
+    event_starts: tuple[float, ...] = ()
+
+    @property
+    def horizon(self) -> float:
+        """End of the run [s]: the time of the last sample."""
+        return self.n_samples * self.T_s
 
     def sample(self, t: float) -> int:
         """The sample on which time ``t`` [s] falls (nearest sample)."""
@@ -101,7 +110,7 @@ class Schedule:
     def with_updates(self, apply_times: Sequence[float]) -> Schedule:
         """This schedule with the secondary updates applying at ``apply_times`` [s]."""
         apply_k = np.array([self.sample(t) for t in apply_times], dtype=np.int64)
-        return Schedule(self.T_s, self.n_samples, self.changes, apply_k, self.resets)
+        return dataclasses.replace(self, apply_k=apply_k)
 
     def breakpoints(self) -> list[int]:
         """Samples where the closed-loop map changes: 0, the end, every change and reset,
@@ -135,4 +144,9 @@ def build_schedule(sc: Scenario) -> Schedule:
     changes: list[Change] = []
     for event in sc.events:
         changes.extend(compile_event(event, lambda t: sample_index(t, T_s)))
-    return Schedule(T_s, sample_index(sc.simulation.horizon, T_s), tuple(changes))
+    return Schedule(
+        T_s,
+        sample_index(sc.simulation.horizon, T_s),
+        tuple(changes),
+        event_starts=tuple(e.start_time for e in sc.events),
+    )
