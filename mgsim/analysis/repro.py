@@ -166,7 +166,7 @@ to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (bef
 
 {rp.table3_paper_layout(pi, [(DEFAULT_TITLE, default), (VARIANT_TITLE, variant)])}
 
-Every reading of the open choices (DESIGN.md section 4), each cell *peak line current /
+Every reading of the open choices (docs/conventions.md section 4), each cell *peak line current /
 peak abs(v - v*)* [pu]; "(unstable)" where the sampled (or continuous) loop has a mode outside
 the unit circle (right half plane) — the run may still stay bounded over 2.5 s:
 

@@ -19,7 +19,7 @@ from mgsim.scenario.base import (
 
 
 class PerUnitBase(StrictModel):
-    """The per-unit base of the scenario (DESIGN.md section 3).
+    """The per-unit base of the scenario (docs/conventions.md section 3).
 
     ``V_base`` is the phase peak voltage ``sqrt(2/3) * v_ll``, ``I_base = 2 S / (3 V_base)``.
     """

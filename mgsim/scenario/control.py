@@ -12,7 +12,8 @@ from mgsim.scenario.base import Identifier, StrictModel, Time
 class ConsensusFBL(StrictModel):
     """The proposed controller, eqs (12)-(17): feedback linearization plus a consensus term.
 
-    The three points the paper leaves open (DESIGN.md section 4) are explicit options here.
+    The three points the paper leaves open (docs/conventions.md section 4) are explicit options
+    here.
     """
 
     kind: Literal["consensus_fbl"]
