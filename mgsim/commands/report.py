@@ -50,7 +50,9 @@ def metrics_table(stored: StoredResults) -> Table:
         "|P_G-P_G*| end",
     )
     for header in headers:
-        table.add_column(header, justify="left" if header == "window" else "right")
+        table.add_column(
+            header, justify="left" if header == "window" else "right", no_wrap=header == "window"
+        )
     for row, label in enumerate(stored.window_labels):
         peak, line = _argmax_name(m["line_peak"][row], ov.line_names)
         settling = m["p_settling"][row]

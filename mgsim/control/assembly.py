@@ -27,7 +27,8 @@ Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
 
 def _kept_states(law: ControlLaw, members: NDArray[np.intp], n: int) -> NDArray[np.intp]:
     """Indices of the members' states in a law whose blocks have ``n`` states each."""
-    return np.concatenate([b * n + members for b in range(len(law.blocks))]).astype(np.intp)
+    parts = [b * n + members for b in range(len(law.blocks))]
+    return np.concatenate(parts).astype(np.intp) if parts else np.zeros(0, dtype=np.intp)
 
 
 def restrict(

@@ -55,11 +55,12 @@ class _Step:
 
 
 def _step_matrices(model: Model, m: int) -> _Step:
-    pl, n = model.plant, model.plant.n
+    pl = model.plant
+    nu = pl.net.B_u.shape[1]  # inputs: the inverter voltages, then the load currents
     B = np.hstack([pl.net.B_u, pl.net.B_L])
     Ad, G0, G1 = foh(pl.net.A, B, model.T_s / m)
     # the inverter voltage is held over the whole sample: its sub-step response sums up
-    return _Step(m, Ad, G0[:, : 2 * n], G0[:, 2 * n :], G1[:, 2 * n :])
+    return _Step(m, Ad, G0[:, :nu], G0[:, nu:], G1[:, nu:])
 
 
 def _advance(

@@ -1,14 +1,15 @@
 """Scenario models of events, tagged by ``kind``, and the registry of event kinds.
 
 An event kind is one class here (its fields, and the times it spans), one compile function
-in :mod:`mgsim.schedule.compile` (what it changes on the sample grid), and one line in
-:data:`EVENT_KINDS`. Everything that needs an event's times asks the event
-(:meth:`EventBase.span`, :meth:`EventBase.truncated`) or the schedule, never its fields.
+in :mod:`mgsim.schedule.compile` (what it changes on the sample grid), and one entry in the
+:data:`Event` union (which :data:`EVENT_KINDS` is read from). Everything that needs an
+event's times asks the event (:meth:`EventBase.span`, :meth:`EventBase.truncated`) or the
+schedule, never its fields.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Self
+from typing import Annotated, ClassVar, Literal, Self, get_args
 
 from pydantic import Field
 
@@ -19,6 +20,10 @@ class EventBase(StrictModel):
     """What every event kind answers: when it starts and ends, and where it acts."""
 
     kind: str
+    target_field: ClassVar[str] = "bus"
+    """The field that names the event's target (for located messages)."""
+    changes_load: ClassVar[bool] = False
+    """Whether the event changes the load of its bus (which must then have one)."""
 
     def span(self) -> tuple[float, float]:
         """``(start, end)`` [s]; equal for an instantaneous event."""
@@ -35,8 +40,8 @@ class EventBase(StrictModel):
         return self if self.span()[0] < t_end else None
 
     def target(self) -> tuple[str, str]:
-        """``(component kind, id)`` the event acts on, e.g. ``("bus", "B1")``: two events on
-        one target must not overlap in time."""
+        """``(component kind, id)`` the event acts on, ``kind`` "bus" or "DG", e.g.
+        ``("bus", "B1")``: two events on one target must not overlap in time."""
         raise NotImplementedError
 
 
@@ -44,6 +49,7 @@ class LoadStep(EventBase):
     """A load changes at once to a new active (and optionally reactive) power."""
 
     kind: Literal["load_step"]
+    changes_load: ClassVar[bool] = True
     time: Annotated[Time, Field(ge=0, description="When the step happens [s].")]
     bus: Annotated[Identifier, Field(description="Bus whose load changes.")]
     P: Annotated[float, Field(ge=0, le=100, description="New active power [pu].")]
@@ -69,6 +75,7 @@ class LoadRamp(EventBase):
     """A load's active power changes linearly from ``P_from`` to ``P_to``."""
 
     kind: Literal["load_ramp"]
+    changes_load: ClassVar[bool] = True
     start: Annotated[Time, Field(ge=0, description="When the ramp starts [s].")]
     end: Annotated[Time, Field(ge=0, description="When the ramp ends [s].")]
     bus: Annotated[Identifier, Field(description="Bus whose load ramps.")]
@@ -94,9 +101,9 @@ class LoadRamp(EventBase):
         return self.model_copy(update={"end": t_end, "P_to": p_to})
 
 
-EVENT_KINDS = (LoadStep, LoadRamp)
-"""The registered event kinds: a new kind is added here (and compiled in
-:mod:`mgsim.schedule.compile`)."""
-
 Event = Annotated[LoadStep | LoadRamp, Field(discriminator="kind")]
-"""An event, chosen by ``kind`` (the union of :data:`EVENT_KINDS`)."""
+"""An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this
+union, and compiled in :mod:`mgsim.schedule.compile`)."""
+
+EVENT_KINDS: tuple[type[EventBase], ...] = get_args(get_args(Event)[0])
+"""The registered event classes, read from :data:`Event`."""

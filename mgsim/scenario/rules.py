@@ -102,11 +102,14 @@ def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[t
         for key, ident in (("from", edge.from_dg), ("to", edge.to)):
             if ident not in dg_ids:
                 yield (("communication", "edges", i, key), unknown("DG", ident, dg_ids))
+    known = {"bus": bus_ids, "DG": dg_ids}
     for i, event in enumerate(sc.events):
-        if event.bus not in bus_ids:
-            yield (("events", i, "bus"), unknown("bus", event.bus, bus_ids))
-        elif next(b for b in sc.buses if b.id == event.bus).load is None:
-            yield (("events", i, "bus"), f"bus {event.bus!r} has no load to change")
+        kind, ident = event.target()
+        field = event.target_field
+        if ident not in known[kind]:
+            yield (("events", i, field), unknown(kind, ident, known[kind]))
+        elif event.changes_load and next(b for b in sc.buses if b.id == ident).load is None:
+            yield (("events", i, field), f"bus {ident!r} has no load to change")
     slack = sc.secondary.slack
     if slack != "auto" and slack not in dg_ids:
         yield (("secondary", "slack"), unknown("DG", slack, dg_ids))

@@ -14,7 +14,8 @@ from typing import TypeVar
 
 import h5py
 
-from mgsim.sweep import report, store
+import mgsim.sweep.report as report
+import mgsim.sweep.store as store
 from mgsim.sweep.executors import execute
 from mgsim.sweep.plan import SweepPlan
 from mgsim.sweep.worker import BatchJob
