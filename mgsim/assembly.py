@@ -16,7 +16,7 @@ from mgsim.model.layout import StateLayout
 from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule import LoadChange, Schedule, build_schedule
+from mgsim.schedule import LoadChange, Schedule, Segment, build_schedule
 
 Array = NDArray[np.float64]
 
@@ -103,6 +103,12 @@ class Model:
         v = np.stack([u.v_ref_dq for u in self.updates])[self.reference_index(k)]
         out: Array = np.concatenate([v[..., 0], v[..., 1]], axis=-1) * self.plant.pu.v_base
         return out
+
+    def per_sample(self, segment: Segment) -> bool:
+        """Whether a segment needs the general per-sample path (its system is nonlinear:
+        constant-power loads today) rather than the exact linear maps."""
+        del segment  # every segment of a model with constant-power loads, for now
+        return self.loads.nonlinear
 
     def breakpoints(self) -> list[int]:
         """Samples where the closed-loop map changes (see :meth:`Schedule.breakpoints`)."""

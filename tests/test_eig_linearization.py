@@ -3,7 +3,7 @@
 ``mgsim eig`` (:func:`mgsim.analysis.eigen.closed_loop_matrix`) linearizes constant-power
 loads at the operating point and returns the scaled one-sample map ``Phi~`` (acting on
 ``X / model.scale``). Here it is checked independently: the engine's constant-power path
-(:func:`mgsim.engine.nonlinear.run_nonlinear`, advanced by exactly one sample) is
+(:class:`mgsim.engine.nonlinear.PerSamplePath`, advanced by exactly one sample) is
 differentiated by central finite differences at the steady state
 (:func:`mgsim.engine.steady.steady_state`), column by column in the same scaled coordinates::
 

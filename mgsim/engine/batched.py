@@ -148,7 +148,7 @@ def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
         )
     scales = np.stack([m.scale for m in models])
-    out[:, 0, :-1] = (xs * scales) / scales  # the SI round trip of steady_state + run_linear
+    out[:, 0, :-1] = (xs * scales) / scales  # the SI round trip of steady_state + the driver
     out[:, 0, -1] = 1.0
     X, pos = out[:, 0].copy(), 1
     with np.errstate(over="ignore", invalid="ignore"):

@@ -25,7 +25,6 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle, to_scaled
-from mgsim.engine.segments import Check, run_segments
 
 Array = NDArray[np.float64]
 
@@ -59,17 +58,3 @@ def continuous_scaled_map(model: Model, k: float, ref: Array) -> Array:
     """``exp(G~ T_s)``: the continuous loop over one output sample, on the scaled state."""
     out: Array = scipy.linalg.expm(scaled_generator(model, k, ref) * model.T_s)
     return out
-
-
-def run_continuous(
-    model: Model,
-    X0: Array,
-    stored: NDArray[np.int64],
-    check: Check,
-) -> Array:
-    """Advance the scaled state of the continuous closed loop; same contract as
-    :func:`mgsim.engine.linear.run_linear` (returns the scaled ``X`` at ``stored``)."""
-    if model.loads.nonlinear:
-        raise ValueError("continuous control is not available with constant-power loads")
-    # constant segments whole (not chunked): the numbers of the single-segment stepping
-    return run_segments(model, X0, stored, check, continuous_scaled_map, chunk=None)

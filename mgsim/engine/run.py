@@ -170,7 +170,7 @@ def simulate(
     check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
     path = engine_path(model)
-    segment_map = {"continuous": continuous_scaled_map, "linear": scaled_map}.get(path)
+    segment_map = continuous_scaled_map if path == "continuous" else scaled_map
     # continuous control: constant segments whole (the numbers of single-segment stepping)
     chunk = None if path == "continuous" else CHUNK_SAMPLES
     with np.errstate(over="ignore", invalid="ignore"):

@@ -48,8 +48,8 @@ def segments(model: Model) -> list[tuple[int, int, bool]]:
 
 
 def split(segs: list[Segment], size: int | None, per_sample: bool = False) -> list[Segment]:
-    """Segments cut into chunks of at most ``size`` samples (linear ramps kept whole); only
-    the first chunk keeps the segment's reset."""
+    """Segments cut into chunks of at most ``size`` samples (ramps kept whole unless
+    ``per_sample``); only the first chunk keeps the segment's reset."""
     out: list[Segment] = []
     for seg in segs:
         if size is None or (seg.ramp and not per_sample):
@@ -161,7 +161,7 @@ def run_segments(
     X0: Array,
     stored: NDArray[np.int64],
     check: Check,
-    segment_map: SegmentMap | None,
+    segment_map: SegmentMap,
     chunk: int | None = CHUNK_SAMPLES,
 ) -> Array:
     """Advance the scaled closed-loop state from sample 0 and return it at ``stored``.
@@ -178,8 +178,7 @@ def run_segments(
         ``check(k_a, k_b, X)`` is called after each segment (or chunk) with the stored
         states ``X`` of the stored samples ``k_a .. k_b`` and raises to stop the run.
     segment_map
-        The map of one sample for the linear path (see :data:`SegmentMap`); None: the
-        per-sample path.
+        The map of one sample on the linear path (see :data:`SegmentMap`).
     chunk
         Linear constant segments are cut into chunks of at most this many samples (None:
         whole); per-sample segments always into :data:`PER_SAMPLE_CHUNK`.
@@ -188,17 +187,18 @@ def run_segments(
     out[0] = np.append(X0, 1.0)
     X = out[0]
     pos = 1
-    path: LinearPath | ScaledPerSample
-    if segment_map is None:
-        path, segs = (
-            ScaledPerSample(model),
-            split(model.schedule.segments(), PER_SAMPLE_CHUNK, True),
-        )
-    else:
-        path, segs = LinearPath(model, segment_map), split(model.schedule.segments(), chunk)
-    for seg in segs:
-        rec, X = path.advance(apply_reset(model, X, seg), seg, stored)
-        out[pos : pos + len(rec)] = rec
-        check(pos, pos + len(rec), out[pos : pos + len(rec), :-1])
-        pos += len(rec)
+    linear = LinearPath(model, segment_map)
+    per_sample: ScaledPerSample | None = None
+    for seg in model.schedule.segments():
+        path: LinearPath | ScaledPerSample = linear
+        if model.per_sample(seg):
+            per_sample = per_sample or ScaledPerSample(model)
+            path = per_sample
+        X = apply_reset(model, X, seg)
+        size = PER_SAMPLE_CHUNK if path is per_sample else chunk
+        for part in split([seg], size, path is per_sample):
+            rec, X = path.advance(X, part, stored)
+            out[pos : pos + len(rec)] = rec
+            check(pos, pos + len(rec), out[pos : pos + len(rec), :-1])
+            pos += len(rec)
     return out[:, :-1]
