@@ -248,7 +248,7 @@ def write_results(
         f.attrs["output_stride"] = sc.simulation.output_stride
         f.attrs["n_samples"] = res.model.n_samples
         f.attrs["engine_path"] = res.engine_path
-        f.attrs["controller"] = sc.controller.kind
+        f.attrs["controller"] = sc.controller_summary()
         f.attrs["secondary_update"] = sc.secondary.update.policy
         f.attrs["event_times_s"] = np.array(event_start_times(sc), dtype=np.float64)
         w = ScaleWriter(f, _compression(res))

@@ -22,7 +22,7 @@ from mgsim.cli import app
 
 runner = CliRunner()
 
-SHIPPED = ["six_dg", "three_dg", "three_dg_pi", "three_dg_variant"]
+SHIPPED = ["six_dg", "three_dg", "three_dg_mixed", "three_dg_pi", "three_dg_variant"]
 
 
 @pytest.fixture

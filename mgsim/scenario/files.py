@@ -27,7 +27,7 @@ def scenario_summary(sc: Scenario) -> str:
     return (
         f"scenario {sc.name!r}: {len(sc.dgs)} DGs, {len(sc.buses)} buses, {len(sc.lines)} lines, "
         f"{len(sc.events)} events, horizon {sc.simulation.horizon:g} s, "
-        f"T_s {sc.simulation.T_s:g} s, controller {sc.controller.kind}"
+        f"T_s {sc.simulation.T_s:g} s, controller {sc.controller_summary()}"
     )
 
 

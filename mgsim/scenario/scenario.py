@@ -168,6 +168,14 @@ class Scenario(StrictModel):
             groups.insert(0, ("default", self.controller, default))
         return tuple(groups)
 
+    def controller_summary(self) -> str:
+        """The primary controllers in words: ``"pi"``, or ``"consensus_fbl (DG1, DG2); pi
+        (DG3)"`` when groups run their own."""
+        groups = self.controller_groups()
+        if len(groups) == 1:
+            return groups[0][1].kind
+        return "; ".join(f"{spec.kind} ({', '.join(dgs)})" for _, spec, dgs in groups)
+
     def dg_controllers(self) -> tuple[PrimaryControl, ...]:
         """The primary controller of each DG, in DG order."""
         spec = {d: c for _, c, dgs in self.controller_groups() for d in dgs}
