@@ -1,7 +1,9 @@
 """``mgsim repro``: run the paper's experiments and write ``reproduction.md`` with figures.
 
-:func:`reproduce` runs everything and returns the Markdown text; the narrative quotes the
-computed numbers, so a change in the engine changes the text with them.
+:func:`reproduce` runs everything (:func:`mgsim.analysis.study.run_study`) and returns the
+Markdown text, one section per function of :mod:`mgsim.analysis.sections` and
+:mod:`mgsim.analysis.sections_beyond`; the narrative quotes the computed numbers, so a change
+in the engine changes the text with them.
 """
 
 from __future__ import annotations
@@ -10,19 +12,28 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mgsim import __version__
 from mgsim.analysis import experiments as ex
 from mgsim.analysis import figures as fg
-from mgsim.analysis import report as rp
-from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, build_case, run_case
-from mgsim.analysis.eigen import Spectrum, spectrum
-from mgsim.analysis.paper_notes import INCONSISTENCIES
+from mgsim.analysis import sections as s1
+from mgsim.analysis import sections_beyond as s2
+from mgsim.analysis.cases import Record, run_case
+from mgsim.analysis.eigen import Spectrum
+from mgsim.analysis.study import VARIANT, run_study
 from mgsim.results import Results
 
-DEFAULT_TITLE = "mgsim defaults (sign −, a_ij × K_v, analytic d i*/dt, sampled)"
-VARIANT_TITLE = "variant of section 7 (`di_ref_dt: two_sample_difference`)"
-VARIANT = ex.VARIANT
-"""The report's variant: ``controller.di_ref_dt: two_sample_difference`` on three_dg."""
+SECTIONS = (
+    s1.intro,
+    s1.summary,
+    s1.table3,
+    s1.table3_why,
+    s2.secondary,
+    s2.six_dg,
+    s2.eigenvalues,
+    s2.per_unit_base,
+    s2.variant,
+    s2.errata,
+)
+"""The report's sections in order; each renders Markdown ending in a newline."""
 
 
 @dataclass
@@ -31,10 +42,6 @@ class Outcome:
 
     markdown: str
     figures: list[Path] = field(default_factory=list)
-
-
-def _by_a(recs: list[Record], a: float) -> Record:
-    return recs[ex.A_IJ.index(a)]
 
 
 def reproduce(figure_dir: Path | None, horizon: float | None = None) -> Outcome:
@@ -46,335 +53,17 @@ def reproduce(figure_dir: Path | None, horizon: float | None = None) -> Outcome:
         Folder of the PNG figures; the Markdown links them as ``figures/<name>.png``.
     horizon
         Shorten every run to this many seconds (tests); None: the scenarios' horizons.
+
+    Returns
+    -------
+    Outcome
+        The Markdown text and the paths of the figures written.
     """
-    sweeps = ex.table3(horizon)
-    pi = sweeps[ex.PI.label][0]
-    default = sweeps[ex.PROPOSED.label]
-    variant = sweeps[VARIANT.label]
-    sec = ex.secondary_numbers()
-    six = ex.six_dg(horizon)
-    bases = ex.base_study(horizon)
-    lines = ex.line_model_study(horizon)
-    eig_default = ex.eig_aij(ex.PROPOSED)
-    eig_variant = ex.eig_aij(VARIANT)
-    s_base, v_ll = ex.scenario_base()
-    nyq_bd = ex.nyquist_radius(
-        Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",))
-    )
-    nyq_var = ex.nyquist_radius(Case("v", "six_dg.yaml", (TWO_SAMPLE,)))
-    plus_at = ex.stability_threshold(
-        Case("plus", "three_dg.yaml", ("controller.consensus_sign=plus",)), 0.0, 1.0
-    )
-    ki = ex.ki_sweep(ex.PROPOSED)
-    sag = ex.sag_estimate()
-    radius_after = spectrum(build_case(ex.PROPOSED), 1.0).radius
+    st = run_study(horizon)
     figs: list[Path] = []
     if figure_dir is not None:
-        figs = _figures(figure_dir, horizon, six, eig_default, eig_variant)
-
-    d07, d0, d10 = _by_a(default, 0.7), _by_a(default, 0.0), _by_a(default, 1.0)
-    v07 = _by_a(variant, 0.7)
-    bd = sweeps["d i*/dt backward difference"]
-    cont = sweeps["continuous control (analytic)"]
-    abl = sweeps["ablation: line currents analytic"]
-    six_default, six_bd, six_var = (r for r, _ in six)
-    paper_drop = 1 - PAPER(1.0) / PAPER(0.3)
-    our_drop = 1 - d10.peak_line / _by_a(default, 0.3).peak_line
-    abl_drop = 1 - _by_a(abl, 1.0).peak_line / _by_a(abl, 0.3).peak_line
-    abl_line = f"{_by_a(abl, 1.0).peak_line:.2f}-{_by_a(abl, 0.0).peak_line:.2f}"
-    abl_v = f"{_by_a(abl, 1.0).peak_v_dev:.4f}-{_by_a(abl, 0.0).peak_v_dev:.4f}"
-    sag_ratio = [_default(b).peak_v_dev / float(str(b["sag_bound"])) for b in bases]
-    printed = [r.peak_line for r in sweeps["as printed: sign +, a_ij absolute"]]
-    printed_spread = (max(printed) - min(printed)) / min(printed)
-    slow0 = rp.slow_real_parts(eig_default[0][1])
-    slow1 = rp.slow_real_parts(eig_default[-1][1])
-    slow07 = rp.slow_real_parts(dict(eig_default)[0.7])
-    common = [rp.slow_real_parts(sp)[2] for _, sp in eig_default]
-    common_change = (max(common) - min(common)) / abs(min(common))
-    bound = (0.001, 0.01)
-
-    def meets(r: Record) -> str:
-        ok = r.peak_line - r.steady_line <= bound[0] and r.peak_v_dev <= bound[1]
-        return "meets" if ok else "misses"
-
-    md = f"""# Reproduction of Duan et al. (Table III, section IV)
-
-<!-- Generated by `mgsim repro` (mgsim {__version__}); do not edit by hand. -->
-
-This report runs the paper's experiments on mgsim's averaged model (eqs 1-6) and sets our
-numbers beside the paper's. Nothing here is fitted to the paper: every value comes from the
-shipped scenarios (`scenarios/three_dg.yaml`, `three_dg_pi.yaml`, `six_dg.yaml`, whose
-comment blocks cite the paper for each value) and the overrides named in each table.
-Regenerate with `make repro` (or `mgsim repro -o DIR`); the headline numbers are pinned by
-`tests/test_repro_baseline.py`.
-
-**Per-unit base.** The paper never states its base. We use S_base = {s_base}, V_LL = {v_ll}
-(V_base = phase peak, I_base = 2 S_base / (3 V_base) = {bases[0]["i_base"]:.2f} A,
-Z_base = {bases[0]["z_base"]:.3f} ohm). In this base the Table I lines are tiny:
-abs(z) of L12 = {bases[0]["line_z_pu"]:.4f} pu, so a bus-voltage difference of 0.001 pu
-drives about {0.001 / float(str(bases[0]["line_z_pu"])):.2f} pu through a line. Section 6
-shows how every headline number moves with the base.
-
-**Metrics** (Table III's columns): the largest line-current magnitude and the largest
-bus-voltage deviation abs(v - v*) (dq vector) in the window from the load step (0.5 s) to the
-end of the run (2.5 s). Because the step also changes the references, the line currents move
-to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (before:
-{d07.initial_line:.4f} pu); "peak − final" is the surge above it. "max abs(lambda)" and
-"slowest Re s" are of the sampled loop at the operating point before the step (t = 0); after it
-(`mgsim eig --at 1.0`) they differ little: {d07.radius:.8f} before, {radius_after:.8f} after
-(three_dg, a_ij = 0.7).
-
-## 1. Summary: what reproduces and what does not
-
-* **The secondary control reproduces{_secondary_exceptions(sec)}**: P_G* before the step
-  {_tup(sec.p_before)} pu (paper {_tup(sec.paper_p_before)}), after
-  {_tup(sec.p_after, 4)} pu (paper {_tup(sec.paper_p_after)}).{_secondary_detail(sec)}
-  **The printed phase angles do not**: no DC power flow can give them (section 3).
-* **Table III does not reproduce, in any reading.** PI: paper 0.68 pu / 0.005 pu, mgsim
-  {pi.peak_line:.4f} / {pi.peak_v_dev:.4f} pu. Proposed controller with mgsim's defaults
-  (consensus sign −, a_ij relative to K_v, analytic d i*/dt, sampled at T_s = 1e-4 s):
-  {d0.peak_line:.3f} pu at a_ij = 0 down to {d10.peak_line:.3f} pu at a_ij = 1
-  (paper 0.67 → 0.46) with abs(v - v*) ≈ {d07.peak_v_dev:.3f} pu (paper 0.008). The
-  consensus term does lower the peak, by {100 * our_drop:.0f} % from a_ij = 0.3 to 1.0 (paper
-  {100 * paper_drop:.0f} %), but at a_ij = 0.7 the peak is {d07.peak_line / pi.peak_line:.0f} times
-  the PI's: it is the bus-voltage sag of a current loop (K_i = 25/s) that the analytic
-  d i*/dt leaves blind to the load step.
-* **As printed** (sign +, a_ij in 1/s beside K_v = 250) the consensus term changes the peak
-  by {100 * printed_spread:.2f} % over a_ij = 0-1; with sign + and a_ij relative to K_v the
-  sampled loop is unstable from a_ij = {plus_at:.3f} (bisection on max abs(lambda); the
-  continuous design's limit is a_ij λ_max(Lap) = 1, i.e. 1/3 on the triangle).
-* **Where the proposed controller works** (d i*/dt by backward difference, or our variant)
-  there is no surge left to suppress: the peak line current stays below the new operating
-  point's flow ({_by_a(bd, 0.7).peak_line:.4f} vs {d07.steady_line:.4f} pu at a_ij = 0.7) and
-  abs(v - v*) is {_by_a(bd, 0.7).peak_v_dev:.4f} pu; a_ij then only speeds up the slow
-  sharing modes (the peak *rises* from {_by_a(bd, 0.0).peak_line:.4f} to
-  {_by_a(bd, 1.0).peak_line:.4f} pu as the flows reach their final value sooner).
-* **The paper's claim "20-30 % less surge at 0.3 % voltage cost against a tuned PI" is not
-  confirmed.** Against our PI (feed-forward 0.95; Table II gains) the printed design is far
-  worse. Neither the PI nor the working designs drive a line current above the final flow
-  ({d07.steady_line:.4f} pu): their peaks are {pi.peak_line:.4f} pu (PI, still below the final
-  flow because it has not reached it) and {v07.peak_line:.4f} pu (variant, a_ij = 0.7), so
-  there is no surge for the consensus term to cut by 20-30 %; in voltage the variant is better
-  ({v07.peak_v_dev:.4f} vs {pi.peak_v_dev:.4f} pu).
-* The 6-DG case: defaults stable but sag like the 3-DG case (peak {six_default.peak_line:.3f}
-  pu, abs(v - v*) {six_default.peak_v_dev:.3f} pu); backward difference diverges
-  (max abs(lambda) = {six_bd.radius:.3f}); the variant is stable (max abs(lambda) =
-  {six_var.radius:.6f}) with peak {six_var.peak_line:.4f} pu and abs(v - v*)
-  {six_var.peak_v_dev:.4f} pu.
-
-## 2. Table III, the paper's layout
-
-{rp.table3_paper_layout(pi, [(DEFAULT_TITLE, default), (VARIANT_TITLE, variant)])}
-
-Every reading of the open choices (docs/conventions.md section 4), each cell *peak line current /
-peak abs(v - v*)* [pu]; "(unstable)" where the sampled (or continuous) loop has a mode outside
-the unit circle (right half plane) — the run may still stay bounded over 2.5 s:
-
-{rp.readings_table(sweeps)}
-
-The PI baseline and its open choices (the paper gives only Table II's gains):
-
-{rp.pi_table([r[0] for k, r in sweeps.items() if len(r) == 1])}
-
-Why the numbers are what they are:
-
-* **PI**: with feed-forward of the measured line and load current the load step is supplied
-  at once; the voltage deviation ({pi.peak_v_dev:.4f} pu) is the voltage PI's slow recovery.
-  The line currents never exceed their final flow: the PI has not reached it after 2 s
-  (slowest mode {pi.slowest:.2f}/s), so its "surge" is below the final flow. Full feed-forward
-  (1.0) is unstable (docs/controllers.md), so "well-tuned" cannot mean the textbook structure.
-* **Defaults (analytic d i*/dt)**: i* steps with the measured load current, but d i*/dt along
-  the model cannot see the step, so the current error e_i jumps by the load step; the
-  capacitors discharge, the buses sag by up to {d07.peak_v_dev:.2f} pu, and the small voltage
-  differences between them drive {d07.peak_line:.2f} pu through the stiff lines. The sampled
-  loop's modes are not the designed −K_i, −K_v ones (section 5): the sag recovers with the
-  mode that a_ij does not move ({slow07[2]:.3g}/s, Fig 5(a)), the line currents decay with the
-  slow pair that a_ij moves ({slow07[0]:.3g}/s at a_ij = 0.7, Fig 5(c)).
-* **Continuous control** (`simulation.control: continuous`, the controller as a Simulink model
-  with continuous blocks would apply it): the error dynamics are then exactly the designed
-  ones, e_i' = −K_i e_i and e_v' = −K_v e_v + e_i/C_f, and the same blind spot gives a sag of
-  {_by_a(cont, 0.0).peak_v_dev:.4f} pu at a_ij = 0 ({_by_a(cont, 0.7).peak_v_dev:.2f} pu at
-  0.7) with {_by_a(cont, 0.7).peak_line:.1f} pu line currents. The closed form of these two
-  equations for a step Δi = {sag.step_pu:.2f} pu gives a peak of {sag.peak_pu:.4f} pu at
-  a_ij = 0 (quasi-static bound Δi/(C_f K_v) = {sag.bound_pu:.2f} pu): Table I's gains cannot
-  hold a 20 uF capacitor against the step. Sampling, not the continuous design, is what keeps
-  the default run near {d07.peak_v_dev:.2f} pu.
-* **Backward difference / variant**: the step of i* is fed to v_a within one sample (L_f Δi*/T_s;
-  the variant: L_f Δi*/(2 T_s) in each of the two samples after the step), the filter current
-  follows the load at once and the buses move together.
-* **Ablation** (line-current terms of d i*/dt analytic, the rest by backward difference):
-  abs(v - v*) ≈ {_by_a(abl, 0.7).peak_v_dev:.4f} pu and peak line {_by_a(abl, 0.7).peak_line:.3f}
-  pu. Differencing the measured line currents is what keeps the buses together. These numbers
-  are of the size of the paper's Table III ({abl_line} pu against 0.46-0.67 pu; {abl_v} pu
-  against 0.008 pu), but a_ij lowers the peak by only {100 * abl_drop:.0f} % from 0.3 to 1.0
-  (paper {100 * paper_drop:.0f} %), so the trend does not reproduce. The agreement in size says
-  something about the paper's base, not about its controller: in any base whose lines are
-  ~0.015 pu, 0.008 pu of voltage mismatch means ~0.5 pu of line current. The paper's own pairs
-  (0.005 pu with 0.68 pu, 0.008 pu with 0.46 pu) are consistent with lines of 0.007-0.017 pu,
-  like ours, if the voltage deviation is of the size of the bus-to-bus difference.
-
-![line current L12 after the step](figures/fig5c_zoom.png)
-
-![PI run, like Fig 4](figures/fig4_pi.png)
-
-![proposed controller, mgsim defaults, like Fig 5](figures/fig5_proposed.png)
-
-## 3. Secondary control (section IV-A)
-
-Slack: {sec.slack} (largest P_max, as the paper says). Utilization K_u = ΣP_L / ΣP_max =
-1.62/2.7 = 0.6 before and 1.72/2.7 = {1.72 / 2.7:.5f} after the step.
-
-{rp.secondary_table(sec)}
-
-The printed angles cannot come from a DC power flow: before the step the injections are
-+0.03, −0.03, 0 pu, so with the slack angle at 0 the flows into bus 3 must cancel,
-b31 δ1 + b23 δ2 = 0, which forces δ1 and δ2 to opposite signs for any positive line
-susceptances; the paper prints both positive and a non-zero slack angle (0.0002 rad). After
-the step the largest printed angle is the slack's (0.06 rad). Their size (1e-2 rad) would need
-lines ~100 times larger in pu than Table I's in any base where the filter carries ~1 pu.
-
-DC line model (`secondary.power_flow.line_model`): the angles halve with b = 1/x (the lines
-have r ≈ x, so b = x/(r²+x²) ≈ 1/(2x)); what it does to the final sharing error
-(the DC power flow ignores losses, the slack takes them):
-
-{rp.record_table(lines)}
-
-## 4. The 6-DG case (section IV-B)
-
-{rp.record_table([r for r, _ in six])}
-
-![secondary control of the 6-DG case, like Fig 8](figures/fig8_six_dg.png)
-
-![6-DG case, like Fig 9](figures/fig9_six_dg.png)
-
-Fig 9(a) of the paper shows the system frequency; the averaged model runs in one dq frame at
-a fixed 60 Hz without a PLL, so it has no frequency to show: our panel (a) draws the constant
-frame frequency and is marked "not modelled"; it is not a result. DG6 is a synchronous
-generator in the paper and an inverter here (no machine model); loads 3-6 and the filters of
-DG4-DG6 are not in the paper (flagged in `six_dg.yaml`).
-
-## 5. Eigenvalues: what a_ij moves
-
-Sampled closed loop of three_dg (mgsim defaults) over a_ij; `mgsim eig scenarios/three_dg.yaml
---aij 0:1:0.1` draws the same loci. a_ij moves the slow pairs (modes 1-2: {slow0[0]:.3g}/s and
-{slow0[1]:.3g}/s at a_ij = 0, {slow1[0]:.3g}/s and {slow1[1]:.3g}/s at a_ij = 1), with which the
-line currents settle (Fig 5(c)), and leaves mode 3 at {common[0]:.3g}/s (it changes by
-{100 * common_change:.2g} % over a_ij), with which the bus-voltage sag recovers (Fig 5(a)). The
-slow modes scale with K_i, not with K_v: the slowest Re s is
-{", ".join(f"{s_:.3g}/s at K_i = {k:g}" for k, s_ in ki)} (a_ij = 0.7): they are what sampling
-leaves of the designed −K_i = −25/s current-error modes (docs/controllers.md follows them to
-−25/s as T_s shrinks). The designed voltage-error modes −K_v (1 + a_ij λ(Lap)) (−250/s to
-−1000/s) have no counterpart that a_ij moves in the sampled loop (table of every mode below).
-
-{rp.slow_modes_table(eig_default)}
-
-Every mode of the same loop at a_ij = 0 and 1 (a complex pair once, f = Im s / 2 pi):
-
-{rp.moved_modes_table(eig_default[0], eig_default[-1])}
-
-![eigenvalue loci over a_ij](figures/eig_aij.png)
-
-## 6. The per-unit base
-
-Loads and P_max are in pu, so a larger S_base (or a lower voltage) means larger currents in SI
-through the same filters and lines: the lines and filters grow in pu (Z_base = V_LL²/S_base).
-Two mechanisms follow. (1) The same pu load step discharges the same 20 uF capacitor more: the
-sag scale Δi/(C_f K_v) in pu is Δi I_base/(C_f K_v V_base) ∝ S_base/V_LL², and the default
-reading's sag follows it roughly (sag / Δi/(C_f K_v) = {min(sag_ratio):.2f} to
-{max(sag_ratio):.2f} over the bases below). (2) A given pu voltage mismatch between buses
-drives a line current ∝ 1/abs(z) in pu, so in small bases (tiny lines) a small sag still means a
-large line current. The final flows are set by the pu power references and do not depend on the
-base, so the variant's peak line current (which is its final flow) does not move. No base
-brings the printed design near Table III (0.47 pu / 0.008 pu at a_ij = 0.7): its smallest
-peak line current here is {min(_default(b).peak_line for b in bases):.2f} pu. Cells: peak
-line / peak abs(v - v*) [pu]:
-
-{rp.base_table(bases)}
-
-## 7. Beyond the paper: a variant that does what the paper intends
-
-**Two-sample d i*/dt** (NOT from the paper): eq (17) with d i*/dt ≈ (i*_k − i*_(k−2)) / (2 T_s),
-the controller storing the last two i*. Like the backward difference it feeds a step of i* (the
-load current, the line currents) to the inverter at once, half in each of the two samples after
-it; unlike it, it has a zero at the Nyquist frequency, which removes the high-gain path through
-the stiff lines that makes backward difference diverge on six_dg. Everything else is Table I.
-
-It is the scenario option `controller.di_ref_dt: two_sample_difference` (docs/controllers.md);
-`scenarios/three_dg_variant.yaml` is three_dg.yaml with it set. mgsim's default stays
-`analytic`, the paper's law as written. `mgsim eig scenarios/three_dg_variant.yaml` reproduces
-the three_dg margins below and `mgsim run scenarios/three_dg_variant.yaml` its numbers; on any
-scenario, `mgsim run SCENARIO --set controller.di_ref_dt=two_sample_difference` (and `mgsim eig`
-with the same `--set`) gives the variant, e.g. the six_dg rows.
-
-Stated bound: after the load step the line currents stay within {bound[0]} pu of their final
-flow and abs(v - v*) ≤ {bound[1]} pu. Side by side (a_ij = 0.7):
-
-{rp.record_table([pi, d07, _by_a(bd, 0.7), v07, six_default, six_var])}
-
-Against the bound: the variant {meets(v07)} it on three_dg and {meets(six_var)} it on six_dg; the
-PI {meets(pi)} it (abs(v - v*) {pi.peak_v_dev:.4f} pu), the printed design (mgsim defaults)
-{meets(d07)} it on three_dg and {meets(six_default)} it on six_dg, and backward difference
-{meets(_by_a(bd, 0.7))} it on three_dg but diverges on six_dg.
-
-Margins from `mgsim eig`: three_dg variant max abs(lambda) = {v07.radius:.8f} (slowest
-{v07.slowest:.3g}/s), six_dg {six_var.radius:.8f} (slowest {six_var.slowest:.3g}/s). The slowest
-modes are the sampled remnants of K_i = 25/s, which no d i*/dt choice changes (table below).
-The fast side is what the variant fixes: the largest abs(lambda) among the modes with
-Re lambda < 0 (near the Nyquist frequency) on six_dg is {nyq_bd:.4f} with backward difference
-(unstable) and {nyq_var:.4f} with the variant.
-
-{rp.slow_modes_table(eig_variant)}
-
-## 8. Typos and inconsistencies in the paper
-
-{INCONSISTENCIES}
-"""
-    return Outcome(md, figs)
-
-
-def _default(row: dict[str, object]) -> Record:
-    """The default reading's record in one row of the base study."""
-    recs = row["records"]
-    assert isinstance(recs, list) and isinstance(recs[1], Record)
-    return recs[1]
-
-
-def PAPER(a: float) -> float:
-    """The paper's Table III line current at weight ``a`` [pu]."""
-    return ex.PAPER_TABLE3[a][0]
-
-
-def _off(ours: tuple[float, ...], paper: tuple[float, ...]) -> list[int]:
-    """Indices where ours, rounded to the paper's two decimals, differs from the paper."""
-    return [k for k, (a, b) in enumerate(zip(ours, paper, strict=True)) if round(a, 2) != b]
-
-
-def _secondary_exceptions(sec: ex.SecondaryRecord) -> str:
-    """' except ...' naming the P_G* values the paper prints off its own rule ('' if none)."""
-    names = [f"DG{k + 1}'s before-step" for k in _off(sec.p_before, sec.paper_p_before)]
-    names += [f"DG{k + 1}'s after-step" for k in _off(sec.p_after, sec.paper_p_after)]
-    if not names:
-        return " to the paper's two decimals"
-    return " except " + " and ".join(names) + (" value" if len(names) == 1 else " values")
-
-
-def _secondary_detail(sec: ex.SecondaryRecord) -> str:
-    """One sentence per P_G* value the paper prints off its own rule (K_u P_max)."""
-    out = []
-    for when, ours, paper in (
-        ("before", sec.p_before, sec.paper_p_before),
-        ("after", sec.p_after, sec.paper_p_after),
-    ):
-        for k in _off(ours, paper):
-            out.append(
-                f"\n  The paper prints DG{k + 1}'s {when}-step P_G* as {paper[k]:.2f} where its own"
-                f" rule gives {ours[k]:.4f}\n  ({ours[k]:.2f}), as item 14 of section 8 notes."
-            )
-    return "".join(out)
-
-
-def _tup(values: tuple[float, ...], digits: int = 2) -> str:
-    return ", ".join(f"{v:.{digits}f}" for v in values)
+        figs = _figures(figure_dir, horizon, st.six, st.eig_default, st.eig_variant)
+    return Outcome("\n".join(section(st) for section in SECTIONS), figs)
 
 
 def _figures(

@@ -2,8 +2,8 @@
 
 The plan comes from a scenario plus ``--aij`` / ``--param`` options, or from a sweep file
 (``kind: sweep``, :class:`mgsim.scenario.configs.SweepConfig`) plus the same options. Every
-point is validated as a scenario before anything runs; problems are reported against the
-option or the sweep-file entry that caused them.
+point is validated as a scenario before anything runs (:mod:`mgsim.sweep.points`); problems
+are reported against the option or the sweep-file entry that caused them.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import itertools
 import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,32 +34,21 @@ from mgsim.scenario.overrides import OverrideError, parse_path, parse_values
 from mgsim.scenario.scenario import Scenario
 from mgsim.scenario.yaml_source import YamlDocument, YamlSourceError, parse_scalar
 from mgsim.schedule import sample_index
+from mgsim.sweep.points import MAX_PROBLEMS, Axis, Value, format_value, point_label, validate_points
 
-MAX_PROBLEMS = 20
-"""Problems printed at most (the rest are counted)."""
+__all__ = [
+    "MAX_PROBLEMS",
+    "SERIES_POINTS",
+    "Axis",
+    "SweepPlan",
+    "Value",
+    "format_value",
+    "make_plan",
+    "point_label",
+]
+
 SERIES_POINTS = 250
 """Default: store about this many samples of each point's time series."""
-
-Value = float | str
-"""One value of an axis: a number, or the text of a categorical value (``analytic``)."""
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One swept parameter: its label, the fields it sets, its values, where it was given."""
-
-    name: str
-    paths: tuple[str, ...]
-    values: tuple[Value, ...]
-    source: Problem
-    """Where the axis was given (``file``, ``line``, ``column``, ``path``), for messages."""
-    units: str = ""
-    """Units of the values, from the field's description (``1/s``); '' when unknown."""
-
-    @property
-    def categorical(self) -> bool:
-        """Whether the values are texts (each read as YAML: ``analytic``, ``"4 mH"``)."""
-        return any(isinstance(v, str) for v in self.values)
 
 
 @dataclass(frozen=True)
@@ -88,17 +77,6 @@ class SweepPlan:
 
 def _option(flag: str, text: str, message: str, path: str = "") -> Problem:
     return Problem(f"{flag} {text}", 0, 0, path, message)
-
-
-def _number(value: Value) -> Any:
-    if isinstance(value, str):
-        return parse_scalar(value)
-    return int(value) if value.is_integer() and abs(value) < 2**53 else value
-
-
-def format_value(value: Value) -> str:
-    """A value as written in labels, messages and ``/parameters/text``."""
-    return value if isinstance(value, str) else f"{value:.12g}"
 
 
 def _units(base: Scenario, loc: tuple[str | int, ...]) -> str:
@@ -187,6 +165,96 @@ def _series_stride(scenarios: tuple[Scenario, ...], stride: int | None) -> int |
     return out * max(1, math.ceil(n_stored / SERIES_POINTS))
 
 
+@dataclass
+class _Given:
+    """What the target file and the options ask for, before the scenario is read."""
+
+    scenario_path: Path
+    axes: list[tuple[str, str, Problem]] = field(default_factory=list)
+    """``(name or path, values, source)`` of every axis, in order."""
+    name: str = ""
+    definition: str = ""
+    stride: int | None = None
+
+
+def _given(
+    target: Path, doc: YamlDocument, aij: str | None, params: tuple[str, ...], stride: int | None
+) -> _Given:
+    """Read the sweep file's entries (if ``target`` is one) and the ``--aij`` / ``--param``
+    options into axes still as text.
+
+    Raises
+    ------
+    InputError
+        A sweep file's missing scenario, a malformed ``--param``, or nothing to sweep.
+    """
+    given = _Given(target, stride=stride)
+    if doc.data.get("kind") == "sweep":
+        cfg = validate_document(SweepConfig, doc, str(target))
+        given.scenario_path = target.parent / cfg.scenario
+        if not given.scenario_path.is_file():
+            where = _located(doc, str(target), ("scenario",))
+            message = (
+                f"no scenario file {str(given.scenario_path)!r} (the path is relative to this file)"
+            )
+            raise InputError([dataclasses.replace(where, message=message)])
+        given.name, given.definition = cfg.name, target.read_text(encoding="utf-8")
+        if cfg.aij is not None and aij is None:
+            given.axes.append(("aij", cfg.aij, _located(doc, str(target), ("aij",))))
+        given.axes.extend(
+            (key, text, _located(doc, str(target), ("params", key)))
+            for key, text in cfg.params.items()
+        )
+        if stride is None:
+            given.stride = cfg.stride
+    if aij is not None:
+        given.axes.insert(0, ("aij", aij, _option("--aij", aij, "")))
+    for text in params:
+        path, sep, values = text.partition("=")
+        if not sep or not values.strip():
+            raise InputError(
+                [_option("--param", text, "expected PATH=VALUES, e.g. controller.K_v=100,250")]
+            )
+        given.axes.append((path.strip(), values, _option("--param", text, "", path.strip())))
+    if not given.axes:
+        hint = (
+            "give --aij or --param"
+            if doc.data.get("kind") != "sweep"
+            else ("give 'aij' or 'params' in the file, or --aij / --param")
+        )
+        raise InputError([Problem(str(target), 0, 0, "", f"nothing to sweep: {hint}")])
+    return given
+
+
+def _axes(
+    given: list[tuple[str, str, Problem]], base: Scenario, categorical: bool
+) -> tuple[Axis, ...]:
+    """The axes with their values read and their fields resolved against ``base``.
+
+    Raises
+    ------
+    InputError
+        An unreadable path or value, or ``aij`` on a controller without consensus weights.
+    """
+    axes = []
+    for label, text, source in given:
+        if label == "aij":
+            values = _axis_values(text, source)
+            relative = getattr(base.controller, "a_ij_scale", "") == "relative_to_K_v"
+            units = "fraction of K_v" if relative else "1/s"
+            axes.append(Axis("a_ij", _aij_paths(base, source), values, source, units))
+            continue
+        try:
+            loc = parse_path(label)
+        except OverrideError as exc:
+            raise InputError(
+                [Problem(source.file, source.line, source.column, label, str(exc))]
+            ) from None
+        values = _axis_values(text, source, categorical)
+        axes.append(Axis(label, (label,), values, source, _units(base, loc)))
+    return tuple(axes)
+
+
 def make_plan(
     target: Path,
     aij: str | None = None,
@@ -219,84 +287,36 @@ def make_plan(
         One located problem per mistake, before anything runs.
     """
     doc = read_document(target)
-    axes_in: list[tuple[str, str, Problem]] = []  # (name or path, values, source)
-    name, definition = "", ""
-    scenario_path = target
-    if doc.data.get("kind") == "sweep":
-        cfg = validate_document(SweepConfig, doc, str(target))
-        scenario_path = target.parent / cfg.scenario
-        if not scenario_path.is_file():
-            where = _located(doc, str(target), ("scenario",))
-            message = f"no scenario file {str(scenario_path)!r} (the path is relative to this file)"
-            raise InputError([dataclasses.replace(where, message=message)])
-        name, definition = cfg.name, target.read_text(encoding="utf-8")
-        if cfg.aij is not None and aij is None:
-            axes_in.append(("aij", cfg.aij, _located(doc, str(target), ("aij",))))
-        axes_in.extend(
-            (key, text, _located(doc, str(target), ("params", key)))
-            for key, text in cfg.params.items()
-        )
-        if stride is None:
-            stride = cfg.stride
-    if aij is not None:
-        axes_in.insert(0, ("aij", aij, _option("--aij", aij, "")))
-    for text in params:
-        path, sep, given = text.partition("=")
-        if not sep or not given.strip():
-            raise InputError(
-                [_option("--param", text, "expected PATH=VALUES, e.g. controller.K_v=100,250")]
-            )
-        axes_in.append((path.strip(), given, _option("--param", text, "", path.strip())))
-    if not axes_in:
-        hint = (
-            "give --aij or --param"
-            if doc.data.get("kind") != "sweep"
-            else ("give 'aij' or 'params' in the file, or --aij / --param")
-        )
-        raise InputError([Problem(str(target), 0, 0, "", f"nothing to sweep: {hint}")])
+    given = _given(target, doc, aij, params, stride)
     fixed = tuple(parse_override(s) for s in sets)
     try:
-        scenario_text = scenario_path.read_text(encoding="utf-8")
+        scenario_text = given.scenario_path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         scenario_text = ""
-    base_doc = read_document(scenario_path)
-    base = scenario_from_document(base_doc, str(scenario_path), fixed)
-    axes = []
-    for label, text, source in axes_in:
-        if label == "aij":
-            values = _axis_values(text, source)
-            relative = getattr(base.controller, "a_ij_scale", "") == "relative_to_K_v"
-            units = "fraction of K_v" if relative else "1/s"
-            axes.append(Axis("a_ij", _aij_paths(base, source), values, source, units))
-            continue
-        try:
-            loc = parse_path(label)
-        except OverrideError as exc:
-            raise InputError(
-                [Problem(source.file, source.line, source.column, label, str(exc))]
-            ) from None
-        values = _axis_values(text, source, categorical)
-        axes.append(Axis(label, (label,), values, source, _units(base, loc)))
+    base_doc = read_document(given.scenario_path)
+    base = scenario_from_document(base_doc, str(given.scenario_path), fixed)
+    axes = _axes(given.axes, base, categorical)
     _check_overlaps(axes, fixed)
     points = tuple(itertools.product(*(a.values for a in axes)))
-    scenarios = _validate_points(base_doc, str(scenario_path), fixed, tuple(axes), points)
+    scenarios = validate_points(base_doc, str(given.scenario_path), fixed, axes, points)
+    definition, name = given.definition, given.name
     if not definition:
         opts = [f"--aij {aij}"] if aij is not None else []
         opts += [f"--param {p}" for p in params] + [f"--set {s}" for s in sets]
         definition = f"mgsim sweep {target} " + " ".join(opts)
     return SweepPlan(
         name=name or f"{base.name}_sweep",
-        scenario_file=str(scenario_path),
+        scenario_file=str(given.scenario_path),
         scenario_text=scenario_text,
         definition=definition + "".join(f"\n# --set {s}" for s in sets if name),
-        axes=tuple(axes),
+        axes=axes,
         points=points,
         scenarios=scenarios,
-        series_stride=_series_stride(scenarios, stride),
+        series_stride=_series_stride(scenarios, given.stride),
     )
 
 
-def _check_overlaps(axes: list[Axis], fixed: tuple[Override, ...]) -> None:
+def _check_overlaps(axes: tuple[Axis, ...], fixed: tuple[Override, ...]) -> None:
     """Each field is set by one axis at most, and not also by ``--set``."""
     owner: dict[tuple[str | int, ...], Axis] = {}
     for axis in axes:
@@ -315,89 +335,3 @@ def _check_overlaps(axes: list[Axis], fixed: tuple[Override, ...]) -> None:
                 )
             s = axis.source
             raise InputError([Problem(s.file, s.line, s.column, s.path or path, why)])
-
-
-def point_label(axes: tuple[Axis, ...], point: tuple[Value, ...]) -> str:
-    """``a_ij=0.3, controller.K_v=250``."""
-    return ", ".join(f"{a.name}={format_value(v)}" for a, v in zip(axes, point, strict=True))
-
-
-def _owner_by_path(axes: tuple[Axis, ...], path: str) -> Axis | None:
-    """The axis whose field lies at or under ``path`` (an unknown ``controler`` in
-    ``controler.K_v`` is reported at the parent key)."""
-    try:
-        loc = parse_path(path)
-    except OverrideError:
-        return None
-    for axis in axes:
-        if any(parse_path(p)[: len(loc)] == loc for p in axis.paths):
-            return axis
-    return None
-
-
-def _validate_points(
-    doc: YamlDocument,
-    file: str,
-    fixed: tuple[Override, ...],
-    axes: tuple[Axis, ...],
-    points: tuple[tuple[Value, ...], ...],
-) -> tuple[Scenario, ...]:
-    # per (axis, field, message): the values that gave it; a message that every value of its
-    # axis gives is about the field, not the value, and is printed once without the value
-    by_axis: dict[tuple[str, str, str], tuple[Axis, str, list[str]]] = {}
-    others: dict[str, Problem] = {}
-    out = []
-    for point in points:
-        overrides = list(fixed)
-        owner: dict[str, tuple[Axis, Value]] = {}
-        try:
-            for axis, value in zip(axes, point, strict=True):
-                for path in axis.paths:
-                    text = f"{path}={format_value(value)}"
-                    ov = Override(text, parse_path(path), _number(value))
-                    overrides.append(ov)
-                    owner[f"--set {ov.text}"] = (axis, value)
-            out.append(scenario_from_document(doc, file, tuple(overrides)))
-        except InputError as exc:
-            for p in exc.problems:
-                axis_value = owner.get(p.file)
-                if axis_value is None and p.path:
-                    found = _owner_by_path(axes, p.path)
-                    if found is not None:
-                        axis_value = (found, point[axes.index(found)])
-                if axis_value is None:
-                    q = Problem(
-                        p.file,
-                        p.line,
-                        p.column,
-                        p.path,
-                        f"{p.message} (at sweep point {point_label(axes, point)})",
-                    )
-                    others.setdefault(str(q), q)
-                    continue
-                axis, value = axis_value
-                key = (axis.name, p.path, p.message)
-                entry = by_axis.setdefault(key, (axis, p.path, []))
-                if format_value(value) not in entry[2]:
-                    entry[2].append(format_value(value))
-    problems = []
-    for (_, _, message), (axis, path, values) in by_axis.items():
-        s = axis.source
-        if len(values) == len(set(map(format_value, axis.values))):  # about the field
-            problems.append(Problem(s.file, s.line, s.column, path, message))
-            continue
-        where = "" if path in axis.paths else f"{path}: "
-        problems += [
-            Problem(s.file, s.line, s.column, "", f"{axis.name} = {v}: {where}{message}")
-            for v in values
-        ]
-    problems += others.values()
-    if problems:
-        if len(problems) > MAX_PROBLEMS:
-            more = len(problems) - MAX_PROBLEMS
-            problems = [
-                *problems[:MAX_PROBLEMS],
-                Problem("sweep", 0, 0, "", f"... and {more} more problems"),
-            ]
-        raise InputError(problems)
-    return tuple(out)

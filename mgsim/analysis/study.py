@@ -1,0 +1,132 @@
+"""Every number of the reproduction report, computed once (:func:`run_study`).
+
+The report's sections (:mod:`mgsim.analysis.sections`) read a :class:`Study`; nothing in it
+is fitted to the paper: each field is an experiment of :mod:`mgsim.analysis.experiments` on
+the shipped scenarios.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mgsim.analysis import experiments as ex
+from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, build_case
+from mgsim.analysis.eigen import Spectrum, spectrum
+from mgsim.results import Results
+
+VARIANT = ex.VARIANT
+"""The report's variant: ``controller.di_ref_dt: two_sample_difference`` on three_dg."""
+
+BD = "d i*/dt backward difference"
+"""Label of the backward-difference reading in :func:`mgsim.analysis.experiments.table3`."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """The results of every experiment the report quotes.
+
+    Attributes
+    ----------
+    sweeps
+        Table III for every reading (:func:`mgsim.analysis.experiments.table3`).
+    sec
+        Section IV-A's secondary-control numbers.
+    six
+        The 6-DG case: defaults, backward difference, variant (records and results).
+    bases
+        The per-unit base study (one row per base).
+    lines
+        The DC line-model study.
+    eig_default, eig_variant
+        Spectra of three_dg over a_ij: mgsim's defaults and the variant.
+    s_base, v_ll
+        The shipped per-unit base as text.
+    nyq_bd, nyq_var
+        Largest ``|lambda|`` near Nyquist on six_dg: backward difference and the variant.
+    plus_at
+        The a_ij at which sign + (a_ij relative) turns unstable.
+    ki
+        ``(K_i, slowest Re s)`` over K_i (defaults, a_ij = 0.7).
+    sag
+        The continuous design's sag for the three_dg load step.
+    radius_after
+        Largest ``|lambda|`` of the default loop after the step (t = 1 s).
+    """
+
+    sweeps: dict[str, list[Record]]
+    sec: ex.SecondaryRecord
+    six: list[tuple[Record, Results | None]]
+    bases: list[dict[str, object]]
+    lines: list[Record]
+    eig_default: list[tuple[float, Spectrum]]
+    eig_variant: list[tuple[float, Spectrum]]
+    s_base: str
+    v_ll: str
+    nyq_bd: float
+    nyq_var: float
+    plus_at: float
+    ki: list[tuple[float, float]]
+    sag: ex.SagEstimate
+    radius_after: float
+
+    @property
+    def pi(self) -> Record:
+        """The PI baseline (Table II, feed-forward 0.95)."""
+        return self.sweeps[ex.PI.label][0]
+
+    @property
+    def default(self) -> list[Record]:
+        """mgsim's default reading over :data:`~mgsim.analysis.experiments.A_IJ`."""
+        return self.sweeps[ex.PROPOSED.label]
+
+    @property
+    def variant(self) -> list[Record]:
+        """The variant (two-sample d i*/dt) over a_ij."""
+        return self.sweeps[VARIANT.label]
+
+    def at(self, label: str, a: float) -> Record:
+        """The record of reading ``label`` at consensus weight ``a``."""
+        return by_a(self.sweeps[label], a)
+
+    @property
+    def six_records(self) -> tuple[Record, Record, Record]:
+        """The 6-DG records: defaults, backward difference, variant."""
+        default, bd, var = (r for r, _ in self.six)
+        return default, bd, var
+
+
+def by_a(recs: list[Record], a: float) -> Record:
+    """The record at consensus weight ``a`` of a sweep over ``A_IJ``."""
+    return recs[ex.A_IJ.index(a)]
+
+
+def run_study(horizon: float | None = None) -> Study:
+    """Run every experiment of the report.
+
+    Parameters
+    ----------
+    horizon
+        Shorten every run to this many seconds (tests); None: the scenarios' horizons.
+    """
+    s_base, v_ll = ex.scenario_base()
+    return Study(
+        sweeps=ex.table3(horizon),
+        sec=ex.secondary_numbers(),
+        six=ex.six_dg(horizon),
+        bases=ex.base_study(horizon),
+        lines=ex.line_model_study(horizon),
+        eig_default=ex.eig_aij(ex.PROPOSED),
+        eig_variant=ex.eig_aij(VARIANT),
+        s_base=s_base,
+        v_ll=v_ll,
+        nyq_bd=ex.nyquist_radius(
+            Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",))
+        ),
+        nyq_var=ex.nyquist_radius(Case("v", "six_dg.yaml", (TWO_SAMPLE,))),
+        plus_at=ex.stability_threshold(
+            Case("plus", "three_dg.yaml", ("controller.consensus_sign=plus",)), 0.0, 1.0
+        ),
+        ki=ex.ki_sweep(ex.PROPOSED),
+        sag=ex.sag_estimate(),
+        radius_after=spectrum(build_case(ex.PROPOSED), 1.0).radius,
+    )
