@@ -24,7 +24,8 @@ scale of ``T_s``; tests/test_intersample.py checks this against every interval).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -69,7 +70,8 @@ def candidate_intervals(series: MetricSeries, starts: tuple[float, ...]) -> NDAr
         for sig in signals:
             if sig.shape[1] == 0:
                 continue
-            top = np.argsort(sig[idx], axis=0)[-CANDIDATES:]
+            count = min(CANDIDATES, len(idx))
+            top = np.argpartition(sig[idx], len(idx) - count, axis=0)[len(idx) - count :]
             for k in idx[top.ravel()]:
                 picks.update(j for j in (int(k) - 1, int(k)) if 0 <= j < last)
     return np.array(sorted(picks), dtype=np.int64)
@@ -99,60 +101,90 @@ def _generator(model: Model, k: int, X_si: Array) -> tuple[Array, str]:
     return M * (sc[None, :] / sc[:, None]), method
 
 
-def _augmented_state(model: Model, k: int, X_si: Array) -> Array:
-    """``[x_k; u_k; 1]`` (sampled) or ``[X_k; 1]`` (continuous), scaled."""
+def augmented_states(model: Model, ks: NDArray[np.int64], X: Array) -> Array:
+    """``[x_k; u_k; 1]`` (sampled) or ``[X_k; 1]`` (continuous), scaled, for the SI states
+    ``X`` at samples ``ks`` (one row each)."""
     if model.control == "continuous":
-        return np.append(X_si / model.scale, 1.0)
+        return np.hstack([X / model.scale, np.ones((len(ks), 1))])
     nx = model.plant.nx
-    ks = np.array([k])
     p, q = model.loads.powers(ks)
-    y = measure(model, X_si[None, :nx], p, q, model.references(ks))
-    u = control_output(model, y, X_si[None, nx:])[0]
-    return np.concatenate([X_si[:nx] / model.plant.scale, u / model.plant.pu.v_base, [1.0]])
+    y = measure(model, X[:, :nx], p, q, model.references(ks))
+    u = control_output(model, y, X[:, nx:])
+    ones = np.ones((len(ks), 1))
+    return np.hstack([X[:, :nx] / model.plant.scale, u / model.plant.pu.v_base, ones])
 
 
 class _Interval:
-    """The exact solution inside one sample interval, evaluated on sub-grids."""
+    """The exact solution inside one sample interval, evaluated on sub-grids.
 
-    def __init__(self, model: Model, k: int, X_si: Array, cache: dict[bytes, Array]) -> None:
+    ``cache`` holds, per system in effect, the generator and its sub-step exponentials
+    (shared by all intervals of a constant segment).
+    """
+
+    def __init__(
+        self, model: Model, k: int, X_si: Array, w0: Array, cache: dict[bytes, Any]
+    ) -> None:
         self.model = model
-        self.G, self.method = _generator(model, k, X_si)
         self.cache = cache
-        self.w0 = _augmented_state(model, k, X_si)
+        ks = np.array([k])
+        p, q = model.loads.powers(ks)
+        ref = model.references(ks)[0]
+        key = p.tobytes() + q.tobytes() + ref.tobytes()
+        if model.loads.nonlinear:  # linearized at this interval's voltages
+            key += X_si.tobytes()
+        if key not in cache:
+            cache[key] = _generator(model, k, X_si)
+        self.key = key
+        self.G, self.method = cache[key]
+        self.w0 = w0
 
     def _step(self, h: float) -> Array:
-        key = self.G.tobytes() + np.float64(h).tobytes()
+        """``exp(G h)``, cached per system in effect and ``h``."""
+        key = self.key + np.float64(h).tobytes()
         step = self.cache.get(key)
         if step is None:
             step = self.cache[key] = scipy.linalg.expm(self.G * h)
-        return step
+        out: Array = step
+        return out
 
-    def states(self, w: Array, h: float, count: int) -> Array:
-        """Plant states [SI] at ``count + 1`` points ``h`` apart from augmented state ``w``."""
+    def augmented(self, w: Array, h: float) -> Array:
+        """Augmented scaled states at ``SUBDIVISIONS + 1`` points ``h`` apart from ``w``."""
         step = self._step(h)
-        out = np.empty((count + 1, len(w)))
+        out = np.empty((SUBDIVISIONS + 1, len(w)))
         out[0] = w
-        for j in range(count):
+        for j in range(SUBDIVISIONS):
             out[j + 1] = step @ out[j]
-        nx = self.model.plant.nx
-        return out[:, :nx] * self.model.plant.scale
+        return out
 
-    def maxima(self, signal: Callable[[Array], Array]) -> Array:
-        """Largest value of each column of ``signal(states)`` inside the interval: the
+    def plant(self, w: Array) -> Array:
+        """Plant states [SI] of augmented scaled states ``w`` (points, N)."""
+        nx = self.model.plant.nx
+        out: Array = w[:, :nx] * self.model.plant.scale
+        return out
+
+    def maxima(self, signals: Sequence[Callable[[Array], Array]]) -> list[Array]:
+        """Largest value of each column of each ``signal(states)`` inside the interval: the
         coarse sub-grid, then a fine sub-grid around each column's coarse maximum, then
         the parabola through the fine maximum and its neighbours."""
         h = self.model.T_s / SUBDIVISIONS
-        coarse = signal(self.states(self.w0, h, SUBDIVISIONS))
-        best = np.argmax(coarse, axis=0)
-        out: Array = coarse.max(axis=0)
-        step = self._step(h)
-        for j in np.unique(best):
-            cols = np.flatnonzero(best == j)
-            start = max(int(j) - 1, 0)
-            w = np.linalg.matrix_power(step, start) @ self.w0
-            span = min(int(j) + 1, SUBDIVISIONS) - start
-            fine = signal(self.states(w, span * h / SUBDIVISIONS, SUBDIVISIONS))[:, cols]
-            out[cols] = np.maximum(out[cols], _refined_max(fine))
+        coarse_w = self.augmented(self.w0, h)
+        coarse_x = self.plant(coarse_w)
+        fine: dict[int, Array] = {}
+        out = []
+        for signal in signals:
+            coarse = signal(coarse_x)
+            best = np.argmax(coarse, axis=0)
+            peak: Array = coarse.max(axis=0)
+            for j in np.unique(best):
+                cols = np.flatnonzero(best == j)
+                if int(j) not in fine:
+                    start = max(int(j) - 1, 0)
+                    span = min(int(j) + 1, SUBDIVISIONS) - start
+                    w = self.augmented(coarse_w[start], span * h / SUBDIVISIONS)
+                    fine[int(j)] = self.plant(w)
+                refined = _refined_max(signal(fine[int(j)])[:, cols])
+                peak[cols] = np.maximum(peak[cols], refined)
+            out.append(peak)
         return out
 
 
@@ -195,7 +227,8 @@ def _interval_maxima(
         out: Array = np.abs(np.hypot(*volts(x)) - np.hypot(rd, rq))
         return out
 
-    return inside.maxima(line), inside.maxima(vec), inside.maxima(mag)
+    a, b, c = inside.maxima((line, vec, mag))
+    return a, b, c
 
 
 def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> IntersamplePeaks:
@@ -212,14 +245,15 @@ def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> Intersamp
     """
     ks = candidate_intervals(series, model.schedule.event_starts)
     pl, lay, pu = model.plant, model.plant.layout, model.plant.pu
-    cache: dict[bytes, Array] = {}
+    cache: dict[bytes, Any] = {}
     m, n = pl.m, pl.n
     line = np.zeros((len(ks), m))
     vec = np.zeros((len(ks), n))
     mag = np.zeros((len(ks), n))
     method = "exact"
+    W = augmented_states(model, ks, X[ks])
     for r, k in enumerate(ks):
-        inside = _Interval(model, int(k), X[k], cache)
+        inside = _Interval(model, int(k), X[k], W[r], cache)
         method = inside.method
         line[r], vec[r], mag[r] = _interval_maxima(inside, series.bus_v_ref_dq[k], lay, pu)
     label = (
