@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 SCENARIO ?= scenarios/three_dg.yaml
 OUT ?= results
 
-.PHONY: setup test lint run bench clean docs repro
+.PHONY: setup test test-fast lint run bench clean docs repro
 
 setup: $(STAMP)
 
@@ -25,6 +25,10 @@ lint: setup
 
 test: lint
 	$(BIN)/pytest -q
+
+# The inner loop: no lint, and no tests marked slow (`make test` and CI run those too).
+test-fast: setup
+	$(BIN)/pytest -q -x -m "not slow"
 
 run: setup
 	$(BIN)/mgsim run $(SCENARIO) -o $(OUT)

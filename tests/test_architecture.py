@@ -15,7 +15,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "mgsim"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("mgsim", "units", "atomic", "bundled"),
+    ("mgsim", "units", "atomic", "bundled", "threads"),
     ("physics",),
     ("scenario",),
     ("schedule",),
@@ -25,7 +25,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("series", "metrics"),
     ("results",),
     ("engine",),
-    ("results_file", "plots", "figure_set", "threads"),
+    ("results_file", "plots", "figure_set"),
     ("analysis", "sweep", "api"),
     ("diagnose", "inputs", "commands"),
     ("cli", "__main__"),

@@ -138,6 +138,7 @@ SUBPROCESS_SAMPLE = [
 
 
 @pytest.mark.parametrize("name", SUBPROCESS_SAMPLE)
+@pytest.mark.slow
 def test_broken_file_as_subprocess(name: str) -> None:
     file = BROKEN / f"{name}.yaml"
     proc = _run_subprocess(file)
@@ -183,6 +184,7 @@ def test_raw_file_in_process(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ["syntax_error.yaml", "not_utf8.yaml", "empty.yaml"])
+@pytest.mark.slow
 def test_raw_file_as_subprocess(name: str) -> None:
     file = RAW / name
     proc = _run_subprocess(file)
@@ -213,6 +215,7 @@ def test_valid_input_validates(file: Path) -> None:
     assert result.stdout.startswith(f"{file}: ok: "), result.stdout
 
 
+@pytest.mark.slow
 def test_valid_inputs_as_one_subprocess() -> None:
     files = _valid_inputs()
     proc = subprocess.run(

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import jsonschema
+import pytest
 from typer.testing import CliRunner
 
 from mgsim import __version__
@@ -49,6 +50,7 @@ def test_validate_mixed_files_exit_2_and_reports_only_the_bad_one(
     assert "controller.K_v" in bad_lines[0] and "greater than 0" in bad_lines[0]
 
 
+@pytest.mark.slow
 def test_validate_as_subprocess_exits_2_without_traceback(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: [unclosed\n")

@@ -178,6 +178,7 @@ def test_inspect_of_a_file_that_is_not_results(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "not an mgsim results file" in result.stderr
 
 
+@pytest.mark.slow
 def test_plot_redraws_from_the_file_alone(three_dg_file: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, ["plot", str(three_dg_file), "-o", str(tmp_path)])
     assert result.exit_code == 0, result.output
@@ -200,6 +201,7 @@ def test_signals_figure_has_one_panel_per_signal(three_dg_file: Path) -> None:
     assert len(bottom.get_lines()) == 6  # 3 buses x (d, q)
 
 
+@pytest.mark.slow
 def test_frequency_figure_is_skipped_with_a_reason(tmp_path: Path) -> None:
     result = runner.invoke(
         app,
@@ -223,6 +225,7 @@ def test_frequency_figure_is_skipped_with_a_reason(tmp_path: Path) -> None:
     ]
 
 
+@pytest.mark.slow
 def test_run_as_a_subprocess(tmp_path: Path) -> None:
     proc = subprocess.run(
         [

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_engine_support import closed_loop_measurements, fake_secondary, scenario
+from support import closed_loop_measurements, fake_secondary, scenario
 
 from mgsim.api import build_model, load_scenario
 from mgsim.assembly import Model

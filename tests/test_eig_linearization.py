@@ -39,6 +39,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from numpy.typing import NDArray
+from support import bundled
 
 from mgsim.analysis.eigen import closed_loop_matrix
 from mgsim.api import build_model
@@ -46,7 +47,6 @@ from mgsim.assembly import Model
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import PerSamplePath
 from mgsim.engine.steady import steady_state
-from mgsim.scenario.loader import load_scenario, parse_override
 
 Array = NDArray[np.float64]
 
@@ -74,8 +74,7 @@ CP_CASES = [
 
 
 def _model(name: str, sets: tuple[str, ...] = ()) -> Model:
-    sc = load_scenario(SCENARIOS / name, overrides=tuple(parse_override(s) for s in sets))
-    return build_model(sc)
+    return build_model(bundled(name, *sets))
 
 
 def _one_sample(model: Model, X: Array) -> Array:
@@ -131,6 +130,7 @@ def _check_against_fd(model: Model, Phi: Array) -> float:
 
 
 @pytest.mark.parametrize(("name", "sets"), CP_CASES)
+@pytest.mark.slow
 def test_linearization_matches_finite_differences_of_the_engine(
     name: str, sets: tuple[str, ...]
 ) -> None:

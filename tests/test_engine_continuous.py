@@ -1,11 +1,11 @@
 """``simulation.control: continuous``: the exact LTI engine against solve_ivp (Radau) on
-per-component implementations of eqs (1)-(6), (14), (17) and the PI (tests/test_engine_support)."""
+per-component implementations of eqs (1)-(6), (14), (17) and the PI (tests/support.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import test_engine_support as sup
+import support as sup
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
@@ -47,6 +47,7 @@ def _integrate(f: object, y0: Array, scale: Array, t_eval: Array) -> Array:
     return np.vstack(out)
 
 
+@pytest.mark.slow
 def test_continuous_fbl_matches_radau() -> None:
     sc = _continuous(sup.scenario(controller=sup.ANALYTIC, events=sup.STEP, horizon=0.008))
     model, res = sup.simulated(sc)
@@ -64,6 +65,7 @@ def test_continuous_fbl_matches_radau() -> None:
     assert float(np.max(np.abs(res.bus_v_dq - res.bus_v_ref_dq))) > 0.01
 
 
+@pytest.mark.slow
 def test_continuous_pi_matches_radau() -> None:
     sc = _continuous(sup.scenario(controller=sup.PI, events=sup.STEP, horizon=0.008))
     model, res = sup.simulated(sc)

@@ -6,10 +6,11 @@ Errors are compared in per unit of the scenario base.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import scipy.linalg
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-from test_engine_support import (
+from support import (
     ANALYTIC,
     PI,
     STEP,
@@ -44,6 +45,7 @@ def _radau(f: object, x0: Array, T: float, scale: Array) -> Array:
     return out
 
 
+@pytest.mark.slow
 def test_open_loop_plant_with_held_inputs() -> None:
     sc = scenario()
     model = build_model(sc, secondary=fake_secondary())
@@ -72,6 +74,7 @@ def test_open_loop_plant_with_held_inputs() -> None:
     assert worst < 1e-7, worst
 
 
+@pytest.mark.slow
 def test_closed_loop_with_continuous_time_controller() -> None:
     """Eqs (14)/(17) applied continuously (analytic d i*/dt): the engine's exact propagator
     on the composed matrix against Radau on the per-component implementation."""

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-from test_engine_support import (
+from support import (
     fake_secondary,
     fbl_inverter_voltage,
     fbl_reference_current,
@@ -58,6 +59,7 @@ def _reference_run(horizon: float, T_s_factor: int = 1) -> tuple[float, float]:
     return worst, peak
 
 
+@pytest.mark.slow
 def test_constant_power_path_matches_solve_ivp() -> None:
     worst, peak = _reference_run(0.008)
     # a 0.3 pu constant-power step swings bus B1 by ~0.3 pu within a few samples; the

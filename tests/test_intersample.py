@@ -14,7 +14,7 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
-from test_engine_support import load_current, plant_rhs
+from support import load_current, plant_rhs
 
 from mgsim.assembly import build_model
 from mgsim.engine.intersample import SUBDIVISIONS, _refined_max
@@ -83,6 +83,7 @@ def _radau_interval_max(res: Results, k: int) -> tuple[Array, Array]:
     ("name", "sets"),
     [("three_dg_pi.yaml", ()), ("three_dg_variant.yaml", ())],
 )
+@pytest.mark.slow
 def test_continuous_peak_against_radau_in_every_interval(name: str, sets: tuple[str, ...]) -> None:
     """The event window's peak between samples equals the largest Radau value over all its
     intervals (every one evaluated, not only the engine's candidates)."""

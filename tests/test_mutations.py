@@ -231,12 +231,14 @@ def test_the_unmutated_scenario_round_trips_through_safe_dump() -> None:
 
 @settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(text=mutated_texts())
+@pytest.mark.slow
 def test_mutated_scenario_is_valid_or_cleanly_invalid(text: str) -> None:
     _check_verdict("mutated.yaml", text)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(text=mutated_texts(max_mutations=8))
+@pytest.mark.slow
 def test_heavily_mutated_scenario_is_valid_or_cleanly_invalid(text: str) -> None:
     _check_verdict("mutated.yaml", text)
 
@@ -288,6 +290,7 @@ def test_mutated_file_through_the_cli(text: str) -> None:
 
 @settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(texts_=st.lists(mutated_texts(), min_size=3, max_size=3))
+@pytest.mark.slow
 def test_mutated_files_through_the_cli_subprocess(texts_: list[str]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         files: list[str] = []

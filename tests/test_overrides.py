@@ -8,9 +8,9 @@ from typing import Any
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from support import bundled
 
-from mgsim.scenario import InputError, Scenario, load_scenario
-from mgsim.scenario.loader import parse_override
+from mgsim.scenario import InputError
 from mgsim.scenario.overrides import OverrideError, apply_override, parse_path, parse_values
 
 
@@ -66,14 +66,8 @@ def test_range_count_and_spacing(start: int, count: int, step: float) -> None:
     assert values[-1] == pytest.approx(hi, rel=1e-9, abs=1e-9)
 
 
-def _load(root: Path, *sets: str) -> Scenario:
-    return load_scenario(
-        root / "scenarios" / "three_dg.yaml", overrides=tuple(parse_override(s) for s in sets)
-    )
-
-
 def test_set_overrides_are_validated_like_the_file(root: Path) -> None:
-    sc = _load(root, "controller.K_v=300", "simulation.T_s=50 us", "dgs[1].P_max=0.7")
+    sc = bundled("three_dg.yaml", "controller.K_v=300", "simulation.T_s=50 us", "dgs[1].P_max=0.7")
     assert sc.controller.kind == "consensus_fbl" and sc.controller.K_v == 300.0
     assert sc.simulation.T_s == 50e-6
     assert sc.dgs[1].P_max == 0.7
@@ -91,7 +85,7 @@ def test_set_overrides_are_validated_like_the_file(root: Path) -> None:
 )
 def test_bad_set_is_reported_against_the_option(root: Path, text: str, needle: str) -> None:
     with pytest.raises(InputError) as info:
-        _load(root, text)
+        bundled("three_dg.yaml", text)
     problem = info.value.problems[0]
     assert problem.file == f"--set {text}"
     assert needle in problem.message
@@ -100,7 +94,7 @@ def test_bad_set_is_reported_against_the_option(root: Path, text: str, needle: s
 
 def test_a_set_that_breaks_a_cross_field_rule_points_into_the_file(root: Path) -> None:
     with pytest.raises(InputError) as info:
-        _load(root, "simulation.horizon=0.1")
+        bundled("three_dg.yaml", "simulation.horizon=0.1")
     problem = info.value.problems[0]
     assert problem.path == "events[0].time"
     assert problem.file.endswith("three_dg.yaml") and problem.line > 1

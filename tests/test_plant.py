@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_engine_support import plant_rhs, scenario
+from support import plant_rhs, scenario
 
 from mgsim.model.layout import StateLayout
 from mgsim.model.plant import build_plant
@@ -63,6 +63,7 @@ def test_unforced_network_is_passive_and_decays() -> None:
     assert e[-1] < 1e-6 * e[0]
 
 
+@pytest.mark.slow
 def test_zoh_and_foh_against_quadrature() -> None:
     A = np.array([[-1.0, 2.0], [-3.0, -0.5]])
     B = np.array([[1.0], [0.5]])

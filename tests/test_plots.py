@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from matplotlib.image import imread
 
 from mgsim.plots import (
@@ -87,6 +88,7 @@ def test_secondary_figure_holds_each_update_to_the_end() -> None:
     assert top.get_xlim() == (0.0, 1.0)
 
 
+@pytest.mark.slow
 def test_saved_png_has_paper_resolution(tmp_path: Path) -> None:
     path = save_figure(overview_figure(_overview()), tmp_path / "f.png")
     image = imread(path)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from mgsim.analysis.cases import TWO_SAMPLE, Case, build_case
@@ -16,6 +17,7 @@ from mgsim.cli import app
 runner = CliRunner()
 
 
+@pytest.mark.slow
 def test_repro_writes_the_report(tmp_path: Path) -> None:
     res = runner.invoke(app, ["repro", "-o", str(tmp_path), "--horizon", "0.6", "--no-figures"])
     assert res.exit_code == 0, res.output

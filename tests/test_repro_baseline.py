@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
+
 from mgsim.analysis.baseline import REGENERATE, headline_rows, read_baseline
 
 BASELINE = Path(__file__).resolve().parent / "baselines" / "repro_headline.csv"
@@ -14,6 +16,7 @@ RTOL = 1e-6
 ATOL = 1e-9
 
 
+@pytest.mark.slow
 def test_headline_numbers_match_the_baseline() -> None:
     assert REGENERATE in BASELINE.read_text(encoding="utf-8").splitlines()[0]
     stored = {(c, m): v for c, m, v in read_baseline(BASELINE)}

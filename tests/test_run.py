@@ -25,6 +25,7 @@ def test_every_scenario_runs_to_its_horizon(path: Path) -> None:
     assert len(res.model.updates) >= 2
 
 
+@pytest.mark.slow
 def test_run_writes_a_self_describing_file(tmp_path: Path) -> None:
     path = ROOT / "scenarios" / "three_dg.yaml"
     out = CliRunner().invoke(app, ["run", str(path), "-o", str(tmp_path)])

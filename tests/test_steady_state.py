@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from test_engine_support import PI, fake_secondary, scenario, simulated
+from support import PI, fake_secondary, scenario, simulated
 
 from mgsim.assembly import build_model
 from mgsim.engine.run import simulate

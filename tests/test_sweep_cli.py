@@ -27,6 +27,7 @@ def _sweep(args: list[str]) -> tuple[int, str, str]:
     return res.exit_code, res.stdout, res.stderr
 
 
+@pytest.mark.slow
 def test_aij_sweep_writes_file_summary_and_figures(root: Path, tmp_path: Path) -> None:
     scenario = root / "scenarios" / "three_dg.yaml"
     code, out, err = _sweep([str(scenario), "--aij", "0:1:0.5", *SHORT, "-o", str(tmp_path)])

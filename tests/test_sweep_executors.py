@@ -26,6 +26,7 @@ def _datasets(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+@pytest.mark.slow
 def test_serial_process_and_dask_are_bit_identical(root: Path, tmp_path: Path) -> None:
     plan = make_plan(
         root / "scenarios" / "three_dg.yaml",

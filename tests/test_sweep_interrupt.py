@@ -32,6 +32,7 @@ def _status(path: Path) -> np.ndarray | None:
 
 
 @pytest.mark.parametrize("executor", ["process", "serial"])
+@pytest.mark.slow
 def test_ctrl_c_keeps_a_valid_file_and_resume_completes_it(
     root: Path, tmp_path: Path, executor: str
 ) -> None:

@@ -40,6 +40,7 @@ from mgsim.engine.run import (
 from mgsim.engine.segments import ramp_segment, segments
 from mgsim.engine.steady import SteadyStateError
 from mgsim.results import Results
+from mgsim.threads import blas_limited
 
 Array = NDArray[np.float64]
 Outcome = Results | SimulationError | SteadyStateError
@@ -217,6 +218,7 @@ def _single(model: Model, bound: float) -> Outcome:
         return exc
 
 
+@blas_limited  # BLAS threads by problem size (mgsim/threads.py)
 def simulate_batch(models: Sequence[Model], bound_pu: float = BOUND_PU) -> list[Outcome]:
     """Run many models; points with the same structure run together.
 

@@ -20,6 +20,7 @@ from mgsim.engine.segments import CHUNK_SAMPLES, Check, run_segments
 from mgsim.engine.steady import steady_state
 from mgsim.results import Results
 from mgsim.series import MetricSeries, metric_series
+from mgsim.threads import blas_limited
 
 Array = NDArray[np.float64]
 
@@ -139,6 +140,7 @@ def engine_path(model: Model) -> str:
     return "constant_power" if model.loads.nonlinear else "linear"
 
 
+@blas_limited  # BLAS threads by problem size (mgsim/threads.py)
 def simulate(
     model: Model,
     bound_pu: float = BOUND_PU,

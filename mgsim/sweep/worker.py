@@ -14,13 +14,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits  # type: ignore[import-untyped]
 
+from mgsim.assembly import Model, build_model
 from mgsim.engine.batched import simulate_batch
-from mgsim.model.model import Model, build_model
 from mgsim.physics.power import magnitude
 from mgsim.results import Results, results_metrics
 from mgsim.scenario.scenario import Scenario
+from mgsim.threads import blas_threads
 
 Array = NDArray[np.float64]
 
@@ -94,7 +94,7 @@ def _reduce(index: int, res: Results, stride: int | None) -> PointResult:
 
 def run_batch(job: BatchJob) -> BatchResult:
     """Run one batch of points (any executor calls this, so results do not depend on it)."""
-    with threadpool_limits(limits=1):
+    with blas_threads(1):
         built: list[tuple[int, Model]] = []
         done: dict[int, PointResult] = {}
         for index, sc in zip(job.indices, job.scenarios, strict=True):

@@ -1,23 +1,29 @@
-"""Shared helpers of the engine tests: small scenarios, a stand-in secondary control, and an
-independent right-hand side of eqs (1)-(6) written out component by component."""
+"""Shared helpers of the tests (a plain module, not collected by pytest; tests import it as
+``support``, since pytest puts tests/ on ``sys.path``): small scenarios, a stand-in secondary
+control, an independent right-hand side of eqs (1)-(6) written out component by component, and
+bundled scenarios loaded with ``--set`` overrides."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.assembly import Model, build_model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.run import simulate
-from mgsim.model.model import Model, build_model
 from mgsim.results import Results
-from mgsim.scenario.loader import load_scenario
+from mgsim.scenario.loader import load_scenario, parse_override
 from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+"""The bundled scenario files."""
 
 THREE_DG = """
 schema_version: 1
@@ -75,6 +81,12 @@ def scenario(
         q3=q[1],
     )
     return load_scenario("test.yaml", text)
+
+
+def bundled(name: str, *sets: str) -> Scenario:
+    """The bundled scenario ``scenarios/<name>`` with the ``--set`` overrides ``PATH=VALUE``
+    ``sets`` applied in order."""
+    return load_scenario(SCENARIOS / name, overrides=tuple(parse_override(s) for s in sets))
 
 
 def simulated(sc: Scenario) -> tuple[Model, Results]:
