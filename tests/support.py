@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model, build_model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.run import simulate
+from mgsim.model.plant import build_plant
 from mgsim.results import Results
 from mgsim.scenario.loader import load_scenario, parse_override
 from mgsim.scenario.scenario import Scenario
@@ -125,18 +126,28 @@ def fake_secondary(angles: Sequence[float] = (0.01, -0.02, 0.0)) -> Callable[[Sc
     return factory
 
 
+STATE_NAMES = ("i_ad", "i_aq", "v_od", "v_oq", "i_ld", "i_lq")
+"""The plant quantities (filter currents, bus voltages, line currents; d and q)."""
+
+
+def addresses(sc: Scenario) -> dict[str, NDArray[np.intp]]:
+    """State indices of each plant quantity, one per component in scenario order, asked from
+    the model's StateLayout by name (the references below never assume a block order)."""
+    lay = build_plant(sc).layout
+    return {name: lay.indices(name) for name in STATE_NAMES}
+
+
 def plant_rhs(sc: Scenario) -> Callable[[Array, Array, Array], Array]:
     """``f(x, v_a, i_L)`` of eqs (1)-(6) written per component (independent of
-    ``mgsim.physics.network``), in the state order of the plant layout, SI."""
-    n, m = len(sc.dgs), len(sc.lines)
+    ``mgsim.model.components``), states addressed through the plant layout, SI."""
+    n = len(sc.dgs)
     w = 2 * np.pi * sc.base.f_nominal
     bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+    at = addresses(sc)
 
     def f(x: Array, va: Array, iL: Array) -> Array:
         dx = np.zeros_like(x)
-        iad, iaq = x[:n], x[n : 2 * n]
-        vod, voq = x[2 * n : 3 * n], x[3 * n : 4 * n]
-        ild, ilq = x[4 * n : 4 * n + m], x[4 * n + m :]
+        iad, iaq, vod, voq, ild, ilq = (x[at[name]] for name in STATE_NAMES)
         out_d, out_q = np.zeros(n), np.zeros(n)
         for j, ln in enumerate(sc.lines):
             a, b = bus[ln.from_bus], bus[ln.to]
@@ -144,14 +155,14 @@ def plant_rhs(sc: Scenario) -> Callable[[Array, Array, Array], Array]:
             out_q[a] += ilq[j]
             out_d[b] -= ild[j]
             out_q[b] -= ilq[j]
-            dx[4 * n + j] = (-ln.r * ild[j] + vod[a] - vod[b]) / ln.L + w * ilq[j]
-            dx[4 * n + m + j] = (-ln.r * ilq[j] + voq[a] - voq[b]) / ln.L - w * ild[j]
+            dx[at["i_ld"][j]] = (-ln.r * ild[j] + vod[a] - vod[b]) / ln.L + w * ilq[j]
+            dx[at["i_lq"][j]] = (-ln.r * ilq[j] + voq[a] - voq[b]) / ln.L - w * ild[j]
         for k, dg in enumerate(sc.dgs):
             r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
-            dx[k] = (-r * iad[k] - vod[k] + va[k]) / L + w * iaq[k]
-            dx[n + k] = (-r * iaq[k] - voq[k] + va[n + k]) / L - w * iad[k]
-            dx[2 * n + k] = (iad[k] - out_d[k] - iL[k]) / C + w * voq[k]
-            dx[3 * n + k] = (iaq[k] - out_q[k] - iL[n + k]) / C - w * vod[k]
+            dx[at["i_ad"][k]] = (-r * iad[k] - vod[k] + va[k]) / L + w * iaq[k]
+            dx[at["i_aq"][k]] = (-r * iaq[k] - voq[k] + va[n + k]) / L - w * iad[k]
+            dx[at["v_od"][k]] = (iad[k] - out_d[k] - iL[k]) / C + w * voq[k]
+            dx[at["v_oq"][k]] = (iaq[k] - out_q[k] - iL[n + k]) / C - w * vod[k]
         return dx
 
     return f
@@ -161,7 +172,8 @@ def load_current(sc: Scenario, x: Array, p: Array, q: Array) -> Array:
     """Constant-impedance or constant-power load currents [A], from P = 3/2 v.i directly."""
     n = len(sc.dgs)
     vb2 = (np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms) ** 2
-    vd, vq = x[2 * n : 3 * n], x[3 * n : 4 * n]
+    at = addresses(sc)
+    vd, vq = x[at["v_od"]], x[at["v_oq"]]
     out = np.zeros(2 * n)
     for k, b in enumerate(sc.buses):
         sp, sq = p[k] * sc.base.s_base, q[k] * sc.base.s_base
@@ -185,15 +197,15 @@ def fbl_reference_current(sc: Scenario, x: Array, iL: Array, ref: Array, a: Arra
     ctl = sc.controller
     assert ctl.kind == "consensus_fbl"
     bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    m = len(sc.lines)
-    ild, ilq = x[4 * n : 4 * n + m], x[4 * n + m :]
+    at = addresses(sc)
+    ild, ilq = x[at["i_ld"]], x[at["i_lq"]]
     out_d, out_q = np.zeros(n), np.zeros(n)
     for j, ln in enumerate(sc.lines):
         out_d[bus[ln.from_bus]] += ild[j]
         out_q[bus[ln.from_bus]] += ilq[j]
         out_d[bus[ln.to]] -= ild[j]
         out_q[bus[ln.to]] -= ilq[j]
-    vod, voq = x[2 * n : 3 * n], x[3 * n : 4 * n]
+    vod, voq = x[at["v_od"]], x[at["v_oq"]]
     ed, eq = vod - ref[:n], voq - ref[n:]
     i_star = np.zeros(2 * n)
     for k, dg in enumerate(sc.dgs):
@@ -244,7 +256,7 @@ def closed_loop_measurements(model: Model, p: Array, q: Array) -> tuple[Array, A
     mi = MeasurementIndex(nx, n)
     Y, _ = model.loads.linear_terms(p, q, np.zeros(n))
     S_v = np.zeros((2 * n, nx))
-    S_v[:, 2 * n : 4 * n] = np.eye(2 * n)
+    S_v[np.arange(2 * n), pl.layout.indices("v_od", "v_oq")] = 1.0
     A_cl = pl.net.A + pl.net.B_L @ Y @ S_v
     My = np.zeros((mi.size, nx))
     My[mi.x] = np.eye(nx)
@@ -260,9 +272,10 @@ def fbl_inverter_voltage(sc: Scenario, x: Array, i_star: Array, di_star: Array) 
     ctl = sc.controller
     assert ctl.kind == "consensus_fbl"
     out = np.zeros(2 * n)
+    at = addresses(sc)
     for k, dg in enumerate(sc.dgs):
         r, L = dg.filter.r, dg.filter.L
-        iad, iaq, vod, voq = x[k], x[n + k], x[2 * n + k], x[3 * n + k]
+        iad, iaq, vod, voq = (x[at[name][k]] for name in STATE_NAMES[:4])
         f_d = (-r * iad - vod) / L + w * iaq - di_star[k]
         f_q = (-r * iaq - voq) / L - w * iad - di_star[n + k]
         out[k] = L * (-f_d - ctl.K_i * (iad - i_star[k]))
@@ -281,17 +294,17 @@ def pi_step(
     vb = np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms
     ib = 2.0 * sc.base.s_base / (3.0 * vb)
     bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    m = len(sc.lines)
+    at = addresses(sc)
     out_l = np.zeros(2 * n)
     for j, ln in enumerate(sc.lines):
-        for axis in (0, 1):
-            out_l[axis * n + bus[ln.from_bus]] += x[4 * n + axis * m + j]
-            out_l[axis * n + bus[ln.to]] -= x[4 * n + axis * m + j]
+        for axis, name in enumerate(("i_ld", "i_lq")):
+            out_l[axis * n + bus[ln.from_bus]] += x[at[name][j]]
+            out_l[axis * n + bus[ln.to]] -= x[at[name][j]]
     va, zv1, zi1 = np.zeros(2 * n), zv.copy(), zi.copy()
     for k, dg in enumerate(sc.dgs):
         C, L = dg.filter.C, dg.filter.L
-        ia = np.array([x[k], x[n + k]])
-        vo = np.array([x[2 * n + k], x[3 * n + k]])
+        ia = np.array([x[at["i_ad"][k]], x[at["i_aq"][k]]])
+        vo = np.array([x[at["v_od"][k]], x[at["v_oq"][k]]])
         ev = np.array([ref[k], ref[n + k]]) - vo
         zvk = np.array([zv[k], zv[n + k]])
         zik = np.array([zi[k], zi[n + k]])

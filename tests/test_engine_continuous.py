@@ -69,12 +69,14 @@ def test_continuous_fbl_matches_radau() -> None:
 def test_continuous_pi_matches_radau() -> None:
     sc = _continuous(sup.scenario(controller=sup.PI, events=sup.STEP, horizon=0.008))
     model, res = sup.simulated(sc)
-    n, nx = model.plant.n, model.plant.nx
+    lay = model.layout
+    sx = np.arange(model.plant.nx)
+    sv, si = lay.indices("pi_v_int_d", "pi_v_int_q"), lay.indices("pi_i_int_d", "pi_i_int_q")
     f = sup.plant_rhs(sc)
     q = np.zeros(3)
 
     def closed(t: float, y: Array) -> Array:
-        x, zv, zi = y[:nx], y[nx : nx + 2 * n], y[nx + 2 * n :]
+        x, zv, zi = y[sx], y[sv], y[si]
         ref = model.references(np.array([int(np.floor(t / model.T_s))]))[0]
         iL = sup.load_current(sc, x, _loads(t), q)
         va, zv1, zi1 = sup.pi_step(sc, x, iL, ref, zv, zi, model.T_s)

@@ -147,10 +147,11 @@ def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
 def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
     sc = scenario(controller=PI, events=STEP, horizon=0.008)
     model, res = simulated(sc)
-    pl, n, f = model.plant, model.plant.n, plant_rhs(sc)
+    pl, f = model.plant, plant_rhs(sc)
     x = res.x[0].copy()
-    zv = res.z[0, : 2 * n].copy()
-    zi = res.z[0, 2 * n :].copy()
+    nx, lay = pl.nx, model.layout
+    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
+    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
     worst = 0.0
     for k in range(model.n_samples):
         p = np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6])

@@ -22,7 +22,8 @@ def test_steady_state_matches_phasor_solution() -> None:
         n = pl.n
         w = 2 * np.pi * sc.base.f_nominal
         x = res.x[0]
-        V = _phasors(x[2 * n : 3 * n], x[3 * n : 4 * n])
+        lay = pl.layout
+        V = _phasors(x[lay["v_od"]], x[lay["v_oq"]])
         # bus voltages are on their references
         ref = _phasors(res.v_ref[0, :n], res.v_ref[0, n:])
         assert np.max(np.abs(V - ref)) / pl.pu.v_base < 1e-10
@@ -44,10 +45,9 @@ def test_steady_state_matches_phasor_solution() -> None:
             Ybus_lines[b, a] -= y
         C = np.array([dg.filter.C for dg in sc.dgs])
         I_a = Ybus_lines @ V + I_load + 1j * w * C * V
-        m = pl.m
         ib = pl.pu.i_base
-        assert np.max(np.abs(_phasors(x[4 * n : 4 * n + m], x[4 * n + m :]) - I_line)) / ib < 1e-10
-        assert np.max(np.abs(_phasors(x[:n], x[n : 2 * n]) - I_a)) / ib < 1e-10
+        assert np.max(np.abs(_phasors(x[lay["i_ld"]], x[lay["i_lq"]]) - I_line)) / ib < 1e-10
+        assert np.max(np.abs(_phasors(x[lay["i_ad"]], x[lay["i_aq"]]) - I_a)) / ib < 1e-10
         # the inverter voltage holds the filter drop
         Zf = np.array([dg.filter.r + 1j * w * dg.filter.L for dg in sc.dgs])
         Va = _phasors(res.u[0, :n], res.u[0, n:])
@@ -67,10 +67,11 @@ def test_energy_balance_during_a_transient() -> None:
     """With a load step: P_G = P_L + losses + d/dt (energy in C_f and line inductors)."""
     events = "[{kind: load_step, time: 2 ms, bus: B1, P: 0.9}]"
     model, res = simulated(scenario(events=events, horizon=0.02))
-    pl, n = model.plant, model.plant.n
+    pl, lay = model.plant, model.plant.layout
     xdot = res.x @ pl.net.A.T + res.u @ pl.net.B_u.T + res.i_load @ pl.net.B_L.T
-    v, vd = res.x[:, 2 * n : 4 * n], xdot[:, 2 * n : 4 * n]
-    il, ild = res.x[:, 4 * n :], xdot[:, 4 * n :]
+    sv, sl = lay.indices("v_od", "v_oq"), lay.indices("i_ld", "i_lq")
+    v, vd = res.x[:, sv], xdot[:, sv]
+    il, ild = res.x[:, sl], xdot[:, sl]
     dW = 1.5 * (np.sum(np.tile(pl.C_f, 2) * v * vd, 1) + np.sum(np.tile(pl.L_l, 2) * il * ild, 1))
     gap = res.dg_p.sum(1) - res.load_p.sum(1) - res.line_losses.sum(1) - dW / pl.pu.s_base
     assert np.max(np.abs(gap)) < 1e-9
