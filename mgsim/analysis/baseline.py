@@ -30,8 +30,17 @@ CASES = (
 )
 """The pinned cases (a_ij = 0.7 where not stated: the scenarios' value)."""
 
-METRICS = ("peak_line", "peak_v_dev", "steady_line", "sharing_error", "radius", "slowest")
-"""Record fields pinned per case."""
+METRICS = (
+    "peak_line",
+    "peak_v_dev",
+    "peak_line_between",
+    "peak_v_dev_between",
+    "steady_line",
+    "sharing_error",
+    "radius",
+    "slowest",
+)
+"""Record fields pinned per case (``*_between``: the peaks between samples)."""
 
 
 def headline_rows() -> list[tuple[str, str, float]]:

@@ -58,7 +58,9 @@ class Record:
     magnitude and the largest ``|v - v*|`` in the first event's window. ``steady_line`` is
     the largest line current at the final operating point (the fixed point of the last
     segment), so ``peak_line - steady_line`` is the surge above where the currents go.
-    ``error`` is set (and the numbers are nan) when the run failed numerically.
+    ``peak_line_between`` and ``peak_v_dev_between`` are the same peaks of the exact solution
+    between the control samples (continuous time; nan where not computed), at least the
+    at-sample ones. ``error`` is set (and the numbers are nan) when the run failed numerically.
     """
 
     label: str
@@ -74,6 +76,8 @@ class Record:
     stable: bool
     error: str | None = None
     extra: dict[str, float] = field(default_factory=dict)
+    peak_line_between: float = float("nan")
+    peak_v_dev_between: float = float("nan")
 
 
 def build_case(case: Case, horizon: float | None = None) -> Model:
@@ -127,6 +131,46 @@ def steady_line_current(model: Model) -> float:
     return best
 
 
+def peak_times(res: Results) -> dict[str, float]:
+    """When the headline peaks happen, in the first event's window [s].
+
+    Returns
+    -------
+    dict
+        ``event_s``: the window's start; ``line_s`` and ``v_dev_s``: the sample of the
+        largest line current and of the largest ``|v - v*|``; ``line_between_s`` and
+        ``v_dev_between_s``: the start of the sample interval holding the largest value
+        between samples (nan where none was computed or the largest value is at a sample).
+        Empty without events.
+    """
+    from mgsim.metrics import voltage_deviation, window_mask
+
+    windows = results_metrics(res).windows
+    if len(windows) < 2:
+        return {}
+    w, s = windows[1], res.metric_series()
+    mask = window_mask(s.time, w)
+    t = s.time[mask]
+    dev = voltage_deviation(s.bus_v_dq, s.bus_v_ref_dq)[1][mask].max(axis=1)
+    line = s.line_i_mag[mask].max(axis=1)
+    out = {
+        "event_s": w.start,
+        "line_s": float(t[np.argmax(line)]),
+        "v_dev_s": float(t[np.argmax(dev)]),
+    }
+    for key, inside, at in (("line", "line_i_mag", line), ("v_dev", "v_dev_vec", dev)):
+        out[f"{key}_between_s"] = float("nan")
+        if s.peaks is None or not len(s.peaks.interval):
+            continue
+        k = s.peaks.interval
+        t0, t1 = s.time[k], s.time[np.minimum(k + 1, len(s.time) - 1)]
+        sel = np.flatnonzero((t0 >= w.start) & (t1 <= w.end))
+        values = getattr(s.peaks, inside)[sel].max(axis=1)
+        if sel.size and values.max() > at.max():
+            out[f"{key}_between_s"] = float(t0[sel[np.argmax(values)]])
+    return out
+
+
 def run_case(case: Case, horizon: float | None = None) -> tuple[Record, Results | None]:
     """Simulate a case and reduce it to a :class:`Record` (and the results, if it ran)."""
     model = build_case(case, horizon)
@@ -160,5 +204,8 @@ def run_case(case: Case, horizon: float | None = None) -> tuple[Record, Results 
         initial_line=s["initial_line_current_pu"],
         steady_line=steady_line_current(model),
         sharing_error=head["max_sharing_error_pu"],
+        peak_line_between=head["peak_line_current_continuous_pu"],
+        peak_v_dev_between=head["peak_voltage_deviation_continuous_pu"],
+        extra=peak_times(res),
         **common,  # type: ignore[arg-type]
     ), res

@@ -38,7 +38,12 @@ def table3_pi(pi: Record) -> str:
         ["", "Max. mag. of transient line current", "Max. mag. of transient bus voltage"],
         [
             ["paper", f"{p_line} pu", f"{p_v} pu"],
-            ["mgsim", f"{num(pi.peak_line)} pu", f"{num(pi.peak_v_dev)} pu"],
+            ["mgsim, at the samples", f"{num(pi.peak_line)} pu", f"{num(pi.peak_v_dev)} pu"],
+            [
+                "mgsim, between samples",
+                f"{num(pi.peak_line_between)} pu",
+                f"{num(pi.peak_v_dev_between)} pu",
+            ],
         ],
     )
 
@@ -48,13 +53,16 @@ def table3_proposed(recs: Sequence[Record], title: str) -> str:
     rows = []
     for a, r in zip(A_IJ, recs, strict=True):
         paper = PAPER_TABLE3.get(a)
+        ok = r.error is None
         rows.append(
             [
                 f"{a:g}",
                 f"{paper[0]} pu" if paper else "(not in the paper)",
-                f"{num(r.peak_line)} pu" if r.error is None else "diverges",
+                f"{num(r.peak_line)} pu" if ok else "diverges",
+                f"{num(r.peak_line_between)} pu" if ok else "",
                 f"{paper[1]} pu" if paper else "",
-                f"{num(r.peak_v_dev)} pu" if r.error is None else "diverges",
+                f"{num(r.peak_v_dev)} pu" if ok else "diverges",
+                f"{num(r.peak_v_dev_between)} pu" if ok else "",
             ]
         )
     body = table(
@@ -62,8 +70,10 @@ def table3_proposed(recs: Sequence[Record], title: str) -> str:
             "Consensus weight a_ij",
             "line current: paper",
             "line current: mgsim",
+            "mgsim between samples",
             "bus voltage: paper",
             "bus voltage: mgsim",
+            "mgsim between samples",
         ],
         rows,
     )
@@ -161,6 +171,8 @@ def record_table(recs: Sequence[Record]) -> str:
             r.label,
             num(r.peak_line) if r.error is None else "diverges",
             num(r.peak_v_dev) if r.error is None else "",
+            num(r.peak_line_between) if r.error is None else "",
+            num(r.peak_v_dev_between) if r.error is None else "",
             num(r.steady_line),
             num(r.peak_line - r.steady_line, 3) if r.error is None else "",
             num(r.sharing_error, 3) if r.error is None else "",
@@ -174,6 +186,8 @@ def record_table(recs: Sequence[Record]) -> str:
             "case",
             "peak line [pu]",
             "peak abs(v - v*) [pu]",
+            "peak line between samples [pu]",
+            "peak abs(v - v*) between samples [pu]",
             "final line flow [pu]",
             "peak − final [pu]",
             "final sharing error [pu]",

@@ -17,12 +17,14 @@ from mgsim.analysis import figures as fg
 from mgsim.analysis import sections as s1
 from mgsim.analysis import sections_beyond as s2
 from mgsim.analysis.cases import Record, run_case
+from mgsim.analysis.changes import changes
 from mgsim.analysis.eigen import Spectrum
 from mgsim.analysis.study import VARIANT, run_study
 from mgsim.results import Results
 
 SECTIONS = (
     s1.intro,
+    changes,
     s1.summary,
     s1.table3,
     s1.table3_why,

@@ -53,7 +53,9 @@ shows how every headline number moves with the base.
 
 **Metrics** (Table III's columns): the largest line-current magnitude and the largest
 bus-voltage deviation abs(v - v*) (dq vector) in the window from the load step (0.5 s) to the
-end of the run (2.5 s). Because the step also changes the references, the line currents move
+end of the run (2.5 s), read at every control sample (T_s = 100 us); "between samples" is the
+same peak of the exact solution inside the sample intervals (continuous time), never below the
+at-sample one. Because the step also changes the references, the line currents move
 to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (before:
 {d07.initial_line:.4f} pu); "peak − final" is the surge above it. "max abs(lambda)" and
 "slowest Re s" are of the sampled loop at the operating point before the step (t = 0); after it
@@ -64,9 +66,8 @@ to a new operating point: its largest line flow is {d07.steady_line:.4f} pu (bef
 
 def summary(st: Study) -> str:
     """Section 1: what reproduces and what does not."""
-    sec, pi, default, v07 = st.sec, st.pi, st.default, by_a(st.variant, 0.7)
+    sec, pi, default = st.sec, st.pi, st.default
     d0, d07, d10 = by_a(default, 0.0), by_a(default, 0.7), by_a(default, 1.0)
-    bd = st.sweeps[BD]
     six_default, six_bd, six_var = st.six_records
     plus_at = st.plus_at
     paper_drop = 1 - paper_line(1.0) / paper_line(0.3)
@@ -80,7 +81,8 @@ def summary(st: Study) -> str:
   {_tup(sec.p_after, 4)} pu (paper {_tup(sec.paper_p_after)}).{_secondary_detail(sec)}
   **The printed phase angles do not**: no DC power flow can give them (section 3).
 * **Table III does not reproduce, in any reading.** PI: paper 0.68 pu / 0.005 pu, mgsim
-  {pi.peak_line:.4f} / {pi.peak_v_dev:.4f} pu. Proposed controller with mgsim's defaults
+  {pi.peak_line:.4f} / {pi.peak_v_dev:.4f} pu at the samples ({pi.peak_line_between:.4f} /
+  {pi.peak_v_dev_between:.4f} pu between them). Proposed controller with mgsim's defaults
   (consensus sign −, a_ij relative to K_v, analytic d i*/dt, sampled at T_s = 1e-4 s):
   {d0.peak_line:.3f} pu at a_ij = 0 down to {d10.peak_line:.3f} pu at a_ij = 1
   (paper 0.67 → 0.46) with abs(v - v*) ≈ {d07.peak_v_dev:.3f} pu (paper 0.008). The
@@ -92,25 +94,118 @@ def summary(st: Study) -> str:
   by {100 * printed_spread:.2f} % over a_ij = 0-1; with sign + and a_ij relative to K_v the
   sampled loop is unstable from a_ij = {plus_at:.3f} (bisection on max abs(lambda); the
   continuous design's limit is a_ij λ_max(Lap) = 1, i.e. 1/3 on the triangle).
-* **Where the proposed controller works** (d i*/dt by backward difference, or our variant)
-  there is no surge left to suppress: the peak line current stays below the new operating
-  point's flow ({by_a(bd, 0.7).peak_line:.4f} vs {d07.steady_line:.4f} pu at a_ij = 0.7) and
-  abs(v - v*) is {by_a(bd, 0.7).peak_v_dev:.4f} pu; a_ij then only speeds up the slow
-  sharing modes (the peak *rises* from {by_a(bd, 0.0).peak_line:.4f} to
-  {by_a(bd, 1.0).peak_line:.4f} pu as the flows reach their final value sooner).
-* **The paper's claim "20-30 % less surge at 0.3 % voltage cost against a tuned PI" is not
-  confirmed.** Against our PI (feed-forward 0.95; Table II gains) the printed design is far
-  worse. Neither the PI nor the working designs drive a line current above the final flow
-  ({d07.steady_line:.4f} pu): their peaks are {pi.peak_line:.4f} pu (PI, still below the final
-  flow because it has not reached it) and {v07.peak_line:.4f} pu (variant, a_ij = 0.7), so
-  there is no surge for the consensus term to cut by 20-30 %; in voltage the variant is better
-  ({v07.peak_v_dev:.4f} vs {pi.peak_v_dev:.4f} pu).
+{_working(st)}
+{_surge(st)}
 * The 6-DG case: defaults stable but sag like the 3-DG case (peak {six_default.peak_line:.3f}
   pu, abs(v - v*) {six_default.peak_v_dev:.3f} pu); backward difference diverges
   (max abs(lambda) = {six_bd.radius:.3f}); the variant is stable (max abs(lambda) =
   {six_var.radius:.6f}) with peak {six_var.peak_line:.4f} pu and abs(v - v*)
-  {six_var.peak_v_dev:.4f} pu.
+  {six_var.peak_v_dev:.4f} pu ({six_var.peak_v_dev_between:.4f} pu between samples).
 """
+
+
+def _after_ms(r: Record, key: str) -> float:
+    """Milliseconds from the load step to the peak ``key`` of :func:`~mgsim.analysis.cases.
+    peak_times` (``line``, ``v_dev``, ``line_between``, ``v_dev_between``; nan if unknown)."""
+    nan = float("nan")
+    return 1e3 * (r.extra.get(f"{key}_s", nan) - r.extra.get("event_s", nan))
+
+
+def _pi_why(pi: Record) -> str:
+    """Section 2's PI bullet: when its voltage peak comes, whether its currents pass the flow."""
+    ms = _after_ms(pi, "v_dev")
+    dip = (
+        f"peaks ({pi.peak_v_dev:.4f} pu) {ms:.1f} ms after the step, a fast dip, and"
+        " then\n  recovers with the voltage PI"
+        if ms < 10
+        else f"({pi.peak_v_dev:.4f} pu) is the voltage PI's slow recovery"
+    )
+    flow = pi.steady_line
+    if pi.peak_line_between > flow:
+        between = (
+            f"between samples they exceed it by {pi.peak_line_between - flow:.4f} pu"
+            f" ({pi.peak_line_between:.4f} pu,\n  in the sample interval"
+            f" {_after_ms(pi, 'line_between'):.1f} ms after the step), a fast swing that the"
+            " samples miss."
+        )
+    else:
+        between = f"between samples they stay below it too ({pi.peak_line_between:.4f} pu)."
+    return f"""\
+* **PI**: with feed-forward of the measured line and load current the load step is supplied
+  at once; the voltage deviation {dip}. At the samples the line currents stay below their
+  final flow ({pi.peak_line:.4f} vs {flow:.4f} pu): the PI has not reached it after 2 s (slowest
+  mode {pi.slowest:.2f}/s), so its "surge" at the samples is below the final flow; {between}"""
+
+
+def _interval(r: Record, key: str) -> str:
+    """'in the sample interval that starts with the step' or '... x ms after the step'."""
+    ms = _after_ms(r, key)
+    if abs(ms) < 0.05:
+        return (
+            "in the sample interval that starts with the step, before any sampled"
+            " controller\n  can answer"
+        )
+    return f"in the sample interval {ms:.1f} ms after the step"
+
+
+def _working(st: Study) -> str:
+    """Summary bullet: where the proposed controller works, there is no surge to suppress."""
+    bd, d07 = st.sweeps[BD], by_a(st.default, 0.7)
+    b07 = by_a(bd, 0.7)
+    below = max(b07.peak_line, b07.peak_line_between) < d07.steady_line
+    return f"""\
+* **Where the proposed controller works** (d i*/dt by backward difference, or our variant)
+  there is {"no" if below else "little"} surge left to suppress: the peak line current \
+{"stays below" if below else "reaches"} the new operating
+  point's flow ({b07.peak_line:.4f} pu at the samples, {b07.peak_line_between:.4f} pu between
+  them, vs {d07.steady_line:.4f} pu at a_ij = 0.7) and abs(v - v*) is {b07.peak_v_dev:.4f} pu at
+  the samples ({b07.peak_v_dev_between:.4f} pu between them, {_interval(b07, "v_dev_between")});
+  a_ij then only speeds up the slow sharing modes (the peak *rises* from
+  {by_a(bd, 0.0).peak_line:.4f} to {by_a(bd, 1.0).peak_line:.4f} pu as the flows reach their
+  final value sooner)."""
+
+
+def _surge(st: Study) -> str:
+    """Summary bullet: the paper's '20-30 % less surge than a tuned PI', against the numbers."""
+    pi, d07, var = st.pi, by_a(st.default, 0.7), st.variant
+    v07, flow = by_a(var, 0.7), d07.steady_line
+    v0 = by_a(var, 0.0)
+    none = max(pi.peak_line, v07.peak_line) < flow
+    at = f"""\
+At the samples {"neither" if none else "one of"} the PI {"nor" if none else "and"} \
+the working designs drive{"" if none else "s"} a line current
+  above the final flow ({flow:.4f} pu): their peaks are {pi.peak_line:.4f} pu (PI, \
+{"still below the final" if pi.peak_line < flow else "above the final"}
+  flow{" because it has not reached it" if pi.peak_line < flow else ""}) and \
+{v07.peak_line:.4f} pu (variant, a_ij = 0.7)."""
+    if pi.peak_line_between > flow > max(v07.peak_line_between, v0.peak_line_between):
+        between = f"""
+  Between samples the PI's does, by {pi.peak_line_between - flow:.4f} pu \
+({pi.peak_line_between:.4f} pu, {_interval(pi, "line_between")}),
+  and the variant's does not ({v07.peak_line_between:.4f} pu); but the variant has no surge \
+without its consensus
+  term either ({v0.peak_line_between:.4f} pu at a_ij = 0): its d i*/dt keeps it below the \
+final flow, not the consensus term, so
+  there is still no surge for the consensus term to cut by 20-30 %."""
+    else:
+        between = f"""
+  Between samples the peaks are {pi.peak_line_between:.4f} pu (PI) and \
+{v07.peak_line_between:.4f} pu (variant), so there is
+  no surge for the consensus term to cut by 20-30 %."""
+    at_ok, between_ok = (
+        v07.peak_v_dev < pi.peak_v_dev,
+        v07.peak_v_dev_between < pi.peak_v_dev_between,
+    )
+    better = {(True, True): "better", (False, False): "worse"}.get(
+        (at_ok, between_ok),
+        "better at the samples only" if at_ok else "better between samples only",
+    )
+    return f"""\
+* **The paper's claim "20-30 % less surge at 0.3 % voltage cost against a tuned PI" is not
+  confirmed.** Against our PI (feed-forward 0.95; Table II gains) the printed design is far
+  worse. {at}{between}
+  In voltage the variant is {better} ({v07.peak_v_dev:.4f} vs {pi.peak_v_dev:.4f} pu at the
+  samples, {v07.peak_v_dev_between:.4f} vs {pi.peak_v_dev_between:.4f} pu between them)."""
 
 
 def table3(st: Study) -> str:
@@ -144,11 +239,11 @@ def table3_why(st: Study) -> str:
     abl_drop = 1 - by_a(abl, 1.0).peak_line / by_a(abl, 0.3).peak_line
     abl_line = f"{by_a(abl, 1.0).peak_line:.2f}-{by_a(abl, 0.0).peak_line:.2f}"
     abl_v = f"{by_a(abl, 1.0).peak_v_dev:.4f}-{by_a(abl, 0.0).peak_v_dev:.4f}"
+    abl_vb = [r.peak_v_dev_between for r in abl]
+    lo, hi = f"{min(abl_vb):.4f}", f"{max(abl_vb):.4f}"
+    abl_v += f" pu at the samples and {lo if lo == hi else f'{lo}-{hi}'} pu between them"
     return f"""\
-* **PI**: with feed-forward of the measured line and load current the load step is supplied
-  at once; the voltage deviation ({pi.peak_v_dev:.4f} pu) is the voltage PI's slow recovery.
-  The line currents never exceed their final flow: the PI has not reached it after 2 s
-  (slowest mode {pi.slowest:.2f}/s), so its "surge" is below the final flow. Full feed-forward
+{_pi_why(pi)} Full feed-forward
   (1.0) is unstable (docs/controllers.md), so "well-tuned" cannot mean the textbook structure.
 * **Defaults (analytic d i*/dt)**: i* steps with the measured load current, but d i*/dt along
   the model cannot see the step, so the current error e_i jumps by the load step; the
@@ -172,7 +267,7 @@ def table3_why(st: Study) -> str:
 * **Ablation** (line-current terms of d i*/dt analytic, the rest by backward difference):
   abs(v - v*) ≈ {by_a(abl, 0.7).peak_v_dev:.4f} pu and peak line {by_a(abl, 0.7).peak_line:.3f}
   pu. Differencing the measured line currents is what keeps the buses together. These numbers
-  are of the size of the paper's Table III ({abl_line} pu against 0.46-0.67 pu; {abl_v} pu
+  are of the size of the paper's Table III ({abl_line} pu against 0.46-0.67 pu; {abl_v}
   against 0.008 pu), but a_ij lowers the peak by only {100 * abl_drop:.0f} % from 0.3 to 1.0
   (paper {100 * paper_drop:.0f} %), so the trend does not reproduce. The agreement in size says
   something about the paper's base, not about its controller: in any base whose lines are

@@ -4,7 +4,7 @@ the variant, the paper's errata (see :mod:`mgsim.analysis.sections`)."""
 from __future__ import annotations
 
 from mgsim.analysis import report as rp
-from mgsim.analysis.cases import Record
+from mgsim.analysis.changes import BOUND, verdict
 from mgsim.analysis.paper_notes import INCONSISTENCIES
 from mgsim.analysis.sections import default_of
 from mgsim.analysis.study import BD, Study, by_a
@@ -113,13 +113,8 @@ def variant(st: Study) -> str:
     bd = st.sweeps[BD]
     six_default, _, six_var = st.six_records
     eig_variant, nyq_bd, nyq_var = st.eig_variant, st.nyq_bd, st.nyq_var
-    bound = (0.001, 0.01)
-
-    def meets(r: Record) -> str:
-        ok = r.peak_line - r.steady_line <= bound[0] and r.peak_v_dev <= bound[1]
-        return "meets" if ok else "misses"
-
-    return f"""## 7. Beyond the paper: a variant that does what the paper intends
+    bound, meets = BOUND, verdict
+    return f"""## 7. Beyond the paper: a variant of the paper's d i*/dt
 
 **Two-sample d i*/dt** (NOT from the paper): eq (17) with d i*/dt ≈ (i*_k − i*_(k−2)) / (2 T_s),
 the controller storing the last two i*. Like the backward difference it feeds a step of i* (the
@@ -135,14 +130,16 @@ scenario, `mgsim run SCENARIO --set controller.di_ref_dt=two_sample_difference` 
 with the same `--set`) gives the variant, e.g. the six_dg rows.
 
 Stated bound: after the load step the line currents stay within {bound[0]} pu of their final
-flow and abs(v - v*) ≤ {bound[1]} pu. Side by side (a_ij = 0.7):
+flow and abs(v - v*) ≤ {bound[1]} pu, at the samples and between them. Side by side
+(a_ij = 0.7):
 
 {rp.record_table([pi, d07, by_a(bd, 0.7), v07, six_default, six_var])}
 
-Against the bound: the variant {meets(v07)} it on three_dg and {meets(six_var)} it on six_dg; the
-PI {meets(pi)} it (abs(v - v*) {pi.peak_v_dev:.4f} pu), the printed design (mgsim defaults)
-{meets(d07)} it on three_dg and {meets(six_default)} it on six_dg, and backward difference
-{meets(by_a(bd, 0.7))} it on three_dg but diverges on six_dg.
+Against the bound: the variant {meets(v07)} on three_dg and {meets(six_var)} on six_dg; the
+PI {meets(pi)} (abs(v - v*) {pi.peak_v_dev:.4f} pu,
+{pi.peak_v_dev_between:.4f} pu between samples), the printed design (mgsim defaults)
+{meets(d07)} on three_dg and {meets(six_default)} on six_dg, and backward difference
+{meets(by_a(bd, 0.7))} on three_dg and diverges on six_dg.
 
 Margins from `mgsim eig`: three_dg variant max abs(lambda) = {v07.radius:.8f} (slowest
 {v07.slowest:.3g}/s), six_dg {six_var.radius:.8f} (slowest {six_var.slowest:.3g}/s). The slowest
