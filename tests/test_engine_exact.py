@@ -115,6 +115,7 @@ def test_closed_loop_with_continuous_time_controller() -> None:
     assert err < 1e-7, err
 
 
+@pytest.mark.slow
 def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
     sc = scenario(events=STEP, horizon=0.008)
     model, res = simulated(sc)
@@ -144,6 +145,7 @@ def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
     assert worst_u < 1e-7, worst_u
 
 
+@pytest.mark.slow
 def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
     sc = scenario(controller=PI, events=STEP, horizon=0.008)
     model, res = simulated(sc)
@@ -168,6 +170,7 @@ def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
     assert worst < 1e-7, worst
 
 
+@pytest.mark.slow
 def test_ramp_interpolant_matches_direct_exponentials() -> None:
     events = "[{kind: load_ramp, start: 1 ms, end: 6 ms, bus: B2, P_from: 0.51, P_to: 0.9}]"
     sc = scenario(events=events, horizon=0.008)

@@ -79,6 +79,7 @@ def _radau_interval_max(res: Results, k: int) -> tuple[Array, Array]:
     return best[:m], best[m:]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "sets"),
     [("three_dg_pi.yaml", ()), ("three_dg_variant.yaml", ())],
