@@ -9,8 +9,9 @@ in the same run:
    ``simulate`` with every core idle and with every core busy (one pure-Python busy-loop
    process per core), with mgsim's limit and with the old behaviour (``MGSIM_BLAS_THREADS``
    set to BLAS's default count, so nothing is limited); the busy / idle ratio of each.
-2. The 100-DG grid of bench_engine.py (760 states): the same on one thread, on BLAS's default
-   count and with mgsim's choice (which reads the free cores), fewer repeats.
+2. With ``--grid`` (not run by ``make bench``: minutes): the 100-DG grid of bench_engine.py
+   (760 states), the same on one thread, on BLAS's default count and with mgsim's choice
+   (which reads the free cores), fewer repeats.
 
 Prints times and ratios (the machine may be shared: compare ratios measured in one run).
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -132,6 +134,8 @@ def main() -> None:
     (li, lb), (oi, ob) = rows.values()
     print(f"  old / limited: idle {oi / li:.1f} x, busy {ob / lb:.1f} x")
 
+    if "--grid" not in sys.argv[1:]:
+        return
     big = build_model(load_scenario("grid100.yaml", grid_scenario()))
     rows = measure(
         big,

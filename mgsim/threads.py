@@ -31,8 +31,10 @@ from threadpoolctl import ThreadpoolController  # type: ignore[import-untyped]
 
 PARALLEL_MIN_STATES = 700
 """Smallest problem [states] that may use more than one BLAS thread. Below it one thread is
-faster even on an idle machine: on 2 cores the engine with 2 threads took 1.1-14x as long as
-with one for 18-612 states, and 0.75-1.1x as long at 760 (the 100-DG grid, idle machine)."""
+faster even on an idle machine: on 2 cores the engine with 2 threads took 1.1-35x as long as
+with one for 18-612 states (grids of 2 to 81 DGs), and 0.7-0.8x as long at 760 (the 100-DG
+grid); with the cores busy, 2 threads took 1.5-2.3x as long there too, hence the cap at the
+free cores."""
 
 ENV_VAR = "MGSIM_BLAS_THREADS"
 """Environment variable: a positive integer caps BLAS at that many threads whatever the size."""
