@@ -55,6 +55,8 @@ class Model:
         references define the initial steady state.
     control
         ``"sampled"`` or ``"continuous"``: how the primary law acts.
+    between_samples
+        Whether the metrics include the continuous-time peaks between samples.
     """
 
     scenario: Scenario
@@ -66,6 +68,7 @@ class Model:
     stride: int
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
+    between_samples: bool = True
 
     @property
     def T_s(self) -> float:
@@ -159,14 +162,27 @@ def build_model(
         raise ValueError("the secondary control must provide an update at t = 0")
     apply_k = np.array([schedule.sample(u.apply_time) for u in updates], dtype=np.int64)
     order = np.argsort(apply_k, kind="stable")
+    layout = control_layout(plant, law)
     return Model(
         scenario=sc,
         plant=plant,
         loads=loads,
         law=law,
-        layout=control_layout(plant, law),
+        layout=layout,
         schedule=schedule.with_updates([updates[i].apply_time for i in order]),
         stride=sc.simulation.output_stride,
         updates=tuple(updates[i] for i in order),
         control=sc.simulation.control,
+        between_samples=_between_samples(sc.metrics.between_samples, layout.size),
     )
+
+
+BETWEEN_SAMPLES_AUTO_MAX_STATES = 300
+"""``metrics.between_samples: auto`` computes the peaks between samples up to this size."""
+
+
+def _between_samples(setting: str, size: int) -> bool:
+    """Whether to compute the peaks between samples for a closed loop of ``size`` states."""
+    if setting == "auto":
+        return size <= BETWEEN_SAMPLES_AUTO_MAX_STATES
+    return setting == "on"

@@ -305,5 +305,7 @@ def compute_metrics(
         line_peak_continuous=cont["line"],
         v_dev_vec_continuous=cont["vec"],
         v_dev_mag_continuous=cont["mag"],
-        continuous_method="" if peaks is None else peaks.method,
+        continuous_method="not computed (metrics.between_samples)"
+        if peaks is None
+        else peaks.method,
     )

@@ -133,3 +133,13 @@ def test_parabolic_refinement_is_exact_for_a_parabola() -> None:
     out = _refined_max(f)
     assert np.allclose(out[:2], 2.0, rtol=0, atol=1e-14)
     assert out[2] == pytest.approx(2.0)  # at the edge: the grid value
+
+
+def test_peaks_between_samples_can_be_switched_off() -> None:
+    res = _run("three_dg_pi.yaml", 0.52, "metrics.between_samples=off")
+    report = results_metrics(res)
+    assert report.line_peak_continuous is None
+    assert np.isnan(report.headline()["peak_line_current_continuous_pu"])
+    assert report.continuous_method.startswith("not computed")
+    on = results_metrics(_run("three_dg_pi.yaml", 0.52))
+    assert np.array_equal(on.line_peak, report.line_peak)  # at-sample metrics unchanged

@@ -123,7 +123,8 @@ def full_resolution(
     ``stride``-th."""
     samples = np.arange(model.n_samples + 1, dtype=np.int64)
     series = metric_series(model, samples, X)
-    series = replace(series, peaks=intersample_peaks(model, X, series))
+    if model.between_samples:
+        series = replace(series, peaks=intersample_peaks(model, X, series))
     stored = stored_samples(model)
     return assemble_results(model, stored, X[stored], engine_seconds, scenario_text, series)
 
