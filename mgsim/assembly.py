@@ -181,8 +181,8 @@ BETWEEN_SAMPLES_AUTO_MAX_STATES = 300
 """``metrics.between_samples: auto`` computes the peaks between samples up to this size."""
 
 
-def _between_samples(setting: str, size: int) -> bool:
+def _between_samples(setting: str | bool, size: int) -> bool:
     """Whether to compute the peaks between samples for a closed loop of ``size`` states."""
     if setting == "auto":
         return size <= BETWEEN_SAMPLES_AUTO_MAX_STATES
-    return setting == "on"
+    return bool(setting)

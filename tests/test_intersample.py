@@ -136,7 +136,7 @@ def test_parabolic_refinement_is_exact_for_a_parabola() -> None:
 
 
 def test_peaks_between_samples_can_be_switched_off() -> None:
-    res = _run("three_dg_pi.yaml", 0.52, "metrics.between_samples=off")
+    res = _run("three_dg_pi.yaml", 0.52, "metrics.between_samples=false")
     report = results_metrics(res)
     assert report.line_peak_continuous is None
     assert np.isnan(report.headline()["peak_line_current_continuous_pu"])

@@ -101,13 +101,13 @@ class MetricsSettings(StrictModel):
         ),
     ] = 0.02
     between_samples: Annotated[
-        Literal["auto", "on", "off"],
+        Literal["auto"] | bool,
         Field(
             description="Also report the continuous-time peaks of line current and bus-voltage "
             "deviation between control samples, from the exact solution inside each sample "
             "interval (the at-sample metrics always read every control sample). 'auto' "
             "(default): on for closed loops of at most 300 states, off above (their cost grows "
-            "with the square of the state size); 'on' / 'off' force it.",
+            "with the square of the state size); true / false force it.",
         ),
     ] = "auto"
 
