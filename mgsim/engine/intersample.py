@@ -25,7 +25,6 @@ scale of ``T_s``; tests/test_intersample.py checks this against every interval).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -34,8 +33,6 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import control_output, load_terms, measure, ref_angle
 from mgsim.engine.continuous import scaled_generator
-from mgsim.model.layout import StateLayout
-from mgsim.physics.per_unit import PerUnit
 from mgsim.series import IntersamplePeaks, MetricSeries
 
 Array = NDArray[np.float64]
@@ -114,80 +111,6 @@ def augmented_states(model: Model, ks: NDArray[np.int64], X: Array) -> Array:
     return np.hstack([X[:, :nx] / model.plant.scale, u / model.plant.pu.v_base, ones])
 
 
-class _Interval:
-    """The exact solution inside one sample interval, evaluated on sub-grids.
-
-    ``cache`` holds, per system in effect, the generator and its sub-step exponentials
-    (shared by all intervals of a constant segment).
-    """
-
-    def __init__(
-        self, model: Model, k: int, X_si: Array, w0: Array, cache: dict[bytes, Any]
-    ) -> None:
-        self.model = model
-        self.cache = cache
-        ks = np.array([k])
-        p, q = model.loads.powers(ks)
-        ref = model.references(ks)[0]
-        key = p.tobytes() + q.tobytes() + ref.tobytes()
-        if model.loads.nonlinear:  # linearized at this interval's voltages
-            key += X_si.tobytes()
-        if key not in cache:
-            cache[key] = _generator(model, k, X_si)
-        self.key = key
-        self.G, self.method = cache[key]
-        self.w0 = w0
-
-    def _step(self, h: float) -> Array:
-        """``exp(G h)``, cached per system in effect and ``h``."""
-        key = self.key + np.float64(h).tobytes()
-        step = self.cache.get(key)
-        if step is None:
-            step = self.cache[key] = scipy.linalg.expm(self.G * h)
-        out: Array = step
-        return out
-
-    def augmented(self, w: Array, h: float) -> Array:
-        """Augmented scaled states at ``SUBDIVISIONS + 1`` points ``h`` apart from ``w``."""
-        step = self._step(h)
-        out = np.empty((SUBDIVISIONS + 1, len(w)))
-        out[0] = w
-        for j in range(SUBDIVISIONS):
-            out[j + 1] = step @ out[j]
-        return out
-
-    def plant(self, w: Array) -> Array:
-        """Plant states [SI] of augmented scaled states ``w`` (points, N)."""
-        nx = self.model.plant.nx
-        out: Array = w[:, :nx] * self.model.plant.scale
-        return out
-
-    def maxima(self, signals: Sequence[Callable[[Array], Array]]) -> list[Array]:
-        """Largest value of each column of each ``signal(states)`` inside the interval: the
-        coarse sub-grid, then a fine sub-grid around each column's coarse maximum, then
-        the parabola through the fine maximum and its neighbours."""
-        h = self.model.T_s / SUBDIVISIONS
-        coarse_w = self.augmented(self.w0, h)
-        coarse_x = self.plant(coarse_w)
-        fine: dict[int, Array] = {}
-        out = []
-        for signal in signals:
-            coarse = signal(coarse_x)
-            best = np.argmax(coarse, axis=0)
-            peak: Array = coarse.max(axis=0)
-            for j in np.unique(best):
-                cols = np.flatnonzero(best == j)
-                if int(j) not in fine:
-                    start = max(int(j) - 1, 0)
-                    span = min(int(j) + 1, SUBDIVISIONS) - start
-                    w = self.augmented(coarse_w[start], span * h / SUBDIVISIONS)
-                    fine[int(j)] = self.plant(w)
-                refined = _refined_max(signal(fine[int(j)])[:, cols])
-                peak[cols] = np.maximum(peak[cols], refined)
-            out.append(peak)
-        return out
-
-
 def _refined_max(f: Array) -> Array:
     """Largest value of each column of ``f`` (sub-grid points, k), refined by the parabola
     through the largest sample and its neighbours."""
@@ -204,31 +127,89 @@ def _refined_max(f: Array) -> Array:
     return out
 
 
-def _interval_maxima(
-    inside: _Interval, ref: Array, lay: StateLayout, pu: PerUnit
-) -> tuple[Array, Array, Array]:
-    """Largest ``|i_l|`` per line and ``|v - v*|``, ``| |v| - |v*| |`` per bus inside one
-    interval [pu]; ``ref`` is the references in effect ``(bus, 2)`` [pu]."""
-    rd, rq = ref[:, 0], ref[:, 1]
+def _sub_grid(step: Array, W: Array) -> Array:
+    """States ``step^j w`` for ``j = 0 .. SUBDIVISIONS`` of each row ``w`` of ``W``,
+    ``(rows, S + 1, N)`` (one stacked product per sub-step)."""
+    out = np.empty((len(W), SUBDIVISIONS + 1, W.shape[1]))
+    out[:, 0] = W
+    for j in range(SUBDIVISIONS):
+        out[:, j + 1] = out[:, j] @ step.T
+    return out
 
-    def volts(x: Array) -> tuple[Array, Array]:
-        return x[:, lay["v_od"]] / pu.v_base, x[:, lay["v_oq"]] / pu.v_base
 
-    def line(x: Array) -> Array:
-        out: Array = np.hypot(x[:, lay["i_ld"]], x[:, lay["i_lq"]]) / pu.i_base
+Signal = Callable[[Array, NDArray[np.intp]], Array]
+"""``signal(x, rows)``: per-unit signal values ``(P, points, components)`` of plant states
+``x`` [SI] ``(P, points, nx)`` inside the intervals ``rows`` (indices into the group)."""
+
+
+def _group_maxima(model: Model, G: Array, W: Array, signals: Sequence[Signal]) -> list[Array]:
+    """Largest value inside each interval of one system in effect, for every signal.
+
+    ``G`` is the scaled generator, ``W`` the intervals' starting augmented states ``(C, N)``.
+    The coarse sub-grid (``exp(G h)^j w``, ``h = T_s / S``) finds each component's largest
+    sub-point; a fine sub-grid over the two coarse parts around it (``exp(G 2h / S)^i``) and
+    the parabola through the fine maximum and its neighbours refine it.
+    """
+    S, h, nx = SUBDIVISIONS, model.T_s / SUBDIVISIONS, model.plant.nx
+    scale = model.plant.scale
+    coarse_w = _sub_grid(scipy.linalg.expm(G * h), W)
+    coarse_x = coarse_w[..., :nx] * scale
+    fine_step = scipy.linalg.expm(G * (2.0 * h / S))
+    rows = np.arange(len(W), dtype=np.intp)
+    out = []
+    for signal in signals:
+        coarse = signal(coarse_x, rows)  # (C, S + 1, k)
+        peak: Array = coarse.max(axis=1)
+        start = np.clip(np.argmax(coarse, axis=1) - 1, 0, S - 2)  # (C, k)
+        pairs, which = np.unique(
+            np.stack([np.broadcast_to(rows[:, None], start.shape), start], -1).reshape(-1, 2),
+            axis=0,
+            return_inverse=True,
+        )
+        fine_w = _sub_grid(fine_step, coarse_w[pairs[:, 0], pairs[:, 1]])
+        fine = signal(fine_w[..., :nx] * scale, pairs[:, 0].astype(np.intp))  # (P, S + 1, k)
+        comp = np.broadcast_to(np.arange(start.shape[1]), start.shape).ravel()
+        picked = fine[which.ravel(), :, comp]  # (C * k, S + 1)
+        refined = _refined_max(picked.T).reshape(start.shape)
+        out.append(np.maximum(peak, refined))
+    return out
+
+
+def _signals(model: Model, ref: Array) -> tuple[Signal, Signal, Signal]:
+    """``|i_l|`` per line, ``|v - v*|`` and ``| |v| - |v*| |`` per bus [pu]; ``ref`` holds
+    each interval's references ``(C, bus, 2)`` [pu]."""
+    lay, pu = model.plant.layout, model.plant.pu
+    sd, sq = lay["v_od"], lay["v_oq"]
+
+    def line(x: Array, rows: NDArray[np.intp]) -> Array:
+        del rows
+        out: Array = np.hypot(x[..., lay["i_ld"]], x[..., lay["i_lq"]]) / pu.i_base
         return out
 
-    def vec(x: Array) -> Array:
-        vd, vq = volts(x)
-        out: Array = np.hypot(vd - rd, vq - rq)
+    def vec(x: Array, rows: NDArray[np.intp]) -> Array:
+        rd, rq = ref[rows, None, :, 0], ref[rows, None, :, 1]
+        out: Array = np.hypot(x[..., sd] / pu.v_base - rd, x[..., sq] / pu.v_base - rq)
         return out
 
-    def mag(x: Array) -> Array:
-        out: Array = np.abs(np.hypot(*volts(x)) - np.hypot(rd, rq))
+    def mag(x: Array, rows: NDArray[np.intp]) -> Array:
+        r = np.hypot(ref[rows, None, :, 0], ref[rows, None, :, 1])
+        out: Array = np.abs(np.hypot(x[..., sd], x[..., sq]) / pu.v_base - r)
         return out
 
-    a, b, c = inside.maxima((line, vec, mag))
-    return a, b, c
+    return line, vec, mag
+
+
+def _systems(model: Model, ks: NDArray[np.int64], X: Array) -> dict[bytes, list[int]]:
+    """Candidate intervals (positions in ``ks``) grouped by the system in effect."""
+    p, q = model.loads.powers(ks)
+    ref = model.references(ks)
+    groups: dict[bytes, list[int]] = {}
+    for r in range(len(ks)):
+        key = p[r].tobytes() + q[r].tobytes() + ref[r].tobytes()
+        if model.loads.nonlinear:  # linearized at this interval's voltages
+            key += X[r].tobytes()
+        groups.setdefault(key, []).append(r)
+    return groups
 
 
 def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> IntersamplePeaks:
@@ -244,18 +225,18 @@ def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> Intersamp
         The run's metric signals at every sample.
     """
     ks = candidate_intervals(series, model.schedule.event_starts)
-    pl, lay, pu = model.plant, model.plant.layout, model.plant.pu
-    cache: dict[bytes, Any] = {}
-    m, n = pl.m, pl.n
-    line = np.zeros((len(ks), m))
-    vec = np.zeros((len(ks), n))
-    mag = np.zeros((len(ks), n))
+    pl = model.plant
+    line = np.zeros((len(ks), pl.m))
+    vec = np.zeros((len(ks), pl.n))
+    mag = np.zeros((len(ks), pl.n))
     method = "exact"
     W = augmented_states(model, ks, X[ks])
-    for r, k in enumerate(ks):
-        inside = _Interval(model, int(k), X[k], W[r], cache)
-        method = inside.method
-        line[r], vec[r], mag[r] = _interval_maxima(inside, series.bus_v_ref_dq[k], lay, pu)
+    for members in _systems(model, ks, X[ks]).values():
+        idx = np.array(members, dtype=np.intp)
+        k = int(ks[idx[0]])
+        G, method = _generator(model, k, X[k])
+        signals = _signals(model, series.bus_v_ref_dq[ks[idx]])
+        line[idx], vec[idx], mag[idx] = _group_maxima(model, G, W[idx], signals)
     label = (
         f"{method}; {SUBDIVISIONS} sub-steps per sample, {SUBDIVISIONS} more around each "
         "maximum, parabolic refinement"
