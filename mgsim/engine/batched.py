@@ -172,21 +172,26 @@ def _run_group(models: Sequence[Model], bound: float) -> list[Outcome]:
                 rec, dX = advance_constant_batch(
                     phis[idx, :-1, :-1], X[idx, :-1] - fx[idx], k0, k1, stored
                 )
-                out[idx, pos : pos + hi - lo, :-1] = rec + fx[idx, None, :]
-                out[idx, pos : pos + hi - lo, -1] = 1.0
-                X[idx, :-1], X[idx, -1] = dX + fx[idx], 1.0
+                X[idx, :-1], X[idx, -1] = dX + fx[idx], 1.0  # before rec (dX may view it)
+                rec += fx[idx, None, :]
+                if len(idx) == B:  # every point has a fixed point: slices, no gather
+                    out[:, pos : pos + hi - lo, :-1] = rec
+                    out[:, pos : pos + hi - lo, -1] = 1.0
+                else:
+                    out[idx, pos : pos + hi - lo, :-1] = rec
+                    out[idx, pos : pos + hi - lo, -1] = 1.0
                 rest = np.flatnonzero(~has)
                 if len(rest):
                     rec, X[rest] = advance_constant_batch(phis[rest], X[rest], k0, k1, stored)
                     out[rest, pos : pos + hi - lo] = rec
             pos += hi - lo
     nx = m0.plant.nx
-    with np.errstate(invalid="ignore"):
-        flagged = ~np.isfinite(out[:, :, :-1]).all(axis=(1, 2))
-        flagged |= (np.abs(out[:, :, :nx]) > bound).any(axis=(1, 2))
-    for b in (int(i) for i in np.flatnonzero(flagged)):
-        if outcome[b] is None:
-            outcome[b] = bound_failure(models[b], stored, out[b, :, :-1], bound)
+    for b in range(B):  # point by point: no temporaries the size of the whole batch
+        states = out[b, :, :-1]
+        with np.errstate(invalid="ignore"):
+            fine = np.isfinite(states).all() and float(np.abs(states[:, :nx]).max()) <= bound
+        if not fine and outcome[b] is None:
+            outcome[b] = bound_failure(models[b], stored, states, bound)
     # engine time as simulate() counts it: steady state and propagation, not the outputs
     seconds = (_time.perf_counter() - t0) / B
     for b, m in enumerate(models):
