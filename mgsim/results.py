@@ -13,7 +13,6 @@ from numpy.typing import NDArray
 
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
-from mgsim.scenario.scenario import Scenario
 from mgsim.series import MetricSeries
 
 if TYPE_CHECKING:
@@ -204,11 +203,6 @@ class Results:
             "final_p_ref_pu": s.dg_p_ref[-1].tolist(),
             "final_sharing_error_pu": float(np.abs(s.dg_p[-1] - s.dg_p_ref[-1]).max()),
         }
-
-
-def event_start_times(scenario: Scenario) -> list[float]:
-    """Start times of the scenario's events [s] (a step's time, a ramp's start)."""
-    return [e.start_time for e in scenario.events]
 
 
 def results_metrics(res: Results) -> MetricsReport:

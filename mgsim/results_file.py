@@ -52,7 +52,7 @@ from mgsim.atomic import atomic_path
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.plots import OverviewData, SecondaryData
-from mgsim.results import Results, event_start_times
+from mgsim.results import Results
 from mgsim.scenario.dump import scenario_yaml
 
 Array = NDArray[np.float64]
@@ -250,7 +250,7 @@ def write_results(
         f.attrs["engine_path"] = res.engine_path
         f.attrs["controller"] = sc.controller_summary()
         f.attrs["secondary_update"] = sc.secondary.update.policy
-        f.attrs["event_times_s"] = np.array(event_start_times(sc), dtype=np.float64)
+        f.attrs["event_times_s"] = np.array(res.model.schedule.event_starts, dtype=np.float64)
         w = ScaleWriter(f, _compression(res))
         w.scale("", "time", res.time, "s")
         for name, value in (("scenario", text), ("scenario_effective", scenario_yaml(sc))):

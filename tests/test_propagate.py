@@ -42,3 +42,25 @@ def test_the_block_path_is_taken_and_cached() -> None:
     rec, _ = advance_constant(phi, np.ones(2), 0, int(stored[-1]), stored, powers)
     assert -1 in powers and powers[-1].shape == (propagate.BLOCK, 2, 2)
     np.testing.assert_allclose(rec[:, 1], 0.9 ** np.arange(1, len(stored)), rtol=1e-12)
+
+
+def test_large_systems_advance_in_lanes_like_one_product_at_a_time() -> None:
+    """Above BLOCK_MAX_STATES a long run of stored samples goes by lanes of matrix-matrix
+    products; it equals the sample-by-sample products to round-off."""
+    rng = np.random.default_rng(4)
+    N = propagate.BLOCK_MAX_STATES + 1
+    A = rng.normal(size=(N, N))
+    A *= 0.999 / np.abs(np.linalg.eigvals(A)).max()
+    phi = np.eye(N + 1)
+    phi[:N, :N], phi[:N, N] = A, rng.normal(size=N)
+    X0 = np.append(rng.normal(size=N), 1.0)
+    for stride in (1, 3):
+        stored = np.arange(0, 40 * propagate.LANES + 7, stride)
+        out, X = advance_constant(phi, X0, 0, int(stored[-1]), stored)
+        ref, x = [], X0
+        for k in range(1, int(stored[-1]) + 1):
+            x = phi @ x
+            if k % stride == 0:
+                ref.append(x)
+        assert np.allclose(out, np.array(ref), rtol=0, atol=1e-12 * np.abs(ref).max())
+        assert np.allclose(X, x, rtol=0, atol=1e-12 * np.abs(x).max())

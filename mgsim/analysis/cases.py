@@ -111,15 +111,14 @@ def steady_line_current(model: Model) -> float:
     """
     from mgsim.engine.continuous import continuous_scaled_map
     from mgsim.engine.linear import scaled_map
-    from mgsim.results import event_start_times
-
     if model.loads.nonlinear or not model.plant.m:
         return float("nan")
-    starts = sorted(round(t / model.T_s) for t in event_start_times(model.scenario))
+    sched = model.schedule
+    starts = sorted(sched.sample(t) for t in sched.event_starts)
     k0 = starts[0] if starts else 0
     k1 = next((k for k in starts if k > k0), model.n_samples)
     ks = [k for k in model.breakpoints() if k0 <= k < k1] + [k1 - 1]
-    cont = model.scenario.simulation.control == "continuous"
+    cont = model.control == "continuous"
     lay = model.plant.layout
     best = 0.0
     for k in ks:

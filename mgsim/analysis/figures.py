@@ -18,7 +18,7 @@ from mgsim.analysis.eigen import Spectrum
 from mgsim.atomic import atomic_path
 from mgsim.physics.power import magnitude
 from mgsim.plots import OverviewData, SecondaryData, overview_figure, secondary_figure
-from mgsim.results import Results, event_start_times
+from mgsim.results import Results
 
 DPI = 100
 """Resolution of the report's figures [dots per inch]."""
@@ -48,7 +48,7 @@ def overview(res: Results, title: str) -> Figure:
         dg_p=res.dg_p,
         dg_p_ref=res.dg_p_ref,
         dg_v_a_dq=res.dg_v_a_dq,
-        event_times=tuple(event_start_times(res.model.scenario)),
+        event_times=res.model.schedule.event_starts,
         title=title,
     )
     return overview_figure(data, zoom=0.05)
@@ -63,7 +63,7 @@ def secondary(res: Results, title: str) -> Figure:
         delta=np.stack([u.delta for u in ups]),
         dg_names=res.model.plant.topology.dg_ids,
         t_end=float(res.time[-1]),
-        event_times=tuple(event_start_times(res.model.scenario)),
+        event_times=res.model.schedule.event_starts,
         title=title,
     )
     return secondary_figure(data)

@@ -63,6 +63,11 @@ def advance_constant(
                 X, j, run = block[-1], j + BLOCK, run - BLOCK
             k = int(targets[j - 1])
             continue
+        if run >= 2 * LANES and len(X0) > BLOCK_MAX_STATES:
+            out[j : j + run] = _advance_lanes(phi, X, steps, run, powers)
+            X, j = out[j + run - 1], j + run
+            k = int(targets[j - 1])
+            continue
         P = powers.get(steps)
         if P is None:
             P = powers[steps] = np.linalg.matrix_power(phi, steps)
@@ -78,6 +83,36 @@ BLOCK = 64
 """Stored samples advanced together by :func:`advance_constant` when they share a stride."""
 BLOCK_MAX_STATES = 200
 """Above this many states the stacked powers cost more than they save."""
+
+
+LANES = 16
+"""Large systems: a run of equally spaced stored samples is advanced in this many lanes."""
+
+
+def _advance_lanes(phi: Array, X: Array, steps: int, run: int, powers: dict[int, Array]) -> Array:
+    """``phi^(steps (t + 1)) X`` for ``t = 0 .. run - 1`` on a large system, as matrix-matrix
+    products: the anchors ``phi^(steps LANES a) X`` one after the other, then every lane
+    ``o = 1 .. LANES`` from all anchors at once (``phi^(steps o)`` times the anchor matrix):
+    the same powers as the sequential products, at the speed of BLAS-3."""
+    key = -(10**9) - steps  # plain powers use positive keys, block stacks -steps
+    stack = powers.get(key)
+    if stack is None:
+        P = powers.get(steps)
+        if P is None:
+            P = powers[steps] = np.linalg.matrix_power(phi, steps)
+        stack = np.empty((LANES, *phi.shape))
+        stack[0] = P
+        for i in range(1, LANES):
+            stack[i] = P @ stack[i - 1]
+        powers[key] = stack
+    n_anchor = -(-run // LANES)
+    anchors = np.empty((n_anchor, len(X)))
+    anchors[0] = X
+    for a in range(1, n_anchor):
+        anchors[a] = stack[LANES - 1] @ anchors[a - 1]
+    lanes = np.matmul(stack, anchors.T)  # (LANES, N, anchors): lane o, anchor a
+    out: Array = lanes.transpose(2, 0, 1).reshape(n_anchor * LANES, len(X))[:run]
+    return out
 
 
 def _uniform_run(targets: NDArray[np.int64], j: int, steps: int) -> int:

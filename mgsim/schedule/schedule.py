@@ -47,7 +47,9 @@ class Segment:
     """Samples ``first .. last`` over which one system is in effect.
 
     The segment advances the state from sample ``first`` to sample ``last`` (``last`` is the
-    next segment's ``first``).
+    next segment's ``first``). The system in effect is the model's at sample ``first`` (the
+    loads, references and laws there, or the ramp family when ``ramp``): the model gives its
+    maps and says which path it needs (:meth:`mgsim.assembly.Model.per_sample`).
 
     Attributes
     ----------
