@@ -16,14 +16,16 @@ fine sub-step). Constant-power loads: the loads are linearized at the interval's
 (``i_L ~ i_L(v_k) + J (v - v_k)``), the same exact sub-grid then applies; the method string
 says so.
 
-Only the intervals that can hold a window's peak are evaluated: for every signal, window and
-component, the intervals next to its :data:`CANDIDATES` largest sampled values (a peak
+Only the intervals that can hold a window's peak are evaluated: for every signal, component
+and span between event starts (every window is a union of spans), the intervals next to its
+:data:`CANDIDATES` largest sampled values (a peak
 between samples lies next to large sampled values because the signals are smooth on the
 scale of ``T_s``; tests/test_intersample.py checks this against every interval).
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -41,37 +43,43 @@ SUBDIVISIONS = 32
 """Equal sub-steps per sample interval on which the exact solution is evaluated."""
 
 CANDIDATES = 4
-"""Per signal, window and component: intervals next to this many largest samples."""
+"""Per signal, component and span between events: intervals next to this many largest
+samples."""
 
 
-def _windows(series: MetricSeries, starts: tuple[float, ...]) -> list[NDArray[np.bool_]]:
+def _spans(series: MetricSeries, starts: tuple[float, ...]) -> list[slice]:
+    """Disjoint sample ranges between event starts (before the first event, then each
+    event's window): every metrics window (the whole run, each event's) is a union of them,
+    so the largest samples of a window are among the spans' largest."""
     t = series.time
-    end = float(t[-1])
-    times = sorted({s for s in starts if s < end})
-    edges = [(0.0, end)] + [
-        (a, times[i + 1] if i + 1 < len(times) else end) for i, a in enumerate(times)
-    ]
-    return [(t >= a) & (t <= b) for a, b in edges]
+    times = sorted({s for s in starts if 0.0 < s < float(t[-1])})
+    edges = [0, *np.searchsorted(t, times).tolist(), len(t)]
+    return [slice(a, b) for a, b in itertools.pairwise(edges) if b > a]
 
 
 def candidate_intervals(series: MetricSeries, starts: tuple[float, ...]) -> NDArray[np.int64]:
-    """Sample intervals (by their first sample) that may hold a window's continuous peak."""
+    """Sample intervals (by their first sample) that may hold a window's continuous peak:
+    for every signal and component, the intervals on either side of its largest samples in
+    each span between events, and those on either side of each event start."""
     mag_v = np.hypot(series.bus_v_dq[..., 0], series.bus_v_dq[..., 1])
     mag_r = np.hypot(series.bus_v_ref_dq[..., 0], series.bus_v_ref_dq[..., 1])
     dev = series.bus_v_dq - series.bus_v_ref_dq
     signals = (series.line_i_mag, np.hypot(dev[..., 0], dev[..., 1]), np.abs(mag_v - mag_r))
     last = len(series.time) - 1
-    picks: set[int] = set()
-    for mask in _windows(series, starts):
-        idx = np.flatnonzero(mask)
+    spans = _spans(series, starts)
+    edges = np.array([sp.start for sp in spans], dtype=np.intp)  # windows share these samples
+    picks: list[NDArray[np.intp]] = [edges - 1, edges]
+    for span in spans:
+        length = span.stop - span.start
+        count = min(CANDIDATES, length)
         for sig in signals:
             if sig.shape[1] == 0:
                 continue
-            count = min(CANDIDATES, len(idx))
-            top = np.argpartition(sig[idx], len(idx) - count, axis=0)[len(idx) - count :]
-            for k in idx[top.ravel()]:
-                picks.update(j for j in (int(k) - 1, int(k)) if 0 <= j < last)
-    return np.array(sorted(picks), dtype=np.int64)
+            top = np.argpartition(sig[span], length - count, axis=0)[length - count :]
+            k = top.ravel() + span.start
+            picks += [k - 1, k]
+    ks = np.unique(np.concatenate(picks)) if picks else np.zeros(0, dtype=np.intp)
+    return ks[(ks >= 0) & (ks < last)].astype(np.int64)
 
 
 def _generator(model: Model, k: int, X_si: Array) -> tuple[Array, str]:
