@@ -9,6 +9,7 @@ import typer
 
 from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import bad_option, report_input_error
+from mgsim.commands.outputs import check_output_folder, warn_overwrite
 from mgsim.scenario.loader import InputError
 from mgsim.scenario.scenario import Scenario
 
@@ -69,18 +70,24 @@ def eig(
         int, typer.Option("--modes", help="Modes to list, slowest first (0: all).")
     ] = 12,
     out: Annotated[
-        Path | None,
+        Path,
         typer.Option(
-            "-o", "--out", help="Loci figure (PNG) of a sweep; default results/<name>_eig.png."
+            "-o",
+            "--out",
+            help="Folder for the loci figure of a sweep, OUT/<name>_eig.png (PNG).",
         ),
-    ] = None,
+    ] = Path("results"),
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite an existing loci figure silently.")
+    ] = False,
 ) -> None:
     """Eigenvalues of the closed loop (plant + loads + primary control) at an operating point.
 
     Prints each mode's |lambda| (sampled map), continuous equivalent s = ln(lambda)/T_s (real
     part, frequency, damping ratio) and the states that participate most, then a stability
-    verdict. With --aij or --param, one line per sweep point and a loci figure. Bad input:
-    exit code 2.
+    verdict. With --aij or --param, one line per sweep point and a loci figure,
+    OUT/<name>_eig.png (OUT is checked before any spectrum is computed). Bad input: exit
+    code 2.
     """
     from mgsim.analysis.eigen import format_rows, mode_table, spectrum
     from mgsim.api import build_model
@@ -91,12 +98,18 @@ def eig(
         bad_option("--modes", "must be >= 0")
     scenario = resolve_scenario(scenario)
     names, points = _points(scenario, aij, tuple(param or ()), tuple(set_ or ()))
-    spectra = []
-    for values, sc in points:
+    for _, sc in points:
         if at > sc.simulation.horizon:
             bad_option(
                 "--at", f"{at:g} s is past the scenario's horizon ({sc.simulation.horizon:g} s)"
             )
+    name = points[0][1].name
+    target = out / f"{name}_eig.png"
+    if names:
+        check_output_folder("-o", out)
+        warn_overwrite([target], force)
+    spectra = []
+    for values, sc in points:
         try:
             spec = spectrum(build_model(sc), at)
         except ValueError as exc:
@@ -124,8 +137,6 @@ def eig(
     numeric = len(names) == 1 and not any(isinstance(v[0], str) for v, _ in spectra)
     label = names[0] if numeric else f"sweep point # ({', '.join(names)})"
     pairs = [(float(v[0]) if numeric else float(k), s) for k, (v, s) in enumerate(spectra)]
-    name = points[0][1].name
-    target = out or Path("results") / f"{name}_eig.png"
     fg.save(fg.loci(pairs, label, f"{name}: eigenvalue loci"), target)
     typer.echo(f"loci figure: {target}")
 

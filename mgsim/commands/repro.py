@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from mgsim.commands.common import bad_option
+from mgsim.commands.outputs import check_output_folder
 
 
 def repro(
@@ -30,6 +31,7 @@ def repro(
         bad_option(
             "--horizon", f"must be between 0.6 s (after the 0.5 s step) and 3600 s, got {horizon:g}"
         )
+    check_output_folder("-o", out)
     result = write(out, horizon, figures=not no_figures)
     typer.echo(f"wrote {out / 'reproduction.md'} and {len(result.figures)} figures")
 

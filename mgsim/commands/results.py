@@ -10,6 +10,7 @@ import typer
 
 from mgsim.commands.common import bad_option
 from mgsim.commands.common import console as make_console
+from mgsim.commands.outputs import check_output_folder, warn_overwrite
 
 
 def _read(path: Path) -> object:
@@ -137,8 +138,14 @@ def plot(
     figures: Annotated[
         str, typer.Option("--figures", help="Standard figures to draw (comma-separated).")
     ] = "overview,secondary",
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite existing figures silently.")
+    ] = False,
 ) -> None:
-    """Redraw figures from a results file alone (no rerun)."""
+    """Redraw figures from a results file alone (no rerun); OUT/<name>_<figure>.png.
+
+    OUT is checked (a folder, or creatable as one, and writable) before anything is drawn.
+    """
     from mgsim.figure_set import FIGURE_KINDS, draw_figures, save_figures, signals_figure
     from mgsim.results_file import StoredResults
 
@@ -146,8 +153,14 @@ def plot(
     assert isinstance(stored, StoredResults)
     folder = out if out is not None else file.parent
     name = str(stored.attrs["scenario_name"])
+    wanted = [s.strip() for item in signals or () for s in item.split(",") if s.strip()]
+    kinds = ["signals"] if signals else [k.strip() for k in figures.split(",") if k.strip()]
+    unknown = [k for k in kinds if k not in FIGURE_KINDS] if not signals else []
+    if unknown:
+        bad_option("--figures", f"unknown {unknown}; choose from {', '.join(FIGURE_KINDS)}")
+    check_output_folder("-o", folder)
+    warn_overwrite((folder / f"{name}_{kind}.png" for kind in kinds), force)
     if signals:
-        wanted = [s.strip() for item in signals for s in item.split(",") if s.strip()]
         try:
             fig = signals_figure(file, wanted, f"{name}: {', '.join(wanted)}")
         except KeyError as exc:
@@ -155,10 +168,6 @@ def plot(
         paths = save_figures({f"{name}_signals": fig}, folder)
         notes: list[str] = []
     else:
-        kinds = [k.strip() for k in figures.split(",") if k.strip()]
-        unknown = [k for k in kinds if k not in FIGURE_KINDS]
-        if unknown:
-            bad_option("--figures", f"unknown {unknown}; choose from {', '.join(FIGURE_KINDS)}")
         drawn, notes = draw_figures(stored, kinds)
         paths = save_figures(drawn, folder)
     for path in paths:

@@ -14,6 +14,7 @@ from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeRemaining
 from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import EXIT_FAILED, bad_option, report_input_error
 from mgsim.commands.common import console as make_console
+from mgsim.commands.outputs import check_output_folder, warn_overwrite
 from mgsim.scenario.loader import InputError
 
 PROGRESS_AFTER_S = 1.0
@@ -87,12 +88,16 @@ def run(
     ] = None,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Write no figures.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Overwrite an existing OUT/<name>.h5 silently.")
+    ] = False,
 ) -> None:
     """Simulate a scenario; write OUT/<name>.h5, its figures (PNG) and print its metrics.
 
     The results file is written atomically (complete or absent). Invalid input: one
     FILE:LINE:COL line per problem, exit code 2. Numerical failure: says when and in which
     component, writes no file, exit code 1. Ctrl-C stops cleanly and leaves no partial file.
+    OUT is checked (a folder, or creatable as one, and writable) before the run starts.
     """
     from mgsim.api import Provenance, build_model, simulate
     from mgsim.diagnose import eig_hint, stability_note
@@ -123,6 +128,8 @@ def run(
             sc = with_horizon(sc, t_end)
         except ValueError as exc:
             bad_option("--t-end", " ".join(str(exc).split()))
+    check_output_folder("-o", out)
+    warn_overwrite([out / f"{sc.name}.h5"], force)
     console = make_console(quiet)
     progress = _LazyProgress(f"simulating {sc.name}", enabled=not quiet)
     try:

@@ -9,6 +9,7 @@ import typer
 
 from mgsim.bundled import resolve_scenario
 from mgsim.commands.common import EXIT_BAD_INPUT, EXIT_FAILED, bad_option, report_input_error
+from mgsim.commands.outputs import check_output_folder
 from mgsim.scenario.loader import InputError
 
 if TYPE_CHECKING:
@@ -80,6 +81,10 @@ def sweep(
     resume: Annotated[
         bool, typer.Option("--resume", help="Skip the points already in OUT/sweep.h5.")
     ] = False,
+    force: Annotated[
+        bool,
+        typer.Option("--force", help="Start over when OUT/sweep.h5 exists (without --resume)."),
+    ] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Write no figures.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
@@ -89,6 +94,8 @@ def sweep(
     exit code 2, nothing written). A point that fails numerically is recorded as failed and
     the sweep goes on. Ctrl-C keeps the finished points in a valid file (exit code 130);
     --resume then runs the rest. Results are bit-identical whichever executor runs them.
+    OUT is checked before any point runs; an existing OUT/sweep.h5 is kept unless --resume
+    (finish it) or --force (start over) says what to do with it.
     """
     from mgsim.sweep.executors import ExecutorUnavailableError, choose, cpu_count, require_dask
     from mgsim.sweep.plan import make_plan
@@ -113,6 +120,7 @@ def sweep(
         except ExecutorUnavailableError as exc:
             bad_option("--executor", str(exc))
     folder = out or Path("results") / "sweeps" / plan.name
+    _check_folder(folder, resume, force)
     if not quiet:
         typer.echo(
             f"{target}: {len(plan.points)} points over {', '.join(a.name for a in plan.axes)}; "
@@ -151,6 +159,23 @@ def sweep(
             typer.echo(f"  {path}")
     if outcome.run and outcome.failed == outcome.run:
         raise typer.Exit(EXIT_FAILED)
+
+
+def _check_folder(folder: Path, resume: bool, force: bool) -> None:
+    """Check the output folder; refuse to replace an existing sweep file unasked.
+
+    A sweep file may hold hours of finished points (an interrupted sweep, too), so without
+    ``--resume`` or ``--force`` it is kept and the command exits with code 2.
+    """
+    from mgsim.sweep.store import FILE_NAME
+
+    check_output_folder("-o", folder)
+    existing = folder / FILE_NAME
+    if existing.exists() and not (resume or force):
+        bad_option(
+            f"-o {folder}",
+            f"{existing} exists; --resume finishes that sweep, --force starts over",
+        )
 
 
 def _seconds(value: float) -> str:
