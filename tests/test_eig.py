@@ -118,13 +118,14 @@ def test_cli_prints_table_and_verdict() -> None:
 
 
 def test_cli_sweep_writes_loci(tmp_path: Path) -> None:
-    png = tmp_path / "loci.png"
     res = runner.invoke(
         app,
-        ["eig", str(THREE), "--aij", "0:1:0.5", "--param", "controller.K_i=25,50", "-o", str(png)],
+        ["eig", str(THREE), "--aij", "0:1:0.5", "--param", "controller.K_i=25,50"]
+        + ["-o", str(tmp_path)],
     )
     assert res.exit_code == 0, res.output
-    assert png.stat().st_size > 1000
+    png = tmp_path / "three_dg_eig.png"
+    assert png.is_file() and png.stat().st_size > 1000
     assert res.output.count("stable") == 6
 
 
