@@ -23,8 +23,9 @@ def validate_input(path: str | Path) -> str:
         With every problem found, each located in the file it comes from.
     """
     path = Path(path)
-    if read_document(path).data.get("kind") != "sweep":
-        return validate_file(path)
+    doc = read_document(path)  # read once: the file may be a pipe such as /dev/stdin
+    if doc.data.get("kind") != "sweep":
+        return validate_file(path, doc)
     plan = make_plan(path, categorical=True)
     return (
         f"sweep {plan.name!r}: {len(plan.points)} points over {len(plan.axes)} parameters of "

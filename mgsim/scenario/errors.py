@@ -18,16 +18,50 @@ from pydantic import BaseModel, ValidationError
 
 from mgsim.scenario.base import Loc
 
+ECHO_LIMIT = 80
+"""The most characters of a user's value echoed in a message (then "... (N characters)")."""
+_MESSAGE_LIMIT = 1000
+_PATH_LIMIT = 200
+
+
+def echo(value: Any) -> str:
+    """``repr(value)`` for a message, cut to :data:`ECHO_LIMIT` characters with its length.
+
+    A string of 52,428,800 characters is echoed as its first 80 characters (quoted) followed
+    by ``... (52,428,800 characters)``.
+    """
+    if isinstance(value, str) and len(value) > ECHO_LIMIT:
+        return f"{value[:ECHO_LIMIT]!r}... ({len(value):,} characters)"
+    text = repr(value)
+    if len(text) > ECHO_LIMIT:
+        return f"{text[:ECHO_LIMIT]}... ({len(text):,} characters)"
+    return text
+
+
+def _clip(text: str, limit: int) -> str:
+    """``text`` on one line, its middle cut when longer than ``limit`` (a last safeguard)."""
+    text = text.replace("\r", " ").replace("\n", " ")
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit // 2]}... ({len(text):,} characters) ...{text[-limit // 4 :]}"
+
 
 @dataclass(frozen=True)
 class Problem:
-    """One thing wrong with an input file."""
+    """One thing wrong with an input file.
+
+    The message and path are kept to one line of bounded length, whatever they echo.
+    """
 
     file: str
     line: int
     column: int
     path: str
     message: str
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", _clip(self.path, _PATH_LIMIT))
+        object.__setattr__(self, "message", _clip(self.message, _MESSAGE_LIMIT))
 
     def __str__(self) -> str:
         path = f" {self.path}:" if self.path else ""
@@ -162,6 +196,14 @@ def allowed_keys(root: type[BaseModel], loc: Loc, data: Any) -> list[str]:
     return sorted(set(keys))
 
 
+def _close_match(word: str, options: list[str]) -> str | None:
+    """The option closest to ``word``, if close enough (none for a very long ``word``)."""
+    if len(word) > 4 * ECHO_LIMIT:  # difflib's cost grows with the word's length
+        return None
+    close = get_close_matches(word, options, n=1, cutoff=0.5)
+    return close[0] if close else None
+
+
 def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
     kind = error["type"]
     msg = str(error["msg"])
@@ -170,10 +212,10 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
     if kind == "extra_forbidden":
         key = str(loc[-1])
         options = allowed_keys(root, loc[:-1], data)
-        close = get_close_matches(key, options, n=1, cutoff=0.5)
+        close = _close_match(key, options)
         if close:
-            return f"unknown field {key!r}; did you mean {close[0]!r}?"
-        return f"unknown field {key!r}; allowed here: {', '.join(options)}"
+            return f"unknown field {echo(key)}; did you mean {close!r}?"
+        return f"unknown field {echo(key)}; allowed here: {', '.join(options)}"
     if kind in ("missing", "union_tag_not_found"):
         return f"missing required field {str(loc[-1])!r}"
     if kind in ("literal_error", "union_tag_invalid"):
@@ -185,24 +227,24 @@ def _message(error: Any, root: type[BaseModel], loc: Loc, data: Any) -> str:
             expected = error.get("ctx", {}).get("expected", "")
         choices = [c.strip(" '\"") for c in str(expected).replace(" or ", ",").split(",")]
         if isinstance(given, str):
-            close = get_close_matches(given, [c for c in choices if c], n=1, cutoff=0.5)
+            close = _close_match(given, [c for c in choices if c])
             if close:
                 return (
-                    f"{given!r} is not a valid choice; did you mean {close[0]!r}? "
+                    f"{echo(given)} is not a valid choice; did you mean {close!r}? "
                     f"(choices: {', '.join(c for c in choices if c)})"
                 )
-        return f"{given!r} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
+        return f"{echo(given)} is not a valid choice; choices: {', '.join(c for c in choices if c)}"
     msg = msg.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
     msg = re.sub(r" or instance of \w+", "", msg)
     msg = msg.replace("Tuple should have", "List should have").replace(" after validation", "")
     if kind == "string_pattern_mismatch":
         return (
-            f"{error.get('input')!r} is not allowed here: use letters, digits and _ . - "
+            f"{echo(error.get('input'))} is not allowed here: use letters, digits and _ . - "
             "(starting with a letter or digit)"
         )
     given = error.get("input")
     if not isinstance(given, dict | list | tuple) and kind != "value_error":
-        return f"{msg} (got {given!r})"
+        return f"{msg} (got {echo(given)})"
     return msg
 
 

@@ -31,11 +31,12 @@ def scenario_summary(sc: Scenario) -> str:
     )
 
 
-def validate_file(path: str | Path) -> str:
+def validate_file(path: str | Path, doc: YamlDocument | None = None) -> str:
     """Validate one input file and return its one-line summary.
 
     The kind of file is told by its top-level ``kind`` key: ``sweep`` or ``controller_preset``
-    for the files under ``configs/``; a scenario has no ``kind``.
+    for the files under ``configs/``; a scenario has no ``kind``. ``doc``: the file already
+    read by :func:`~mgsim.scenario.loader.read_document` (a pipe can be read only once).
 
     Raises
     ------
@@ -43,7 +44,7 @@ def validate_file(path: str | Path) -> str:
         With every problem found, each located in the file.
     """
     path = Path(path)
-    doc = read_document(path)
+    doc = read_document(path) if doc is None else doc
     kind = doc.data.get("kind")
     if kind is None:
         return scenario_summary(scenario_from_document(doc, str(path)))

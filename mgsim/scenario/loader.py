@@ -16,6 +16,7 @@ from pydantic import BaseModel, ValidationError
 
 from mgsim.scenario.base import Loc
 from mgsim.scenario.errors import (
+    ECHO_LIMIT,
     InputError,
     Problem,
     explain,
@@ -37,6 +38,7 @@ __all__ = [
     "load_scenario",
     "parse_override",
     "read_document",
+    "read_text",
     "scenario_from_document",
     "validate_document",
 ]
@@ -62,7 +64,7 @@ def parse_override(text: str) -> Override:
     InputError
         When the text is not of the form ``PATH=VALUE`` or the path or value cannot be read.
     """
-    label = f"--set {text}"
+    label = _set_label(text)
     if "=" not in text:
         raise InputError([Problem(label, 0, 0, "", "expected PATH=VALUE, e.g. controller.K_v=300")])
     path, raw = text.split("=", 1)
@@ -72,6 +74,13 @@ def parse_override(text: str) -> Override:
     except (OverrideError, YamlSourceError, yaml.YAMLError) as exc:
         raise InputError([Problem(label, 0, 0, path.strip(), str(exc))]) from None
     return Override(text, loc, value)
+
+
+def _set_label(text: str) -> str:
+    """``--set PATH=VALUE`` naming an override in messages, a long one cut with its length."""
+    if len(text) > ECHO_LIMIT:
+        return f"--set {text[:ECHO_LIMIT]}... ({len(text):,} characters)"
+    return f"--set {text}"
 
 
 class _SourceMap:
@@ -87,7 +96,7 @@ class _SourceMap:
     ) -> Problem:
         for override in reversed(self.overrides):
             if loc[: len(override.loc)] == override.loc:
-                label = override.text if " from " in override.text else f"--set {override.text}"
+                label = override.text if " from " in override.text else _set_label(override.text)
                 return Problem(label, 0, 0, format_path(loc), message)
         pos = self.doc.locate(loc[:-1] if parent else loc, key=key)
         return Problem(self.file, pos.line, pos.column, format_path(loc), message)
@@ -120,23 +129,56 @@ def validate_document(
     return _validate(model, doc.data, _SourceMap(doc, file, ()), context)
 
 
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+"""The largest input file read: 4 MiB (scenarios are a few kB; PyYAML scans about 4 MiB a
+second, so a file at the cap is answered in about a second)."""
+
+
+def read_text(path: str | Path) -> str:
+    """Read an input file once, as bytes up to :data:`MAX_INPUT_BYTES`, and decode it.
+
+    Reading once lets a pipe (``/dev/stdin``) be an input; line ends are read as
+    ``path.read_text`` does (``\\r\\n`` and ``\\r`` become ``\\n``).
+
+    Raises
+    ------
+    InputError
+        When the file is missing, a directory, unreadable, over the size cap or not UTF-8.
+    """
+    file = str(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_INPUT_BYTES + 1)
+    except FileNotFoundError:
+        raise InputError([Problem(file, 1, 1, "", "no such file")]) from None
+    except IsADirectoryError:
+        raise InputError([Problem(file, 1, 1, "", "is a directory, not a file")]) from None
+    except OSError as exc:
+        raise InputError([Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]) from None
+    if len(data) > MAX_INPUT_BYTES:
+        message = (
+            f"the file is larger than {MAX_INPUT_BYTES // 2**20} MiB, the most mgsim reads "
+            "from an input file"
+        )
+        raise InputError([Problem(file, 1, 1, "", message)])
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        message = f"not UTF-8 text: byte {data[exc.start]:#04x} ({exc.reason})"
+        raise InputError([Problem(file, line, column, "", message)]) from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
 def read_document(path: Path, text: str | None = None) -> YamlDocument:
-    """Read and parse a YAML file, raising :class:`InputError` for every reading problem."""
+    """Read and parse a YAML file, raising :class:`InputError` for every reading problem.
+
+    With ``text`` given (the file as read by :func:`read_text`), ``path`` only names it.
+    """
     file = str(path)
     if text is None:
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError([Problem(file, 1, 1, "", "no such file")]) from None
-        except IsADirectoryError:
-            raise InputError([Problem(file, 1, 1, "", "is a directory, not a file")]) from None
-        except UnicodeDecodeError as exc:
-            line = exc.object[: exc.start].count(b"\n") + 1
-            column = exc.start - (exc.object.rfind(b"\n", 0, exc.start) + 1) + 1
-            message = f"not UTF-8 text: byte {exc.object[exc.start]:#04x} ({exc.reason})"
-            raise InputError([Problem(file, line, column, "", message)]) from None
-        except OSError as exc:
-            raise InputError([Problem(file, 1, 1, "", f"cannot read: {exc.strerror}")]) from None
+        text = read_text(path)
     try:
         return YamlDocument(text)
     except YamlSourceError as exc:

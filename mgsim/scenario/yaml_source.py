@@ -1,4 +1,13 @@
-"""Read YAML while keeping the line and column of every node, for error messages."""
+"""Read YAML while keeping the line and column of every node, for error messages.
+
+Hostile input is refused with a located problem rather than a hang or a traceback:
+collections nested deeper than :data:`MAX_DEPTH` levels, documents of more than
+:data:`MAX_VALUES` values with every alias (``*name``) counted as the values it repeats (so
+aliases of small values, e.g. one filter shared by several DGs, still work, and a "billion
+laughs" document is refused at the alias that crosses the cap, without expanding it), and
+aliases that refer to the value they sit in. Tags that are not plain YAML
+(``!!python/object:...``) are named, at their own line.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +16,95 @@ from dataclasses import dataclass
 from typing import Any
 
 import yaml
+from yaml.events import AliasEvent, CollectionStartEvent
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from mgsim.scenario.errors import echo
+
+MAX_DEPTH = 100
+"""The deepest nesting of lists and mappings read (scenarios need fewer than 10 levels)."""
+MAX_VALUES = 50_000
+"""The most values (scalars, lists, mappings; aliases expanded) one document may hold.
+
+Scenarios hold a few hundred, the 100-DG grid of ``benchmarks/`` 4,220; PyYAML reads some
+25,000 to 50,000 values a second, so a file over the cap is refused within about 2 s."""
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats such as ``1e-4`` (no dot) as numbers."""
+    """SafeLoader that also reads YAML 1.2 floats such as ``1e-4`` (no dot) as numbers.
+
+    It also bounds the nesting depth and what aliases repeat (see the module docstring).
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._open_anchors: list[str] = []
+        self._values = 0
+        self._sizes: dict[int, int] = {}
+
+    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
+        """Compose one node, refusing deep nesting and expensive or recursive aliases."""
+        event = self.peek_event()  # type: ignore[no-untyped-call]
+        if isinstance(event, AliasEvent):
+            self._check_alias(event.anchor or "", event.start_mark)
+            return super().compose_node(parent, index)
+        self._count(1, f"the document holds more than {MAX_VALUES:,} values", event.start_mark)
+        if not isinstance(event, CollectionStartEvent):
+            return super().compose_node(parent, index)
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            message = f"YAML error: lists and mappings nested deeper than {MAX_DEPTH} levels"
+            raise YamlSourceError([SourceProblem(_mark_pos(event.start_mark), message)])
+        self._open_anchors.append(event.anchor or "")
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+            self._open_anchors.pop()
+
+    def _check_alias(self, anchor: str, mark: Any) -> None:
+        if anchor in self._open_anchors:
+            message = f"YAML error: the alias *{anchor} refers to a value that contains it"
+            raise YamlSourceError([SourceProblem(_mark_pos(mark), message)])
+        node = self.anchors.get(anchor)
+        if node is None:
+            return  # PyYAML reports the undefined alias
+        self._count(
+            _size(node, self._sizes),
+            f"with the alias *{anchor} the document would hold more than {MAX_VALUES:,} "
+            "values (an alias counts as all the values it repeats); write them out instead",
+            mark,
+        )
+
+    def _count(self, values: int, message: str, mark: Any) -> None:
+        self._values += values
+        if self._values > MAX_VALUES:
+            raise YamlSourceError([SourceProblem(_mark_pos(mark), f"YAML error: {message}")])
+
+
+def _children(node: Node) -> list[Node]:
+    if isinstance(node, MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _size(node: Node, sizes: dict[int, int]) -> int:
+    """How many values ``node`` stands for, aliases expanded (memoized in ``sizes`` by id)."""
+    stack: list[tuple[Node, bool]] = [(node, False)]
+    while stack:
+        item, children_done = stack.pop()
+        if id(item) in sizes:
+            continue
+        children = _children(item)
+        if children_done:
+            sizes[id(item)] = 1 + sum(sizes[id(c)] for c in children)
+        else:
+            stack.append((item, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes[id(node)]
 
 
 _Loader.add_implicit_resolver(
@@ -55,9 +148,12 @@ class YamlSourceError(Exception):
         self.problems = problems
 
 
+def _mark_pos(mark: Any) -> Position:
+    return Position(mark.line + 1, mark.column + 1) if mark is not None else Position(1, 1)
+
+
 def _pos(node: Node, end: bool = False) -> Position:
-    mark = node.end_mark if end else node.start_mark
-    return Position(mark.line + 1, mark.column + 1)
+    return _mark_pos(node.end_mark if end else node.start_mark)
 
 
 class YamlDocument:
@@ -147,34 +243,57 @@ def _construct(loader: _Loader, root: MappingNode) -> dict[str, Any]:
         return data
     except Exception:  # PyYAML raises many types here, e.g. for "!!int abc"
         pass
-    stack: list[Node] = [root]
-    while stack:
-        node = stack.pop()
+    for node in _nodes(root):
+        if node.tag not in type(loader).yaml_constructors:
+            message = (
+                f"YAML error: the tag {_tag_name(node.tag)} is not allowed; scenarios hold "
+                "plain values, lists and mappings (tags that build objects are refused)"
+            )
+            raise YamlSourceError([SourceProblem(_pos(node), message)])
         if isinstance(node, ScalarNode):
             try:
                 loader.construct_object(node, deep=True)
             except Exception as exc:
                 reason = exc.problem if isinstance(exc, yaml.MarkedYAMLError) else str(exc)
                 message = (
-                    f"YAML error: cannot read {node.value!r} as {node.tag.rsplit(':', 1)[-1]}"
-                    f" ({' '.join(str(reason).split())})"
+                    f"YAML error: cannot read {echo(node.value)} as {node.tag.rsplit(':', 1)[-1]}"
+                    f" ({' '.join(str(reason).split())[:200]})"
                 )
                 raise YamlSourceError([SourceProblem(_pos(node), message)]) from None
-        elif isinstance(node, MappingNode):
-            stack.extend(v for pair in reversed(node.value) for v in reversed(pair))
-        elif isinstance(node, SequenceNode):
-            stack.extend(reversed(node.value))
-        else:  # pragma: no cover - PyYAML has only these three node kinds
-            break
     message = "YAML error: the document could not be read"
     raise YamlSourceError([SourceProblem(_pos(root), message)])
+
+
+def _tag_name(tag: str) -> str:
+    """``tag:yaml.org,2002:python/object:x`` written as in the file: ``!!python/object:x``."""
+    prefix = "tag:yaml.org,2002:"
+    return echo("!!" + tag[len(prefix) :] if tag.startswith(prefix) else tag).strip("'\"")
+
+
+def _nodes(root: Node) -> list[Node]:
+    """Every node under ``root`` once, in document order (a node shared by aliases once)."""
+    seen: set[int] = set()
+    out: list[Node] = []
+    stack: list[Node] = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        out.append(node)
+        stack.extend(reversed(_children(node)))
+    return out
 
 
 def _duplicate_keys(root: Node) -> list[SourceProblem]:
     problems: list[SourceProblem] = []
     stack: list[tuple[Node, tuple[str | int, ...]]] = [(root, ())]
+    visited: set[int] = set()  # a node shared by aliases is checked once
     while stack:
         node, path = stack.pop()
+        if id(node) in visited:
+            continue
+        visited.add(id(node))
         if isinstance(node, MappingNode):
             seen: set[str] = set()
             for k, v in node.value:
@@ -184,7 +303,7 @@ def _duplicate_keys(root: Node) -> list[SourceProblem]:
                         problems.append(
                             SourceProblem(
                                 _pos(k),
-                                f"duplicate key {key!r}: each key may appear once in a mapping",
+                                f"duplicate key {echo(key)}: each key may appear once in a mapping",
                                 (*path, key),
                             )
                         )
