@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 import scipy.linalg
 from typer.testing import CliRunner
 
@@ -117,11 +118,11 @@ def test_cli_prints_table_and_verdict() -> None:
     assert "stable: max |lambda| = 0.9998" in res.output
 
 
-def test_cli_sweep_writes_loci(tmp_path: Path) -> None:
+def test_cli_sweep_writes_loci(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
     res = runner.invoke(
         app,
-        ["eig", str(THREE), "--aij", "0:1:0.5", "--param", "controller.K_i=25,50"]
-        + ["-o", str(tmp_path)],
+        ["eig", str(THREE), "--aij", "0:1:0.5", "--param", "controller.K_i=25,50", "-o", "."],
     )
     assert res.exit_code == 0, res.output
     png = tmp_path / "three_dg_eig.png"

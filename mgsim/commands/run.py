@@ -107,16 +107,13 @@ def run(
     from mgsim.results import results_metrics
     from mgsim.results_file import read_results_file, write_results
     from mgsim.scenario.files import preset_override
-    from mgsim.scenario.loader import load_scenario, parse_override
+    from mgsim.scenario.loader import load_scenario, parse_override, read_text
     from mgsim.schedule.truncate import with_horizon
 
     sets = tuple(set_ or ())
     scenario = resolve_scenario(scenario)
     try:
-        text = scenario.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        text = None
-    try:
+        text = read_text(scenario)  # once: a pipe works, the size is capped
         preset = (preset_override(controller),) if controller is not None else ()
         sc = load_scenario(scenario, text, (*preset, *(parse_override(s) for s in sets)))
     except InputError as exc:

@@ -27,6 +27,7 @@ from mgsim.scenario.loader import (
     Problem,
     parse_override,
     read_document,
+    read_text,
     scenario_from_document,
     validate_document,
 )
@@ -178,10 +179,15 @@ class _Given:
 
 
 def _given(
-    target: Path, doc: YamlDocument, aij: str | None, params: tuple[str, ...], stride: int | None
+    target: Path,
+    doc: YamlDocument,
+    aij: str | None,
+    params: tuple[str, ...],
+    stride: int | None,
+    text: str,
 ) -> _Given:
-    """Read the sweep file's entries (if ``target`` is one) and the ``--aij`` / ``--param``
-    options into axes still as text.
+    """Read the sweep file's entries (if ``target`` is one; ``text`` is the file as read)
+    and the ``--aij`` / ``--param`` options into axes still as text.
 
     Raises
     ------
@@ -198,7 +204,7 @@ def _given(
                 f"no scenario file {str(given.scenario_path)!r} (the path is relative to this file)"
             )
             raise InputError([dataclasses.replace(where, message=message)])
-        given.name, given.definition = cfg.name, target.read_text(encoding="utf-8")
+        given.name, given.definition = cfg.name, text
         if cfg.aij is not None and aij is None:
             given.axes.append(("aij", cfg.aij, _located(doc, str(target), ("aij",))))
         given.axes.extend(
@@ -286,14 +292,12 @@ def make_plan(
     InputError
         One located problem per mistake, before anything runs.
     """
-    doc = read_document(target)
-    given = _given(target, doc, aij, params, stride)
+    target_text = read_text(target)  # every input read once (a pipe works, size capped)
+    doc = read_document(target, target_text)
+    given = _given(target, doc, aij, params, stride, target_text)
     fixed = tuple(parse_override(s) for s in sets)
-    try:
-        scenario_text = given.scenario_path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        scenario_text = ""
-    base_doc = read_document(given.scenario_path)
+    scenario_text = read_text(given.scenario_path)
+    base_doc = read_document(given.scenario_path, scenario_text)
     base = scenario_from_document(base_doc, str(given.scenario_path), fixed)
     axes = _axes(given.axes, base, categorical)
     _check_overlaps(axes, fixed)
