@@ -111,6 +111,7 @@ def steady_line_current(model: Model) -> float:
     """
     from mgsim.engine.continuous import continuous_scaled_map
     from mgsim.engine.linear import scaled_map
+
     if model.loads.nonlinear or not model.plant.m:
         return float("nan")
     sched = model.schedule
