@@ -164,3 +164,20 @@ def test_huge_values_are_echoed_cut_with_their_length(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "Traceback" not in result.stderr
     assert "... (100,000 characters) is not a valid choice" in result.stderr, result.stderr
     assert max(len(ln) for ln in result.stderr.splitlines()) < 400
+
+
+@pytest.mark.slow
+def test_a_sweep_reads_its_scenario_from_a_pipe_once(tmp_path: Path) -> None:
+    """``mgsim sweep /dev/stdin``: the scenario given directly is read once, not twice."""
+    text = (Path(__file__).resolve().parent.parent / "scenarios" / "three_dg.yaml").read_text()
+    args = ["sweep", "/dev/stdin", "--aij", "0,1", "--set", "simulation.horizon=0.6"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "mgsim", *args, "-o", str(tmp_path / "sw")],
+        input=text,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "sw" / "sweep.h5").is_file()

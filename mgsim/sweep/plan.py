@@ -296,7 +296,8 @@ def make_plan(
     doc = read_document(target, target_text)
     given = _given(target, doc, aij, params, stride, target_text)
     fixed = tuple(parse_override(s) for s in sets)
-    scenario_text = read_text(given.scenario_path)
+    same = given.scenario_path == target  # a scenario given directly: read it only once
+    scenario_text = target_text if same else read_text(given.scenario_path)
     base_doc = read_document(given.scenario_path, scenario_text)
     base = scenario_from_document(base_doc, str(given.scenario_path), fixed)
     axes = _axes(given.axes, base, categorical)
