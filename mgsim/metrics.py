@@ -74,6 +74,14 @@ def event_windows(event_times: list[float], t_end: float) -> list[Window]:
     return windows
 
 
+def window_slice(time: FloatArray, window: Window) -> slice:
+    """The samples inside ``[start, end]`` of the window as a slice of the sorted ``time``
+    (the same samples as :func:`window_mask`, without copying the signals)."""
+    lo = int(np.searchsorted(time, window.start, side="left"))
+    hi = int(np.searchsorted(time, window.end, side="right"))
+    return slice(lo, hi)
+
+
 def window_mask(time: FloatArray, window: Window) -> NDArray[np.bool_]:
     """Samples inside ``[start, end]`` of the window."""
     return (time >= window.start) & (time <= window.end)
@@ -81,7 +89,7 @@ def window_mask(time: FloatArray, window: Window) -> NDArray[np.bool_]:
 
 def peak(time: FloatArray, values: FloatArray, window: Window) -> tuple[FloatArray, FloatArray]:
     """Per-column maximum of ``values`` (time, k) in the window and the time it occurs [s]."""
-    mask = window_mask(time, window)
+    mask = window_slice(time, window)
     t = time[mask]
     v = values[mask]
     idx = np.argmax(v, axis=0)
@@ -113,10 +121,11 @@ def overshoot(time: FloatArray, values: FloatArray, window: Window) -> FloatArra
 
     Relative to the change across the window; see the module docstring.
     """
-    v = values[window_mask(time, window)]
+    v = values[window_slice(time, window)]
     _, final, change = _change(v)
-    scale = np.maximum(np.max(np.abs(v), axis=0), 1e-300)
-    beyond = np.where(change >= 0, np.max(v, axis=0) - final, final - np.min(v, axis=0))
+    top, bottom = np.max(v, axis=0), np.min(v, axis=0)
+    scale = np.maximum(np.maximum(top, -bottom), 1e-300)  # max |v|, without a copy of v
+    beyond = np.where(change >= 0, top - final, final - bottom)
     significant = np.abs(change) > 1e-9 * scale
     safe_change = np.where(significant, np.abs(change), 1.0)
     return np.where(significant, np.maximum(beyond, 0.0) / safe_change, 0.0)
@@ -129,27 +138,26 @@ def settling_time(
 
     See the module docstring for the band. ``nan`` where the signal has not settled.
     """
-    mask = window_mask(time, window)
+    mask = window_slice(time, window)
     t = time[mask]
     v = values[mask]
     _, final, change = _change(v)
-    scale = np.maximum(np.max(np.abs(v), axis=0), 1e-300)
+    scale = np.maximum(np.maximum(np.max(v, axis=0), -np.min(v, axis=0)), 1e-300)
     tolerance = np.where(
         np.abs(change) > 1e-9 * scale, band * np.abs(change), band * np.maximum(np.abs(final), 1e-6)
     )
     outside = np.abs(v - final) > tolerance
-    out = np.zeros(v.shape[1])
-    for k in range(v.shape[1]):
-        idx = np.flatnonzero(outside[:, k])
-        if idx.size:
-            out[k] = t[idx[-1] + 1] - window.start
+    ever = outside.any(axis=0)
+    last = len(v) - 1 - np.argmax(outside[::-1], axis=0)  # last sample outside the band
+    after = np.minimum(last + 1, len(t) - 1)
+    out = np.where(ever, t[after] - window.start, 0.0)
     length = window.end - window.start
     return np.where(out > 0.95 * length, np.nan, out)
 
 
 def sharing_error(time: FloatArray, p: FloatArray, p_ref: FloatArray, window: Window) -> FloatArray:
     """``|P_G - P_G*|`` per DG at the last sample of the window [pu]."""
-    idx = np.flatnonzero(window_mask(time, window))[-1]
+    idx = window_slice(time, window).stop - 1
     return np.asarray(np.abs(p[idx] - p_ref[idx]), dtype=np.float64)
 
 

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mgsim.metrics import (
     Window,
@@ -16,6 +18,8 @@ from mgsim.metrics import (
     settling_time,
     sharing_error,
     voltage_deviation,
+    window_mask,
+    window_slice,
 )
 
 DT = 1e-5
@@ -95,3 +99,17 @@ def test_sharing_error_at_the_end_of_the_window() -> None:
     p_ref = np.full_like(p, 0.5)
     err = sharing_error(TIME, p, p_ref, Window("w", 0.0, 0.5))
     assert err[0] == pytest.approx(0.0, abs=2 * DT) and err[1] == 0.0
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    st.lists(st.integers(0, 60), min_size=1, max_size=40, unique=True),
+    st.integers(-5, 65),
+    st.integers(-5, 65),
+)
+def test_window_slice_selects_the_window_mask(ks: list[int], a: int, b: int) -> None:
+    """The slice the metrics read is exactly the samples of ``[start, end]``."""
+    t = np.sort(np.array(ks, dtype=float)) * 0.1
+    w = Window("w", min(a, b) * 0.1, max(a, b) * 0.1)
+    picked = np.arange(len(t))[window_slice(t, w)]
+    assert np.array_equal(picked, np.flatnonzero(window_mask(t, w)))
