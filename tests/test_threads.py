@@ -11,6 +11,7 @@ from support import scenario
 from threadpoolctl import threadpool_info, threadpool_limits  # type: ignore[import-untyped]
 
 import mgsim.engine.batched as batched
+import mgsim.threads as threads
 from mgsim.api import build_model, simulate
 from mgsim.engine.batched import simulate_batch
 from mgsim.threads import (
@@ -67,8 +68,11 @@ def test_limits_never_raise_the_count_and_restore_it() -> None:
         assert set(_blas_counts()) == {2}
 
 
-def test_decorator_sizes_by_the_first_argument() -> None:
+def test_decorator_sizes_by_the_first_argument(monkeypatch: pytest.MonkeyPatch) -> None:
     seen: list[int] = []
+    free = [2]
+    monkeypatch.setattr(threads, "free_cores", lambda: free[0])
+    monkeypatch.delenv(threads.ENV_VAR, raising=False)
 
     @blas_limited
     def run(models: Sequence[object], tag: str = "") -> str:
@@ -80,9 +84,10 @@ def test_decorator_sizes_by_the_first_argument() -> None:
         assert run([SimpleNamespace(size=18)], tag="a") == "a"
         run(models=[SimpleNamespace(size=18), SimpleNamespace(size=30)])
         with blas_threads(2):
-            run([big])  # large: the free cores (at most the 2 set outside)
-    assert seen[:2] == [1, 1]
-    assert 1 <= seen[2] <= 2
+            run([big])  # large, 2 cores free: both
+            free[0] = 1
+            run([big])  # large, 1 core free: one
+    assert seen == [1, 1, 2, 1]
     assert run.__wrapped__ is not None  # type: ignore[attr-defined]
 
 
