@@ -94,17 +94,7 @@ def _advance_lanes(phi: Array, X: Array, steps: int, run: int, powers: dict[int,
     products: the anchors ``phi^(steps LANES a) X`` one after the other, then every lane
     ``o = 1 .. LANES`` from all anchors at once (``phi^(steps o)`` times the anchor matrix):
     the same powers as the sequential products, at the speed of BLAS-3."""
-    key = -(10**9) - steps  # plain powers use positive keys, block stacks -steps
-    stack = powers.get(key)
-    if stack is None:
-        P = powers.get(steps)
-        if P is None:
-            P = powers[steps] = np.linalg.matrix_power(phi, steps)
-        stack = np.empty((LANES, *phi.shape))
-        stack[0] = P
-        for i in range(1, LANES):
-            stack[i] = P @ stack[i - 1]
-        powers[key] = stack
+    stack = _power_stack(phi, steps, powers, LANES)
     n_anchor = -(-run // LANES)
     anchors = np.empty((n_anchor, len(X)))
     anchors[0] = X
@@ -122,19 +112,21 @@ def _uniform_run(targets: NDArray[np.int64], j: int, steps: int) -> int:
     return int(bad[0]) + 1 if bad.size else len(targets) - j
 
 
-def _power_stack(phi: Array, steps: int, powers: dict[int, Array]) -> Array:
-    """``(BLOCK, N, N)`` stack of ``phi^(steps i)``, i = 1..BLOCK, cached in ``powers`` under
-    the key ``-steps`` (plain powers use positive keys)."""
-    stack = powers.get(-steps)
+def _power_stack(phi: Array, steps: int, powers: dict[int, Array], count: int = BLOCK) -> Array:
+    """``(count, N, N)`` stack of ``phi^(steps i)``, i = 1..count, cached in ``powers`` under
+    a negative key (plain powers use positive keys): ``-steps`` for a :data:`BLOCK` stack,
+    ``-(count 10^9 + steps)`` for another count."""
+    key = -steps if count == BLOCK else -(count * 10**9 + steps)
+    stack = powers.get(key)
     if stack is None:
         P = powers.get(steps)
         if P is None:
             P = powers[steps] = np.linalg.matrix_power(phi, steps)
-        stack = np.empty((BLOCK, *phi.shape))
+        stack = np.empty((count, *phi.shape))
         stack[0] = P
-        for i in range(1, BLOCK):
+        for i in range(1, count):
             stack[i] = P @ stack[i - 1]
-        powers[-steps] = stack
+        powers[key] = stack
     return stack
 
 
