@@ -105,7 +105,7 @@ def test_six_identical_utilization_levels_are_all_drawn_and_named() -> None:
     data = SecondaryData(
         update_time=np.array([0.0, 0.2, 0.4]),
         K_u=k_u,
-        delta=np.outer([1.0, 2.0, 3.0], np.arange(6)) * 1e-3,
+        delta=np.outer([1.0, 2.0, 3.0], np.arange(6.0)) * 1e-3,
         dg_names=tuple(f"DG{k}" for k in range(1, 7)),
         t_end=1.0,
         event_times=(0.3,),

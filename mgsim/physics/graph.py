@@ -40,7 +40,8 @@ def weighted_adjacency(
 
 def laplacian(adjacency: NDArray[np.float64]) -> NDArray[np.float64]:
     """Graph Laplacian ``L = diag(A 1) - A``."""
-    return np.diag(adjacency.sum(axis=1)) - adjacency
+    out: NDArray[np.float64] = np.diag(adjacency.sum(axis=1)) - adjacency
+    return out
 
 
 N = TypeVar("N", bound=Hashable)

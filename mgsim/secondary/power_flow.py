@@ -55,8 +55,8 @@ def branch_susceptance(
         If the shapes differ, a reactance is not positive, a resistance is negative, or
         ``line_model`` is unknown.
     """
-    r = np.asarray(r_pu, dtype=float)
-    x = np.asarray(x_pu, dtype=float)
+    r = np.asarray(r_pu, dtype=np.float64)
+    x = np.asarray(x_pu, dtype=np.float64)
     if r.shape != x.shape:
         raise ValueError(f"r_pu of shape {r.shape} and x_pu of shape {x.shape} differ")
     if np.any(~(x > 0)):
