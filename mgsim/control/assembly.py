@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from mgsim.control.base import ControlLaw, build_control_law
 from mgsim.model.plant import Plant
+from mgsim.physics.backend import Backend
 from mgsim.scenario.control import ConsensusFBL, PIControl
 
 Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
@@ -51,14 +52,13 @@ def restrict(
     rows = np.concatenate([members, n + members]).astype(np.intp)
     keep = _kept_states(law, members, n)
     drop = np.setdiff1d(np.arange(law.nz), keep)
-    if np.any(law.D_z[np.ix_(rows, drop)]) or np.any(law.F_z[np.ix_(keep, drop)]):
+    mx = Backend(law.sparse)
+    if mx.any_nonzero(mx.sub(law.D_z, rows, drop)) or mx.any_nonzero(mx.sub(law.F_z, keep, drop)):
         raise ValueError(f"the {law.kind} law couples DGs through its states")
-    D = np.zeros_like(law.D)
-    D[rows] = law.D[rows]
-    D_z = np.zeros((law.D.shape[0], len(keep)))
-    D_z[rows] = law.D_z[np.ix_(rows, keep)]
+    D = mx.keep_rows(law.D, rows)
+    D_z = mx.keep_rows(mx.columns(law.D_z, keep), rows)
     part = ControlLaw(
-        law.kind, D, D_z, law.F[keep], law.F_z[np.ix_(keep, keep)], law.blocks, law.units
+        law.kind, D, D_z, mx.rows(law.F, keep), mx.sub(law.F_z, keep, keep), law.blocks, law.units
     )
     return part, rows
 
@@ -92,28 +92,30 @@ def combine(
             law.units,
             tuple(owners[0] for _ in law.blocks),
         )
-    nz = sum(p.nz for p, _ in parts)
-    ny = parts[0][0].D.shape[1]
-    D = np.zeros_like(parts[0][0].D)
-    D_z = np.zeros((D.shape[0], nz))
-    F = np.zeros((nz, ny))
-    F_z = np.zeros((nz, nz))
+    laws = [law for law, _ in parts]
+    mx = Backend(laws[0].sparse)
+    D = laws[0].D
+    for law in laws[1:]:
+        D = D + law.D  # the groups' rows are disjoint: zero outside their own rows
     blocks: list[str] = []
     units: list[str] = []
     block_owners: list[tuple[str, ...]] = []
-    at = 0
-    for (law, rows), who, name in zip(parts, owners, names, strict=True):
-        z = slice(at, at + law.nz)
-        D[rows] = law.D[rows]
-        D_z[rows, z] = law.D_z[rows]
-        F[z], F_z[z, z] = law.F, law.F_z
+    for law, who, name in zip(laws, owners, names, strict=True):
         blocks += [f"{b}[{name}]" for b in law.blocks]
         units += law.units
         block_owners += [who] * len(law.blocks)
-        at += law.nz
-    kinds = {p.kind for p, _ in parts}
+    kinds = {law.kind for law in laws}
     kind = kinds.pop() if len(kinds) == 1 else "mixed"
-    return ControlLaw(kind, D, D_z, F, F_z, tuple(blocks), tuple(units), tuple(block_owners))
+    return ControlLaw(
+        kind,
+        D,
+        mx.hstack([law.D_z for law in laws]),
+        mx.vstack([law.F for law in laws]),
+        mx.block_diag([law.F_z for law in laws]),
+        tuple(blocks),
+        tuple(units),
+        tuple(block_owners),
+    )
 
 
 def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> ControlLaw:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.model.plant import Plant
+from mgsim.physics.backend import Backend, Matrix, is_sparse
 from mgsim.scenario.control import ConsensusFBL, PIControl
 
 Array = NDArray[np.float64]
@@ -68,7 +69,8 @@ class ControlLaw:
     kind
         Controller kind (the scenario's ``controller.kind``).
     D, D_z
-        Output matrices, shapes ``(2n, ny)`` and ``(2n, nz)``.
+        Output matrices, shapes ``(2n, ny)`` and ``(2n, nz)``; numpy arrays, or scipy CSR
+        arrays for a sparse plant (:attr:`sparse`).
     F, F_z
         State-update matrices, shapes ``(nz, ny)`` and ``(nz, nz)``.
     blocks
@@ -82,10 +84,10 @@ class ControlLaw:
     """
 
     kind: str
-    D: Array
-    D_z: Array
-    F: Array
-    F_z: Array
+    D: Matrix
+    D_z: Matrix
+    F: Matrix
+    F_z: Matrix
     blocks: tuple[str, ...]
     units: tuple[str, ...] = ()
     owners: tuple[tuple[str, ...], ...] = ()
@@ -94,6 +96,11 @@ class ControlLaw:
     def nz(self) -> int:
         """Number of controller states."""
         return int(self.F_z.shape[0])
+
+    @property
+    def sparse(self) -> bool:
+        """Whether the matrices are sparse."""
+        return is_sparse(self.D)
 
 
 @dataclass(frozen=True)
@@ -104,39 +111,48 @@ class Selectors:
     current leaving each bus), ``J [a_d; a_q] = [a_q; -a_d]`` (the dq cross-coupling).
     """
 
-    S_v: Array
-    S_ia: Array
-    S_lb: Array
-    J: Array
-    C: Array
-    L: Array
-    R: Array
+    S_v: Matrix
+    S_ia: Matrix
+    S_lb: Matrix
+    J: Matrix
+    C: Matrix
+    L: Matrix
+    R: Matrix
 
 
 def selectors(plant: Plant) -> Selectors:
-    """Build the selector matrices of a plant."""
+    """Build the selector matrices of a plant (sparse for a sparse plant)."""
     n, nx, lay = plant.n, plant.nx, plant.layout
-    E = plant.topology.incidence
+    mx = Backend(plant.sparse)
+    top = plant.topology
+    idx = np.arange(n)
 
-    def pick(dn: str, qn: str) -> Array:
-        s = np.zeros((2 * n, nx))
-        s[np.arange(n), np.arange(nx)[lay[dn]]] = 1.0
-        s[n + np.arange(n), np.arange(nx)[lay[qn]]] = 1.0
-        return s
+    def pick(dn: str, qn: str) -> Matrix:
+        cols = np.concatenate([lay.indices(dn), lay.indices(qn)])
+        return mx.from_entries(np.arange(2 * n), cols, np.ones(2 * n), (2 * n, nx))
 
-    S_lb = np.zeros((2 * n, nx))
-    S_lb[:n, lay["i_ld"]] = E
-    S_lb[n:, lay["i_lq"]] = E
-    eye = np.eye(n)
-    J = np.block([[np.zeros((n, n)), eye], [-eye, np.zeros((n, n))]])
+    m = plant.m
+    d_cols, q_cols = lay.indices("i_ld"), lay.indices("i_lq")
+    S_lb = mx.from_entries(
+        np.concatenate([top.line_from, top.line_to, n + top.line_from, n + top.line_to]),
+        np.concatenate([d_cols, d_cols, q_cols, q_cols]),
+        np.tile(np.concatenate([np.ones(m), -np.ones(m)]), 2),
+        (2 * n, nx),
+    )
+    J = mx.from_entries(
+        np.concatenate([idx, n + idx]),
+        np.concatenate([n + idx, idx]),
+        np.concatenate([np.ones(n), -np.ones(n)]),
+        (2 * n, 2 * n),
+    )
     return Selectors(
         S_v=pick("v_od", "v_oq"),
         S_ia=pick("i_ad", "i_aq"),
         S_lb=S_lb,
         J=J,
-        C=np.diag(np.tile(plant.C_f, 2)),
-        L=np.diag(np.tile(plant.L_f, 2)),
-        R=np.diag(np.tile(plant.r_f, 2)),
+        C=mx.diag(np.tile(plant.C_f, 2)),
+        L=mx.diag(np.tile(plant.L_f, 2)),
+        R=mx.diag(np.tile(plant.r_f, 2)),
     )
 
 

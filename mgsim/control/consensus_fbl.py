@@ -32,74 +32,59 @@ from __future__ import annotations
 
 import numpy as np
 
-from mgsim.control.base import (
-    Array,
-    ControlLaw,
-    MeasurementIndex,
-    register,
-    selectors,
-)
+from mgsim.control.base import ControlLaw, register, selectors
 from mgsim.model.plant import Plant
+from mgsim.physics.backend import Backend, Matrix
 from mgsim.physics.graph import laplacian
 from mgsim.scenario.control import ConsensusFBL, PIControl
 
 
-def consensus_laplacian(plant: Plant, spec: ConsensusFBL) -> Array:
+def consensus_laplacian(plant: Plant, spec: ConsensusFBL) -> Matrix:
     """``Lap(a) (x) I_2`` on dq vectors, after ``a_ij_scale`` [1/s], shape ``(2n, 2n)``."""
     factor = spec.K_v if spec.a_ij_scale == "relative_to_K_v" else 1.0
     lap = laplacian(np.asarray(plant.topology.a_ij * factor, dtype=np.float64))
-    out: Array = np.asarray(np.kron(np.eye(2), lap), dtype=np.float64)
-    return out
+    mx = Backend(plant.sparse)
+    return mx.kron_eye2(mx.from_dense(lap))
 
 
 @register("consensus_fbl")
 def build_consensus_fbl(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> ControlLaw:
     """Control law of eqs (12)-(17) (see the module docstring for the exact form)."""
     assert isinstance(spec, ConsensusFBL)
-    n, nx = plant.n, plant.nx
-    mi = MeasurementIndex(nx, n)
+    n = plant.n
+    mx = Backend(plant.sparse)
     s = selectors(plant)
     w = plant.pu.omega
     sign = 1.0 if spec.consensus_sign == "plus" else -1.0
-    M_e = -spec.K_v * np.eye(2 * n) + sign * consensus_laplacian(plant, spec)
+    I2, Z2 = mx.eye(2 * n), mx.zeros(2 * n, 2 * n)
+    M_e = -spec.K_v * I2 + sign * consensus_laplacian(plant, spec)
 
-    # i* = K_star y  (eq 14)
+    # i* = K_star y  (eq 14); y = [x; i_L; di_L/dt; r]
     K_x = s.S_lb - w * s.C @ s.J @ s.S_v + s.C @ M_e @ s.S_v
-    K_star = np.zeros((2 * n, mi.size))
-    K_star[:, mi.x] = K_x
-    K_star[:, mi.i_load] = np.eye(2 * n)
-    K_star[:, mi.ref] = -s.C @ M_e
+    K_star = mx.hstack([K_x, I2, Z2, -s.C @ M_e])
 
     # v_a without the d i*/dt term (eq 17)
-    D = np.zeros((2 * n, mi.size))
-    D[:, mi.x] = (s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v
-    D += spec.K_i * s.L @ K_star
+    D = mx.hstack([(s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v, Z2, Z2, Z2])
+    D = D + spec.K_i * s.L @ K_star
+    empty = (mx.zeros(2 * n, 0), mx.zeros(0, D.shape[1]), mx.zeros(0, 0))
 
     if spec.di_ref_dt == "analytic":
         # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt
-        K_dot = np.zeros((2 * n, mi.size))
-        K_dot[:, mi.x] = K_x @ plant.net.A
-        K_dot[:, mi.i_load] = K_x @ plant.net.B_L
-        K_dot[:, mi.di_load] = np.eye(2 * n)
-        D += s.L @ K_dot
-        return ControlLaw(
-            "consensus_fbl", D, np.zeros((2 * n, 0)), np.zeros((0, mi.size)), np.zeros((0, 0)), ()
-        )
+        K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2])
+        D = D + s.L @ K_dot
+        return ControlLaw("consensus_fbl", D, *empty, ())
     if spec.di_ref_dt == "omit":
-        return ControlLaw(
-            "consensus_fbl", D, np.zeros((2 * n, 0)), np.zeros((0, mi.size)), np.zeros((0, 0)), ()
-        )
+        return ControlLaw("consensus_fbl", D, *empty, ())
     if spec.di_ref_dt == "two_sample_difference":
-        return _two_sample_law(D, K_star, s.L, T_s)
+        return _two_sample_law(mx, D, K_star, s.L, T_s)
     # backward difference: z = i*_{k-1}
-    D += s.L @ K_star / T_s
-    D_z = -s.L / T_s
+    D = D + s.L @ K_star / T_s
     return ControlLaw(
         "consensus_fbl",
         D,
-        D_z,
+        -s.L / T_s,
         K_star.copy(),
-        np.zeros((2 * n, 2 * n)),
+        Z2,
         ("iref_d_prev", "iref_q_prev"),
         ("i", "i"),
     )
@@ -109,7 +94,7 @@ TWO_SAMPLE_BLOCKS = ("iref_d_prev", "iref_q_prev", "iref_d_prev2", "iref_q_prev2
 """Controller-state blocks of 'two_sample_difference': ``i*_{k-1}``, then ``i*_{k-2}``."""
 
 
-def _two_sample_law(D: Array, K_star: Array, L: Array, T_s: float) -> ControlLaw:
+def _two_sample_law(mx: Backend, D: Matrix, K_star: Matrix, L: Matrix, T_s: float) -> ControlLaw:
     """``v_a = D y + L (i*_k - i*_{k-2}) / (2 T_s)`` with ``z = [i*_{k-1}; i*_{k-2}]``.
 
     ``D`` is eq (17) without the ``d i*/dt`` term and ``i*_k = K_star y_k`` (eq 14); ``L`` is
@@ -117,9 +102,9 @@ def _two_sample_law(D: Array, K_star: Array, L: Array, T_s: float) -> ControlLaw
     ``i*_{k-1}`` into ``i*_{k-2}``.
     """
     m = K_star.shape[0]
-    Z = np.zeros((m, m))
+    Z = mx.zeros(m, m)
     D_out = D + L @ K_star / (2 * T_s)
-    D_z = np.hstack([Z, -L / (2 * T_s)])
-    F = np.vstack([K_star, np.zeros_like(K_star)])
-    F_z = np.block([[Z, Z], [np.eye(m), Z]])
+    D_z = mx.hstack([Z, -L / (2 * T_s)])
+    F = mx.vstack([K_star, mx.zeros(*K_star.shape)])
+    F_z = mx.block([[Z, Z], [mx.eye(m), Z]])
     return ControlLaw("consensus_fbl", D_out, D_z, F, F_z, TWO_SAMPLE_BLOCKS, ("i",) * 4)

@@ -17,10 +17,9 @@ as given.
 
 from __future__ import annotations
 
-import numpy as np
-
-from mgsim.control.base import ControlLaw, MeasurementIndex, register, selectors
+from mgsim.control.base import ControlLaw, register, selectors
 from mgsim.model.plant import Plant
+from mgsim.physics.backend import Backend
 from mgsim.scenario.control import ConsensusFBL, PIControl
 
 
@@ -28,8 +27,8 @@ from mgsim.scenario.control import ConsensusFBL, PIControl
 def build_pi(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> ControlLaw:
     """Control law of the cascaded PI (see the module docstring)."""
     assert isinstance(spec, PIControl)
-    n, nx = plant.n, plant.nx
-    mi = MeasurementIndex(nx, n)
+    n = plant.n
+    mx = Backend(plant.sparse)
     s = selectors(plant)
     w = plant.pu.omega
     if spec.gain_units == "pu":
@@ -40,27 +39,21 @@ def build_pi(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> Contro
     kpv, kiv = spec.voltage.kp * gv, spec.voltage.ki * gv
     kpi, kii = spec.current.kp * gi, spec.current.ki * gi
     ff, dec = spec.feedforward, 1.0 if spec.decoupling else 0.0
-    I2 = np.eye(2 * n)
-    Z2 = np.zeros((2 * n, 2 * n))
+    I2 = mx.eye(2 * n)
+    Z2 = mx.zeros(2 * n, 2 * n)
 
-    # e_v = E_v y
-    E_v = np.zeros((2 * n, mi.size))
-    E_v[:, mi.x] = -s.S_v
-    E_v[:, mi.ref] = I2
+    # e_v = E_v y, with y = [x; i_L; di_L/dt; r]
+    E_v = mx.hstack([-s.S_v, Z2, Z2, I2])
     # i* = I_y y + I_z z,  z = [z_v; z_i]
-    I_y = kpv * E_v
-    I_y[:, mi.x] += ff * s.S_lb - dec * w * s.C @ s.J @ s.S_v
-    I_y[:, mi.i_load] += ff * I2
-    I_z = np.hstack([kiv * I2, Z2])
+    I_y = kpv * E_v + mx.hstack([ff * s.S_lb - dec * w * s.C @ s.J @ s.S_v, ff * I2, Z2, Z2])
+    I_z = mx.hstack([kiv * I2, Z2])
     # e_i = i* - i_a
-    Ei_y = I_y.copy()
-    Ei_y[:, mi.x] -= s.S_ia
+    Ei_y = I_y - mx.hstack([s.S_ia, Z2, Z2, Z2])
     Ei_z = I_z
-    D = kpi * Ei_y
-    D[:, mi.x] += ff * s.S_v - dec * w * s.L @ s.J @ s.S_ia
-    D_z = kpi * Ei_z + np.hstack([Z2, kii * I2])
-    F = T_s * np.vstack([E_v, Ei_y])
-    F_z = np.eye(4 * n) + T_s * np.vstack([np.zeros((2 * n, 4 * n)), Ei_z])
+    D = kpi * Ei_y + mx.hstack([ff * s.S_v - dec * w * s.L @ s.J @ s.S_ia, Z2, Z2, Z2])
+    D_z = kpi * Ei_z + mx.hstack([Z2, kii * I2])
+    F = T_s * mx.vstack([E_v, Ei_y])
+    F_z = mx.eye(4 * n) + T_s * mx.vstack([mx.zeros(2 * n, 4 * n), Ei_z])
     return ControlLaw(
         "pi",
         D,

@@ -15,13 +15,14 @@ the inverter voltages ``u = [v_ad; v_aq]`` [V] per DG and the load currents
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.model.layout import StateLayout
+from mgsim.physics.backend import DENSE, Backend, Matrix
 
 Array = NDArray[np.float64]
 Index = NDArray[np.intp]
@@ -31,29 +32,50 @@ Index = NDArray[np.intp]
 class Equations:
     """The linear system being assembled, ``dx/dt = A x + B_u u + B_L i_L`` [SI].
 
+    Components add their terms as entries (:meth:`add`); :func:`assemble` builds the
+    matrices, dense or sparse (:class:`mgsim.physics.backend.Backend`), from them.
+
     Attributes
     ----------
     layout
         The state layout (complete before stamping starts).
-    A, B_u, B_L
-        State matrix [1/s], inverter-voltage input [A/(V s)] and load-current input
-        [V/(A s)]; ``B_u`` has one column per DG and axis, ``B_L`` one per bus and axis.
     node_gain
         ``1 / C`` of each bus node [1/F], set by the node component: branches inject their
         currents into a node's voltage equation through it.
+    entries
+        Per matrix (``"A"`` [1/s], ``"B_u"`` [A/(V s)], ``"B_L"`` [V/(A s)]), the
+        ``(rows, cols, values)`` added so far, in order. ``B_u`` has one column per DG and
+        axis, ``B_L`` one per bus and axis.
     """
 
     layout: StateLayout
-    A: Array
-    B_u: Array
-    B_L: Array
     node_gain: Array
+    entries: dict[str, list[tuple[Index, Index, Array]]] = field(
+        default_factory=lambda: {"A": [], "B_u": [], "B_L": []}
+    )
+
+    def add(self, matrix: str, rows: Index, cols: Index, values: Array | float) -> None:
+        """Add ``values`` at ``(rows, cols)`` of ``matrix`` (summed with earlier entries)."""
+        r = np.asarray(rows, dtype=np.intp)
+        c = np.asarray(cols, dtype=np.intp)
+        v = np.broadcast_to(np.asarray(values, dtype=np.float64), r.shape)
+        self.entries[matrix].append((r, c, v))
 
     def rotate(self, d: str, q: str, omega: float) -> None:
         """The frame terms ``+omega a_q`` on the d rows and ``-omega a_d`` on the q rows."""
         rd, rq = self.layout.indices(d), self.layout.indices(q)
-        self.A[rd, rq] += omega
-        self.A[rq, rd] -= omega
+        self.add("A", rd, rq, omega)
+        self.add("A", rq, rd, -omega)
+
+    def matrix(self, name: str, shape: tuple[int, int], backend: Backend) -> Matrix:
+        """The assembled matrix ``name`` of ``shape``."""
+        parts = self.entries[name]
+        if not parts:
+            return backend.zeros(*shape)
+        rows = np.concatenate([p[0] for p in parts])
+        cols = np.concatenate([p[1] for p in parts])
+        vals = np.concatenate([p[2] for p in parts])
+        return backend.from_entries(rows, cols, vals, shape)
 
 
 class Component(Protocol):
@@ -105,7 +127,7 @@ class BusNodes:
         eq.rotate("v_od", "v_oq", self.omega)
         n = len(self.ids)
         for axis, name in enumerate(("v_od", "v_oq")):
-            eq.B_L[eq.layout.indices(name), axis * n + np.arange(n)] = -eq.node_gain
+            eq.add("B_L", eq.layout.indices(name), axis * n + np.arange(n), -eq.node_gain)
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 C |v_o|^2`` per bus, summed [J]."""
@@ -147,10 +169,10 @@ class FilterInductors:
         eq.rotate("i_ad", "i_aq", self.omega)
         for axis, (own, node) in enumerate((("i_ad", "v_od"), ("i_aq", "v_oq"))):
             rows, nodes = lay.indices(own), lay.indices(node)[self.bus]
-            eq.A[rows, rows] -= self.r / self.L
-            eq.A[rows, nodes] -= 1.0 / self.L
-            eq.B_u[rows, axis * n + np.arange(n)] = 1.0 / self.L
-            eq.A[nodes, rows] += eq.node_gain[self.bus]
+            eq.add("A", rows, rows, -(self.r / self.L))
+            eq.add("A", rows, nodes, -(1.0 / self.L))
+            eq.add("B_u", rows, axis * n + np.arange(n), 1.0 / self.L)
+            eq.add("A", nodes, rows, eq.node_gain[self.bus])
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L_f |i_a|^2`` per DG, summed [J]."""
@@ -165,8 +187,8 @@ class RLLines:
     ----------
     ids
         Line ids.
-    incidence
-        Bus-by-line incidence ``E`` (+1 at the sending bus).
+    line_from, line_to
+        Bus index at the sending and at the receiving end of each line.
     r, L
         Line resistance [ohm] and inductance [H].
     omega
@@ -174,7 +196,8 @@ class RLLines:
     """
 
     ids: tuple[str, ...]
-    incidence: Array
+    line_from: Index
+    line_to: Index
     r: Array
     L: Array
     omega: float
@@ -188,13 +211,15 @@ class RLLines:
 
     def stamp(self, eq: Equations) -> None:
         """The line equations and the line currents leaving their end buses."""
-        lay, E = eq.layout, self.incidence
+        lay, a, b = eq.layout, self.line_from, self.line_to
         eq.rotate("i_ld", "i_lq", self.omega)
         for own, node in (("i_ld", "v_od"), ("i_lq", "v_oq")):
             rows, nodes = lay.indices(own), lay.indices(node)
-            eq.A[rows, rows] -= self.r / self.L
-            eq.A[np.ix_(rows, nodes)] += E.T / self.L[:, None]
-            eq.A[np.ix_(nodes, rows)] -= E * eq.node_gain[:, None]
+            eq.add("A", rows, rows, -(self.r / self.L))
+            eq.add("A", rows, nodes[a], 1.0 / self.L)
+            eq.add("A", rows, nodes[b], -(1.0 / self.L))
+            eq.add("A", nodes[a], rows, -eq.node_gain[a])
+            eq.add("A", nodes[b], rows, eq.node_gain[b])
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L |i_l|^2`` per line, summed [J]."""
@@ -212,15 +237,17 @@ def _dq_energy(x: Array, layout: StateLayout, d: str, q: str, inertia: Array) ->
 
 @dataclass(frozen=True)
 class NetworkMatrices:
-    """``dx/dt = A x + B_u u + B_L i_L`` of the assembled network [SI]."""
+    """``dx/dt = A x + B_u u + B_L i_L`` of the assembled network [SI]: numpy arrays, or
+    scipy CSR arrays for a sparse plant (``sparse``)."""
 
-    A: Array
-    B_u: Array
-    B_L: Array
+    A: Matrix
+    B_u: Matrix
+    B_L: Matrix
+    sparse: bool = False
 
 
 def assemble(
-    components: Sequence[Component], n_dg: int, n_bus: int
+    components: Sequence[Component], n_dg: int, n_bus: int, backend: Backend = DENSE
 ) -> tuple[StateLayout, NetworkMatrices]:
     """Declare every component's states, then stamp every component's equations.
 
@@ -231,15 +258,18 @@ def assemble(
     -------
     tuple
         The layout and the matrices: ``A`` ``(nx, nx)``, ``B_u`` ``(nx, 2 n_dg)``,
-        ``B_L`` ``(nx, 2 n_bus)``.
+        ``B_L`` ``(nx, 2 n_bus)``, dense or sparse as ``backend``.
     """
     layout = StateLayout()
     for c in components:
         c.declare(layout)
     nx = layout.size
-    eq = Equations(
-        layout, np.zeros((nx, nx)), np.zeros((nx, 2 * n_dg)), np.zeros((nx, 2 * n_bus)), np.zeros(0)
-    )
+    eq = Equations(layout, np.zeros(0))
     for c in sorted(components, key=lambda c: not c.stamps_first):
         c.stamp(eq)
-    return layout, NetworkMatrices(eq.A, eq.B_u, eq.B_L)
+    return layout, NetworkMatrices(
+        eq.matrix("A", (nx, nx), backend),
+        eq.matrix("B_u", (nx, 2 * n_dg), backend),
+        eq.matrix("B_L", (nx, 2 * n_bus), backend),
+        backend.sparse,
+    )

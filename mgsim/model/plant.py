@@ -17,6 +17,7 @@ from mgsim.model.components import (
 )
 from mgsim.model.layout import StateLayout
 from mgsim.model.topology import Topology, build_topology
+from mgsim.physics.backend import Backend
 from mgsim.physics.per_unit import PerUnit
 from mgsim.scenario.scenario import Scenario
 
@@ -70,6 +71,11 @@ class Plant:
         return len(self.topology.line_ids)
 
     @property
+    def sparse(self) -> bool:
+        """Whether the matrices are sparse (the sparse engine's plant)."""
+        return self.net.sparse
+
+    @property
     def nx(self) -> int:
         """Number of plant states."""
         return self.layout.size
@@ -80,8 +86,9 @@ class Plant:
         return out
 
 
-def build_plant(sc: Scenario, topology: Topology | None = None) -> Plant:
-    """Assemble the plant of a validated scenario from its components."""
+def build_plant(sc: Scenario, topology: Topology | None = None, sparse: bool = False) -> Plant:
+    """Assemble the plant of a validated scenario from its components (sparse matrices if
+    ``sparse``)."""
     topo = topology or build_topology(sc)
     w = topo.pu.omega
     r_f = np.array([dg.filter.r for dg in sc.dgs])
@@ -94,8 +101,8 @@ def build_plant(sc: Scenario, topology: Topology | None = None) -> Plant:
     components: tuple[Component, ...] = (
         FilterInductors(topo.dg_ids, dg_bus, r_f, L_f, w),
         BusNodes(topo.bus_ids, C_f[np.argsort(dg_bus)], w),
-        RLLines(topo.line_ids, topo.incidence, r_l, L_l, w),
+        RLLines(topo.line_ids, topo.line_from, topo.line_to, r_l, L_l, w),
     )
-    layout, net = assemble(components, len(topo.dg_ids), len(topo.bus_ids))
+    layout, net = assemble(components, len(topo.dg_ids), len(topo.bus_ids), Backend(sparse))
     scale = layout.scale(topo.pu.i_base, topo.pu.v_base)
     return Plant(topo, components, layout, r_f, L_f, C_f, r_l, L_l, net, topo.pu, scale)
