@@ -17,11 +17,11 @@ The model is deliberately simple and conservative (it over-estimates), calibrate
 * time: ``S (T_SAMPLE + T_STATE N + T_COMPONENT C + t2 N^2)`` (the run and its metrics;
   ``t2`` = :data:`T_STATE2_SMALL` up to 200 states, :data:`T_STATE2_LARGE` above: blocks of
   stacked powers against lanes of matrix-matrix products; constant-power loads:
-  :data:`T_NONLINEAR_SAMPLE` plus 40 times that per sample), ``T_MAP (N + n_u + 1)^3`` per
-  distinct one-sample map (events,
-  secondary updates, Chebyshev nodes of ramps), ``T_BUILD N^3`` to build the model, and
-  ``T_BETWEEN N^2`` for the peaks between samples. Expect the real time to be 1-4 times
-  shorter, longer on a busy machine.
+  :data:`T_NONLINEAR_SAMPLE` plus :data:`T_PER_SAMPLE_PATH` times that per sample),
+  ``T_MAP (N + n_u + 1)^3`` per distinct one-sample map (events, secondary updates,
+  Chebyshev nodes of ramps), ``T_BUILD N^3`` to build the model, and ``T_BETWEEN N^2``
+  for the peaks between samples. Expect the real time to be 1-4 times shorter, longer on a
+  busy machine.
 """
 
 from __future__ import annotations
@@ -58,12 +58,12 @@ T_BUILD = 1e-9
 """Cost of building the model per state^3 [s] (dense plant and control matrices)."""
 T_BETWEEN = 3e-5
 """Cost of the peaks between samples per state^2 [s]."""
-T_PER_SAMPLE_PATH = 40.0
+T_PER_SAMPLE_PATH = 3.0
 """Constant-power loads: the state-dependent cost of a sample relative to the linear path [-]
-(sub-steps, Richardson, fixed-point iterations)."""
-T_NONLINEAR_SAMPLE = 2.5e-3
+(collocation nodes, Newton iterations)."""
+T_NONLINEAR_SAMPLE = 2.2e-4
 """Constant-power loads: fixed cost per control sample [s] (the per-sample path's Python
-loop: measured 1.8-1.9 ms on three_dg and six_dg with constant-power loads)."""
+loop: measured 0.23-0.26 ms on three_dg and six_dg with constant-power loads)."""
 SWEEP_POINT_BYTES = 100_000
 """Memory of one validated sweep point (its scenario, its record) [bytes]."""
 SWEEP_POINT_SECONDS = 3e-4

@@ -62,10 +62,10 @@ def _reference_run(horizon: float, T_s_factor: int = 1) -> tuple[float, float]:
 @pytest.mark.slow
 def test_constant_power_path_matches_solve_ivp() -> None:
     worst, peak = _reference_run(0.008)
-    # a 0.3 pu constant-power step swings bus B1 by ~0.3 pu within a few samples; the
-    # extrapolated chord method (8 and 16 sub-steps) stays within 1.5e-7 pu of Radau
+    # a 0.3 pu constant-power step swings bus B1 by ~0.3 pu within a few samples; collocation
+    # at five Lobatto nodes per sample stays within 1.2e-8 pu of Radau (docs/engine.md)
     assert peak > 0.2
-    assert worst < 5e-7, (worst, peak)
+    assert worst < 5e-8, (worst, peak)
 
 
 def test_constant_power_steady_state_draws_rated_power() -> None:

@@ -102,14 +102,15 @@ def test_memory_grows_with_samples_and_squared_states(root: Path) -> None:
 
 
 def test_constant_power_loads_cost_milliseconds_per_sample(root: Path) -> None:
-    """The per-sample path runs in Python (measured 45 s for three_dg with two constant-power
-    loads): its estimate is over the 10 s that make the CLI print it, the linear one is not."""
+    """The per-sample path runs in Python (measured 6.4 s for three_dg with two constant-power
+    loads over its 2.5 s, 0.26 ms per sample): its estimate is within a factor of two of that
+    and far above the linear path's."""
     sets = ("buses[0].load.model=constant_power", "buses[1].load.model=constant_power")
     slow = resources.estimate_run(_scenario(root, "three_dg.yaml", *sets))
     fast = resources.estimate_run(_scenario(root, "three_dg.yaml"))
     assert slow.sizes.per_sample and not fast.sizes.per_sample
-    assert 40.0 < slow.seconds < 200.0 and fast.seconds < 1.0
-    assert slow.seconds > resources.REPORT_SECONDS > fast.seconds
+    assert 3.2 < slow.seconds < 12.8 and fast.seconds < 1.0
+    assert slow.seconds > 20.0 * fast.seconds
 
 
 def test_available_memory_is_read() -> None:
