@@ -8,6 +8,8 @@ scenario variants of the control laws and a generated meshed grid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -15,7 +17,7 @@ from support import bundled
 
 from mgsim.control.assembly import build_primary_law
 from mgsim.model.plant import build_plant
-from mgsim.physics.backend import DENSE, SPARSE, dense
+from mgsim.physics.backend import DENSE, SPARSE, Backend, Matrix, dense
 from mgsim.scenario.generate import grid_scenario
 from mgsim.scenario.loader import load_scenario
 from mgsim.scenario.scenario import Scenario
@@ -85,7 +87,7 @@ def test_backend_operations_agree() -> None:
     b = rng.standard_normal((4, 3))
     rows, cols = np.array([0, 2, 2, 3]), np.array([1, 1, 1, 4])
     vals = np.array([1.0, 2.0, 3.0, 4.0])  # repeated entries add up
-    for op in (
+    ops: tuple[Callable[[Backend], Matrix], ...] = (
         lambda m: m.from_entries(rows, cols, vals, (4, 5)),
         lambda m: m.hstack([m.from_dense(a), m.from_dense(b)]),
         lambda m: m.vstack([m.from_dense(a), m.from_dense(a)]),
@@ -95,6 +97,7 @@ def test_backend_operations_agree() -> None:
         lambda m: m.keep_rows(m.from_dense(a), np.array([1, 3])),
         lambda m: m.diag(vals),
         lambda m: m.block([[m.eye(2), m.zeros(2, 3)], [m.zeros(1, 2), m.from_dense(b[:1])]]),
-    ):
+    )
+    for op in ops:
         _same(op(SPARSE), op(DENSE))
     assert DENSE.from_entries(rows, cols, vals, (4, 5))[2, 1] == 5.0

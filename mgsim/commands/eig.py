@@ -47,6 +47,15 @@ def _points(
     return [a.name for a in plan.axes], points
 
 
+def _hold_text(sc: Scenario) -> str:
+    """``simulation.hold`` for the header of the modes; empty for the default hold."""
+    sim = sc.simulation
+    if sim.hold == "rotating_frame":
+        return ""
+    comp = "" if sim.hold_compensation == "none" else f", {sim.hold_compensation} angle advance"
+    return f", inverter voltage held in the stationary frame{comp}"
+
+
 def eig(
     scenario: Annotated[Path, typer.Argument(help="Scenario file (YAML).")],
     at_text: Annotated[
@@ -128,7 +137,10 @@ def eig(
             bad_option(str(scenario), str(exc))
         spectra.append((values, spec))
         if not names:
-            typer.echo(f"{scenario}: closed-loop modes at t = {at:g} s ({spec.control} control)")
+            typer.echo(
+                f"{scenario}: closed-loop modes at t = {at:g} s ({spec.control} control"
+                f"{_hold_text(sc)})"
+            )
             typer.echo(format_rows(mode_table(spec, modes or None)))
             typer.echo(spec.verdict())
     if not names:

@@ -60,8 +60,12 @@ def _plant_terms(
     ``ref``, computed once per distinct plant + load + reference setting."""
     pl = model.plant
     Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
-    key = b"".join(
-        a.tobytes() for a in (pl.net.A, pl.net.B_u, pl.net.B_L, Y, i0, ref, np.array(model.T_s))
+    sim = model.scenario.simulation  # the hold changes the discretization
+    key = (
+        b"".join(
+            a.tobytes() for a in (pl.net.A, pl.net.B_u, pl.net.B_L, Y, i0, ref, np.array(model.T_s))
+        )
+        + f"{sim.hold} {sim.hold_compensation}".encode()
     )
     hit = cache.get(key)
     if hit is None:

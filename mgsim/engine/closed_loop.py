@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
-from mgsim.physics.discretize import zoh
+from mgsim.physics.discretize import dq_rotation, dq_rotation_generator, exponential_hold, zoh
 
 Array = NDArray[np.float64]
 
@@ -109,11 +109,46 @@ def load_terms(model: Model, Y: Array, i0: Array, ref: Array) -> LoadTerms:
     return A_cl, e, My, my
 
 
+InputHold = tuple[Array, Array] | None
+"""``(W, R)`` of a voltage held in the stationary frame, ``None`` for the rotating-frame hold:
+over sample ``k`` the inverter voltage is ``u(t_k + tau) = exp(W tau) R u_k`` [V], with
+``W`` [1/s] the backward rotation of the dq frame and ``R`` the angle advance of the
+command (the identity without ``simulation.hold_compensation``)."""
+
+
+def input_hold(model: Model) -> InputHold:
+    """How the model's sampled inverter voltage moves over a sample (``simulation.hold``).
+
+    ``rotating_frame``: constant in dq (``None``). ``stationary_frame``: constant in abc, so
+    in dq ``du/dt = W u`` with :func:`mgsim.physics.discretize.dq_rotation_generator` at
+    ``omega_n``; ``hold_compensation: half_sample`` advances the command by
+    ``omega_n T_s / 2`` at the sample (``R``), so the held voltage's sample average lies
+    along it.
+    """
+    sim = model.scenario.simulation
+    if sim.hold == "rotating_frame":
+        return None
+    n, omega = model.plant.n, model.plant.pu.omega
+    W = dq_rotation_generator(n, omega)
+    angle = 0.5 * omega * model.T_s if sim.hold_compensation == "half_sample" else 0.0
+    return W, dq_rotation(n, angle)
+
+
 def plant_terms(model: Model, Y: Array, i0: Array, ref: Array) -> PlantTerms:
-    """:func:`load_terms` discretized over one sample (one augmented matrix exponential)."""
+    """:func:`load_terms` discretized over one sample (one augmented matrix exponential),
+    the inverter voltage held as :func:`input_hold` says."""
     A_cl, e, My, my = load_terms(model, Y, i0, ref)
-    Ad, Bd = zoh(A_cl, np.hstack([model.plant.net.B_u, e[:, None]]), model.T_s)
-    return Ad, Bd[:, :-1], Bd[:, -1], My, my
+    B = np.hstack([model.plant.net.B_u, e[:, None]])
+    hold = input_hold(model)
+    if hold is None:
+        Ad, Bd = zoh(A_cl, B, model.T_s)
+        return Ad, Bd[:, :-1], Bd[:, -1], My, my
+    W, R = hold
+    nu = W.shape[0]
+    W_all = np.zeros((nu + 1, nu + 1))  # the load offset e stays constant
+    W_all[:nu, :nu] = W
+    Ad, Bd = exponential_hold(A_cl, B, W_all, model.T_s)
+    return Ad, Bd[:, :-1] @ R, Bd[:, -1], My, my
 
 
 def sampled_map(model: Model, terms: PlantTerms) -> Array:

@@ -3,11 +3,15 @@
 Inside sample ``[t_k, t_k + T_s)`` the inverter voltage is held and the plant is linear, so
 the state at ``t_k + tau`` is an exact affine function of the sampled state: with the held
 input ``u_k = D y_k + D_z z_k`` and the augmented generator
-``M = [[A_cl, B_u, e], [0, 0, 0], [0, 0, 0]]`` of ``[x; u; 1]``::
+``M = [[A_cl, B_u, e], [0, W, 0], [0, 0, 0]]`` of ``[x; u; 1]``::
 
-    x(t_k + tau) = [I 0 0] exp(M tau) [x_k; u_k; 1]
+    x(t_k + tau) = [I 0 0] exp(M tau) [x_k; R u_k; 1]
 
-(continuous control: ``exp(G~ tau) [X_k; 1]`` of the closed-loop generator). The interval is
+(``W = 0``, ``R = I`` for the rotating-frame hold; with ``simulation.hold: stationary_frame``
+``W`` turns ``u`` backwards at ``omega_n`` and ``R`` is the angle advance of
+``hold_compensation``: :func:`mgsim.engine.closed_loop.input_hold`, the same hold the
+one-sample maps use; continuous control: ``exp(G~ tau) [X_k; 1]`` of the closed-loop
+generator). The interval is
 cut into :data:`SUBDIVISIONS` equal parts (``exp(M T_s / S)``, once per system in effect,
 and its powers give every sub-point); around each signal's largest sub-point the two
 neighbouring parts are cut again into :data:`SUBDIVISIONS`, and the largest value there is
@@ -32,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import control_output, load_terms, measure, ref_angle
+from mgsim.engine.closed_loop import control_output, input_hold, load_terms, measure, ref_angle
 from mgsim.engine.continuous import scaled_generator
 from mgsim.physics.expm import expm
 from mgsim.series import IntersamplePeaks, MetricSeries
@@ -102,6 +106,9 @@ def _generator(model: Model, k: int, X_si: Array) -> tuple[Array, str]:
     nx, nu = pl.nx, 2 * n
     M = np.zeros((nx + nu + 1, nx + nu + 1))
     M[:nx, :nx], M[:nx, nx : nx + nu], M[:nx, -1] = A_cl, pl.net.B_u, e
+    hold = input_hold(model)
+    if hold is not None:  # held in the stationary frame: u turns backwards in dq
+        M[nx : nx + nu, nx : nx + nu] = hold[0]
     sc = np.concatenate([pl.scale, np.full(nu, pl.pu.v_base), [1.0]])
     return M * (sc[None, :] / sc[:, None]), method
 
@@ -115,6 +122,9 @@ def augmented_states(model: Model, ks: NDArray[np.int64], X: Array) -> Array:
     p, q = model.loads.powers(ks)
     y = measure(model, X[:, :nx], p, q, model.references(ks))
     u = control_output(model, y, X[:, nx:])
+    hold = input_hold(model)
+    if hold is not None:  # the held voltage at the sample: the command advanced by R
+        u = u @ hold[1].T
     ones = np.ones((len(ks), 1))
     return np.hstack([X[:, :nx] / model.plant.scale, u / model.plant.pu.v_base, ones])
 
@@ -249,4 +259,7 @@ def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> Intersamp
         f"{method}; {SUBDIVISIONS} sub-steps per sample, {SUBDIVISIONS} more around each "
         "maximum, parabolic refinement"
     )
+    if input_hold(model) is not None:
+        sim = model.scenario.simulation
+        label += f"; inverter voltage held in the stationary frame ({sim.hold_compensation})"
     return IntersamplePeaks(ks, line, vec, mag, label)

@@ -1,4 +1,6 @@
-"""Exact discretization of linear time-invariant systems over one sample (augmented expm)."""
+"""Exact discretization of linear time-invariant systems over one sample (augmented expm):
+held inputs (zero-order hold), ramps (first-order hold) and inputs that rotate over the sample
+(a dq voltage held constant in the stationary frame)."""
 
 from __future__ import annotations
 
@@ -37,3 +39,61 @@ def foh(A: Array, B: Array, T: float) -> tuple[Array, Array, Array]:
     M[nx : nx + nw, nx + nw :] = np.eye(nw) / T
     E = expm(M * T)
     return E[:nx, :nx], E[:nx, nx : nx + nw], E[:nx, nx + nw :]
+
+
+def exponential_hold(A: Array, B: Array, W: Array, T: float) -> tuple[Array, Array]:
+    """Exact discretization of ``dx/dt = A x + B w(t)`` over ``T`` [s] for an input that
+    moves by ``dw/dt = W w`` from its sampled value ``w(0)``.
+
+    Returns ``(A_d, B_d)`` with ``x(T) = A_d x(0) + B_d w(0)``, from one matrix exponential
+    of the augmented matrix ``[[A, B], [0, W]] T``. ``W = 0`` is the zero-order hold
+    (:func:`zoh`); a rotation generator (:func:`dq_rotation_generator`) holds a dq input
+    constant in the stationary frame.
+
+    Parameters
+    ----------
+    A
+        ``(nx, nx)`` [1/s].
+    B
+        ``(nx, nw)`` [units of x per unit of w per s].
+    W
+        ``(nw, nw)``, the input's generator over the sample [1/s].
+    T
+        Sample time [s].
+    """
+    nx, nw = B.shape
+    M = np.zeros((nx + nw, nx + nw))
+    M[:nx, :nx] = A
+    M[:nx, nx:] = B
+    M[nx:, nx:] = W
+    E = expm(M * T)
+    return E[:nx, :nx], E[:nx, nx:]
+
+
+def dq_rotation_generator(n: int, omega: float) -> Array:
+    """Generator ``W`` [1/s] of ``n`` dq pairs ordered ``[a_d (n); a_q (n)]`` that are
+    constant in the stationary frame while the dq frame turns at ``omega`` [rad/s].
+
+    A space vector ``a e^{j omega t}`` held fixed makes ``a = a_d + j a_q`` turn backwards,
+    ``da/dt = -j omega a``: ``da_d/dt = omega a_q``, ``da_q/dt = -omega a_d`` (the frame terms
+    of docs/conventions.md section 1), so ``exp(W tau) = R(-omega tau)`` of
+    :func:`dq_rotation`.
+    """
+    W = np.zeros((2 * n, 2 * n))
+    d, q = np.arange(n), n + np.arange(n)
+    W[d, q] = omega
+    W[q, d] = -omega
+    return W
+
+
+def dq_rotation(n: int, angle: float) -> Array:
+    """Rotation ``R(angle)`` of ``n`` dq pairs ordered ``[a_d (n); a_q (n)]`` by ``angle``
+    [rad] from the d axis towards the q axis: ``a -> a e^{j angle}``."""
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros((2 * n, 2 * n))
+    d, q = np.arange(n), n + np.arange(n)
+    R[d, d] = c
+    R[d, q] = -s
+    R[q, d] = s
+    R[q, q] = c
+    return R

@@ -23,7 +23,8 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     events inside the horizon, not repeated exactly and not overlapping on one bus; ramps
     ending after they start; a periodic secondary period of at least ``T_s``;
     total load never above total ``P_max``; continuous control only without constant-power
-    loads.
+    loads; the stationary-frame hold only with sampled control and without constant-power
+    loads, its compensation only with it.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -59,15 +60,42 @@ def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 
 def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Combinations the engine cannot run, found here rather than at run time."""
-    if sc.simulation.control == "continuous":
-        buses = [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
-        if buses:
+    buses = [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
+    if sc.simulation.control == "continuous" and buses:
+        yield (
+            ("simulation", "control"),
+            "continuous control is not available with constant-power loads (at "
+            f"{', '.join(buses)}): the continuous engine integrates an LTI closed loop, "
+            "which a constant-power load is not; use 'sampled' or another load model",
+        )
+    yield from _hold_support(sc, buses)
+
+
+def _hold_support(sc: Scenario, constant_power: list[str]) -> Iterator[tuple[Loc, str]]:
+    """``simulation.hold`` and ``hold_compensation``: where the engine has the hold."""
+    sim = sc.simulation
+    if sim.hold == "stationary_frame":
+        if sim.control == "continuous":
             yield (
-                ("simulation", "control"),
-                "continuous control is not available with constant-power loads (at "
-                f"{', '.join(buses)}): the continuous engine integrates an LTI closed loop, "
-                "which a constant-power load is not; use 'sampled' or another load model",
+                ("simulation", "hold"),
+                "hold 'stationary_frame' needs simulation.control 'sampled': continuous "
+                "control holds nothing; use hold 'rotating_frame' (the default)",
             )
+        elif constant_power:
+            yield (
+                ("simulation", "hold"),
+                "hold 'stationary_frame' is not available with constant-power loads yet (at "
+                f"{', '.join(constant_power)}): their per-sample path holds the inverter "
+                "voltage in the rotating frame only; use hold 'rotating_frame' or another "
+                "load model",
+            )
+    if sim.hold_compensation != "none" and sim.hold != "stationary_frame":
+        yield (
+            ("simulation", "hold_compensation"),
+            f"hold_compensation {sim.hold_compensation!r} advances a voltage held in the "
+            f"stationary frame; with hold {sim.hold!r} there is nothing to compensate: set "
+            "simulation.hold: stationary_frame or hold_compensation: none",
+        )
 
 
 def _duplicates(ids: list[str]) -> Iterator[tuple[int, str]]:

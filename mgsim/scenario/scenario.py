@@ -57,6 +57,28 @@ class Simulation(StrictModel):
             "filter with time constant T_s. Not available with constant-power loads."
         ),
     ] = "sampled"
+    hold: Annotated[
+        Literal["rotating_frame", "stationary_frame"],
+        Field(
+            description="How the sampled inverter voltage is held over each sample: "
+            "'rotating_frame' (default) keeps its dq value constant (the averaged model's "
+            "zero-order hold in the frame turning at 2 pi f_nominal); 'stationary_frame' keeps "
+            "its abc value constant, as a modulator that samples once per carrier period does, "
+            "so in the dq frame it turns backwards by 2 pi f_nominal T_s over the sample. "
+            "Sampled control only; not yet with constant-power loads. See docs/engine.md, "
+            "'Voltage hold'."
+        ),
+    ] = "rotating_frame"
+    hold_compensation: Annotated[
+        Literal["none", "half_sample"],
+        Field(
+            description="Angle advance of the commanded inverter voltage under "
+            "hold 'stationary_frame': 'none' (default) holds the command as computed; "
+            "'half_sample' rotates it forward by 2 pi f_nominal T_s / 2 at the sample, so the "
+            "held voltage's average over the sample points along the command (its magnitude "
+            "is sinc(2 pi f_nominal T_s / 2) of it). Only with hold 'stationary_frame'."
+        ),
+    ] = "none"
 
 
 class Outputs(StrictModel):
