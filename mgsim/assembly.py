@@ -15,6 +15,7 @@ from mgsim.control import ControlLaw, build_primary_law
 from mgsim.model.layout import StateLayout
 from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
+from mgsim.scenario.engine_choice import uses_sparse_engine
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule import LoadChange, Schedule, Segment, build_schedule
 
@@ -148,7 +149,7 @@ def build_model(
         ``update(time, p_load)`` returns a :class:`SecondaryRecord`. Defaults to
         :mod:`mgsim.secondary`.
     """
-    plant = build_plant(sc)
+    plant = build_plant(sc, sparse=uses_sparse_engine(sc))
     schedule = build_schedule(sc)
     changes = [c for c in schedule.changes if isinstance(c, LoadChange)]
     loads = build_loads(sc, plant.topology.bus_ids, changes)
@@ -173,7 +174,8 @@ def build_model(
         stride=sc.simulation.output_stride,
         updates=tuple(updates[i] for i in order),
         control=sc.simulation.control,
-        between_samples=_between_samples(sc.metrics.between_samples, layout.size),
+        between_samples=not plant.sparse
+        and _between_samples(sc.metrics.between_samples, layout.size),
     )
 
 

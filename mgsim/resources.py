@@ -31,6 +31,7 @@ import os
 from dataclasses import dataclass
 
 from mgsim.assembly import BETWEEN_SAMPLES_AUTO_MAX_STATES
+from mgsim.scenario.engine_choice import plant_state_count, uses_sparse_engine
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule import sample_index
 
@@ -64,6 +65,15 @@ T_PER_SAMPLE_PATH = 3.0
 T_NONLINEAR_SAMPLE = 2.2e-4
 """Constant-power loads: fixed cost per control sample [s] (the per-sample path's Python
 loop: measured 0.23-0.26 ms on three_dg and six_dg with constant-power loads)."""
+K_SPARSE = 400.0
+"""Numbers held per closed-loop state by the sparse engine (matrices, action workspace) [-]."""
+T_SPARSE_SAMPLE = 1.5e-4
+"""Sparse engine: fixed cost per control sample [s] (the Python loop, sparse products)."""
+T_SPARSE_STATE = 2.0e-7
+"""Sparse engine: cost per control sample and closed-loop state [s] (the Taylor terms of the
+map's action: measured 0.77 ms per sample on the 400-DG grid of 3,120 states)."""
+T_SPARSE_BUILD = 1.5e-4
+"""Sparse engine: cost per state of the model and of each distinct sample system [s]."""
 SWEEP_POINT_BYTES = 100_000
 """Memory of one validated sweep point (its scenario, its record) [bytes]."""
 SWEEP_POINT_SECONDS = 3e-4
@@ -106,6 +116,8 @@ class Sizes:
         Whether the peaks between samples are computed.
     per_sample
         Whether the general per-sample path runs (constant-power loads).
+    sparse
+        Whether the sparse engine runs (``simulation.engine``).
     """
 
     states: int
@@ -115,11 +127,7 @@ class Sizes:
     maps: int
     between_samples: bool
     per_sample: bool
-
-
-def _plant_states(sc: Scenario) -> int:
-    """Plant states: a dq pair per filter inductor, bus capacitor and line [-]."""
-    return 2 * (len(sc.dgs) + len(sc.buses) + len(sc.lines))
+    sparse: bool = False
 
 
 def _controller_states(sc: Scenario) -> int:
@@ -132,7 +140,7 @@ def _controller_states(sc: Scenario) -> int:
 def sizes(sc: Scenario) -> Sizes:
     """The sizes of a validated scenario (no model is built: cheap for any network)."""
     n_dg, n_bus, n_line = len(sc.dgs), len(sc.buses), len(sc.lines)
-    states = _plant_states(sc) + _controller_states(sc)
+    states = plant_state_count(sc) + _controller_states(sc)
     sim = sc.simulation
     update = sc.secondary.update
     period = getattr(update, "period", None)
@@ -141,14 +149,16 @@ def sizes(sc: Scenario) -> Sizes:
     setting = sc.metrics.between_samples
     between = states <= BETWEEN_SAMPLES_AUTO_MAX_STATES if setting == "auto" else bool(setting)
     nonlinear = any(b.load is not None and b.load.model == "constant_power" for b in sc.buses)
+    sparse = uses_sparse_engine(sc)
     return Sizes(
         states=states,
         inputs=2 * n_dg,
         components=n_dg + n_bus + n_line,
         samples=sample_index(sim.horizon, sim.T_s) + 1,
         maps=1 + 2 * len(sc.events) + updates + 16 * ramps,
-        between_samples=between,
+        between_samples=between and not sparse,
         per_sample=nonlinear,
+        sparse=sparse,
     )
 
 
@@ -178,7 +188,8 @@ def _memory_terms(z: Sizes) -> dict[str, float]:
     aug = z.states + z.inputs + 1
     terms = {
         "samples": BYTES * K_SAMPLES * z.samples * (z.states + z.components),
-        "dense": BYTES * K_DENSE * aug**2,
+        "sparse" if z.sparse else "dense": BYTES
+        * (K_SPARSE * aug if z.sparse else K_DENSE * aug**2),
     }
     if z.between_samples:
         terms["between"] = BYTES * K_BETWEEN * (z.states + 20) ** 2
@@ -190,6 +201,7 @@ _ADVICE = {
     "raise simulation.T_s",
     "dense": "the dense closed-loop maps grow with the square of the state count: simulate a "
     "smaller network",
+    "sparse": "the sparse matrices grow with the network: simulate a smaller network",
     "between": "the peaks between samples grow with the square of the state count: set "
     "metrics.between_samples: false",
 }
@@ -198,6 +210,9 @@ _ADVICE = {
 def seconds_of(z: Sizes) -> float:
     """Predicted run time [s] (build, maps, propagation, peaks between samples)."""
     n = z.states
+    if z.sparse:
+        build = T_SPARSE_BUILD * n * (1 + z.maps)
+        return float(build + z.samples * (T_SPARSE_SAMPLE + T_SPARSE_STATE * n))
     t2 = T_STATE2_SMALL if n <= 200 else T_STATE2_LARGE
     per_sample = T_SAMPLE + T_STATE * n + T_COMPONENT * z.components + t2 * n * n
     if z.per_sample:
@@ -226,7 +241,7 @@ def sweep_point_seconds(sc: Scenario) -> float:
     T_s = sc.simulation.T_s
     ramp = sum(b - a for a, b in (e.span() for e in sc.events))  # events that last: ramps
     ramp_samples = min(z.samples, int(ramp / T_s))
-    per_sample = T_SWEEP_SAMPLE + T_SWEEP_STATE2 * _plant_states(sc) * z.states
+    per_sample = T_SWEEP_SAMPLE + T_SWEEP_STATE2 * plant_state_count(sc) * z.states
     aug = z.states + z.inputs + 1
     return float(
         T_SWEEP_POINT

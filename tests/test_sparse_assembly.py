@@ -101,3 +101,30 @@ def test_backend_operations_agree() -> None:
     for op in ops:
         _same(op(SPARSE), op(DENSE))
     assert DENSE.from_entries(rows, cols, vals, (4, 5))[2, 1] == 5.0
+
+
+def test_consensus_on_a_large_graph_reaches_the_average() -> None:
+    """Above SPARSE_FROM_AGENTS agents the iteration runs on a sparse W: on a 300-agent ring
+    it reaches the true average (a conservation law: W is doubly stochastic) within the
+    stated tolerance / (1 - lambda_2), like the dense product of the same W."""
+    from mgsim.secondary.consensus import (
+        SPARSE_FROM_AGENTS,
+        average_consensus,
+        consensus_weights,
+    )
+
+    n = 300
+    assert n > SPARSE_FROM_AGENTS
+    adj = np.zeros((n, n))
+    idx = np.arange(n)
+    adj[idx, (idx + 1) % n] = adj[(idx + 1) % n, idx] = 1.0
+    w = consensus_weights(adj, "metropolis")
+    values = np.random.default_rng(5).random(n)
+    res = average_consensus(values, w, 1e-12, 2_000_000)
+    lam2 = np.sort(np.abs(np.linalg.eigvalsh(w)))[-2]
+    assert res.converged
+    assert np.max(np.abs(res.estimates[:, 0] - values.mean())) < 1e-12 / (1 - lam2)
+    x = values.copy()
+    for _ in range(res.iterations):
+        x = w @ x
+    assert np.max(np.abs(x - res.estimates[:, 0])) < 1e-12

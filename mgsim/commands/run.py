@@ -5,7 +5,7 @@ from __future__ import annotations
 import shlex
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -22,8 +22,12 @@ from mgsim.commands.common import console as make_console
 from mgsim.commands.outputs import check_output_folder, warn_overwrite
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from rich.console import Console
     from rich.progress import Progress, TaskID
+
+    from mgsim.results import Results
 
 PROGRESS_AFTER_S = 1.0
 """Show a progress bar once a run has taken this long [s]."""
@@ -266,13 +270,28 @@ def _print_summary(
         f"  peak bus-voltage dev.  {s['peak_voltage_deviation_pu']:.4f} pu "
         f"(|v - v*|; magnitude {s['peak_voltage_magnitude_deviation_pu']:.4f} pu)"
     )
-    ids = results.model.plant.topology.dg_ids
-    sharing = ", ".join(
-        f"{d} {p:.4f}/{r:.4f}"
-        for d, p, r in zip(ids, s["final_p_pu"], s["final_p_ref_pu"], strict=True)
-    )
-    console.print(f"  final P_G / P_G* [pu]  {sharing}")
+    console.print(f"  final P_G / P_G* [pu]  {_sharing_text(results, s)}")
     print_metrics(stored, console)
 
 
 COMMANDS = [run]
+
+
+SHARING_LISTED = 12
+"""Up to this many DGs the final generation of each is printed; above, the worst few."""
+
+
+def _sharing_text(results: Results, s: Mapping[str, Any]) -> str:
+    """``DG P/P*`` of each DG, or of the :data:`SHARING_LISTED` farthest from their
+    reference (large networks: the results file holds every one)."""
+    import numpy as np
+
+    ids = results.model.plant.topology.dg_ids
+    p, r = np.asarray(s["final_p_pu"]), np.asarray(s["final_p_ref_pu"])
+    order = np.arange(len(ids))
+    if len(ids) > SHARING_LISTED:
+        order = np.sort(np.argsort(-np.abs(p - r), kind="stable")[:SHARING_LISTED])
+    text = ", ".join(f"{ids[i]} {p[i]:.4f}/{r[i]:.4f}" for i in order)
+    if len(ids) > SHARING_LISTED:
+        text += f" (the {SHARING_LISTED} of {len(ids)} DGs farthest from P_G*)"
+    return text

@@ -131,14 +131,17 @@ def full_resolution(
 
 def engine_path(model: Model) -> str:
     """Which path advances the model: ``"continuous"`` (continuous-time control, linear
-    loads), ``"constant_power"`` (the per-sample path) or ``"linear"`` (exact maps)."""
+    loads), ``"constant_power"`` (the per-sample path), ``"sparse"`` (the action of the exact
+    map, large networks) or ``"linear"`` (exact maps)."""
     if model.control == "continuous":
         if model.loads.nonlinear:
             raise SimulationError(
                 "continuous control is not available with constant-power loads", 0.0, "loads"
             )
         return "continuous"
-    return "constant_power" if model.loads.nonlinear else "linear"
+    if model.loads.nonlinear:
+        return "constant_power"
+    return "sparse" if model.plant.sparse else "linear"
 
 
 @blas_limited  # BLAS threads by problem size (mgsim/threads.py)
@@ -183,8 +186,8 @@ def propagate_states(
     t0 = _time.perf_counter()
     stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
-    X0 = steady_state(model)
     path = engine_path(model)
+    X0 = steady_state(model)
     segment_map = continuous_scaled_map if path == "continuous" else scaled_map
     # continuous control: constant segments whole (the numbers of single-segment stepping)
     chunk = None if path == "continuous" else CHUNK_SAMPLES

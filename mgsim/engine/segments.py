@@ -8,6 +8,8 @@ advances by the path its system needs:
   powers of the exact one-sample map (maps, fixed points and powers are cached by loads and
   references, so chunks of one segment and repeated settings share them);
 * linear, ramp: the maps of the samples come from a Chebyshev interpolant of the family;
+* sparse (large networks, ``simulation.engine``): :class:`mgsim.engine.sparse.SparsePath`,
+  the action of the exact one-sample map on the state, sample by sample;
 * per sample (a nonlinear system: constant-power loads today; limiters, machines and
   switching next): :class:`mgsim.engine.nonlinear.PerSamplePath`, one sample at a time.
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +30,9 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
 from mgsim.schedule import Segment
+
+if TYPE_CHECKING:
+    from mgsim.engine.sparse import SparsePath
 
 Array = NDArray[np.float64]
 SegmentMap = Callable[[Model, float, Array], Array]
@@ -187,10 +193,14 @@ def run_segments(
     out[0] = np.append(X0, 1.0)
     X = out[0]
     pos = 1
-    linear = LinearPath(model, segment_map)
+    linear: LinearPath | SparsePath = LinearPath(model, segment_map)
+    if model.plant.sparse:
+        from mgsim.engine.sparse import SparsePath  # scipy.sparse on demand
+
+        linear = SparsePath(model)
     per_sample: ScaledPerSample | None = None
     for seg in model.schedule.segments():
-        path: LinearPath | ScaledPerSample = linear
+        path: LinearPath | SparsePath | ScaledPerSample = linear
         if model.per_sample(seg):
             per_sample = per_sample or ScaledPerSample(model)
             path = per_sample

@@ -2,12 +2,14 @@
 at ``t = 0`` (the paper's runs "start from the steady state").
 
 Linear loads: the fixed point of the sampled closed loop, ``(I - Phi) X = c``, solved
-directly. Constant-power loads: Newton's method on the equilibrium of the plant with the
-control held, ``A x + B_u u + B_L i_L(v) = 0`` together with ``u = D y + D_z z`` and
-``z = F y + F_z z`` (at a fixed point ``di_L/dt = 0``), started from the solution with the
-constant-power loads replaced by constant impedances of the same rating. At a fixed point the
-state does not move within a sample, so this equilibrium is also the fixed point of the
-sampled map.
+directly, so that a run without events stays put to round-off on the dense path; on the sparse
+path (no map is formed) the continuous-time equilibrium of the plant with the control held
+(:mod:`mgsim.engine.equilibrium`). Constant-power
+loads: Newton's method on the equilibrium of the plant with the control held,
+``A x + B_u u + B_L i_L(v) = 0`` together with ``u = D y + D_z z`` and ``z = F y + F_z z``
+(at a fixed point ``di_L/dt = 0``), started from the solution with the constant-power loads
+replaced by constant impedances of the same rating. At a fixed point the state does not move
+within a sample, so this equilibrium is also the fixed point of the sampled map.
 """
 
 from __future__ import annotations
@@ -104,6 +106,15 @@ def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int =
 
 
 def _linear_fixed_point(model: Model, ref: Array) -> Array:
+    if model.plant.sparse:
+        from mgsim.engine.equilibrium import operating_point  # scipy.sparse.linalg on demand
+
+        try:
+            return operating_point(model)
+        except ArithmeticError:
+            raise SteadyStateError(
+                "the closed loop has no unique operating point (a singular equilibrium)"
+            ) from None
     phi = scaled_map(model, 0, ref)
     N = phi.shape[0] - 1
     lhs = np.eye(N) - phi[:N, :N]

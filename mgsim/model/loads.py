@@ -82,24 +82,31 @@ class LoadSet:
             raise ValueError("constant-power loads are not linear")
         return self._affine_part(p, q, angle)
 
-    def _affine_part(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array]:
-        """``Y, i_0`` of the constant-impedance and constant-current loads only."""
-        n = len(self.model)
+    def affine_parts(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array, Array]:
+        """Per-bus ``g, b`` [S] and ``i_0 = [i_0d; i_0q]`` [A] of the constant-impedance and
+        constant-current loads: ``i_L = Y v + i_0`` with ``Y = [[g, b], [-b, g]]`` (diagonal
+        blocks) for powers ``p, q`` [pu] and reference angles [rad], each of shape ``(n,)``."""
         z, c = self.model == 0, self.model == 1
         g, b = ph.admittance(
             np.where(z, p, 0.0) * self.s_base, np.where(z, q, 0.0) * self.s_base, self.v_rated
         )
-        Y = np.zeros((2 * n, 2 * n))
-        idx = np.arange(n)
-        Y[idx, idx], Y[idx, n + idx] = g, b
-        Y[n + idx, idx], Y[n + idx, n + idx] = -b, g
         i_d, i_q = ph.constant_current(
             np.where(c, p, 0.0) * self.s_base,
             np.where(c, q, 0.0) * self.s_base,
             self.v_rated,
             angle,
         )
-        return Y, np.concatenate([i_d, i_q])
+        return g, b, np.concatenate([i_d, i_q])
+
+    def _affine_part(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array]:
+        """``Y, i_0`` of the constant-impedance and constant-current loads only."""
+        n = len(self.model)
+        g, b, i0 = self.affine_parts(p, q, angle)
+        Y = np.zeros((2 * n, 2 * n))
+        idx = np.arange(n)
+        Y[idx, idx], Y[idx, n + idx] = g, b
+        Y[n + idx, idx], Y[n + idx, n + idx] = -b, g
+        return Y, i0
 
     def current_at(self, p: Array, q: Array, angle: Array) -> Callable[[Array], Array]:
         """:meth:`current` for one sample's load settings, as a fast function of ``v`` [V].

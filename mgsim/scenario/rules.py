@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
+from mgsim.scenario.engine_choice import sparse_limits
 from mgsim.scenario.events import EventBase, LoadStep
 
 if TYPE_CHECKING:
@@ -24,7 +25,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     ending after they start; a periodic secondary period of at least ``T_s``;
     total load never above total ``P_max``; continuous control only without constant-power
     loads; the stationary-frame hold only with sampled control and without constant-power
-    loads, its compensation only with it.
+    loads, its compensation only with it; the sparse engine only where it runs.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -69,6 +70,12 @@ def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             "which a constant-power load is not; use 'sampled' or another load model",
         )
     yield from _hold_support(sc, buses)
+    if sc.simulation.engine == "sparse":
+        for loc, reason in sparse_limits(sc):
+            yield (
+                loc or ("simulation", "engine"),
+                f"engine 'sparse' is not available here: {reason}; use engine 'dense' or 'auto'",
+            )
 
 
 def _hold_support(sc: Scenario, constant_power: list[str]) -> Iterator[tuple[Loc, str]]:

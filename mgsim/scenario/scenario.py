@@ -79,6 +79,16 @@ class Simulation(StrictModel):
             "is sinc(2 pi f_nominal T_s / 2) of it). Only with hold 'stationary_frame'."
         ),
     ] = "none"
+    engine: Annotated[
+        Literal["auto", "dense", "sparse"],
+        Field(
+            description="How the run is computed: 'dense' forms the exact one-sample maps "
+            "(fast for small networks), 'sparse' keeps every matrix sparse and advances each "
+            "sample by the action of the exact map on the state (memory and cost "
+            "proportional to the network's size); 'auto' (default) takes 'sparse' from "
+            "2,000 plant states up. See docs/engine.md, 'Large networks'."
+        ),
+    ] = "auto"
 
 
 class Outputs(StrictModel):

@@ -72,6 +72,11 @@ def consensus_weights(adjacency: NDArray[np.float64], rule: WeightRule) -> NDArr
     return w
 
 
+SPARSE_FROM_AGENTS = 200
+"""Above this many agents the iteration multiplies by ``W`` stored sparse (same products,
+summed in another order; the shipped scenarios stay on the dense product)."""
+
+
 @dataclass(frozen=True)
 class ConsensusResult:
     """Outcome of an average-consensus run.
@@ -142,8 +147,13 @@ def average_consensus(
         raise ValueError(f"tolerance must be positive, got {tolerance}")
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be at least 1, got {max_iterations}")
+    step = w
+    if x.shape[0] > SPARSE_FROM_AGENTS:  # a large graph: W has a few entries per row
+        from scipy import sparse
+
+        step = sparse.csr_array(w)
     for iteration in range(1, max_iterations + 1):
-        x_new = w @ x
+        x_new = step @ x
         change = float(np.max(np.abs(x_new - x))) if x.size else 0.0
         x = x_new
         if change < tolerance:

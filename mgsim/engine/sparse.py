@@ -1,0 +1,214 @@
+"""The large-system path: every matrix sparse, each sample advanced by the action of the exact
+one-sample map on the state, never forming the map.
+
+Over sample ``[t_k, t_k+1)`` the plant with the linear loads closed in is
+``dx/dt = A_cl x + B_u u + e`` with the inverter voltage ``u`` held (and, with
+``simulation.hold: stationary_frame``, turning as ``du/dt = W u``). The state at the end of
+the sample is the first block of ``exp(T_s M) [x; u; 1]`` with the augmented generator
+``M = [[A_cl, B_u, e], [0, W, 0], [0, 0, 0]]`` in per unit, computed by the truncated Taylor
+series of :mod:`mgsim.physics.expm_action` (Al-Mohy and Higham 2011): its degree and scaling
+are chosen once per segment from the 1-norms of the balanced ``M``, for a backward error
+below the unit round-off (``||Delta M|| <= 2^-53 ||M||``). The control law acts at the
+sample with its sparse matrices, ``u = D y + D_z z``, ``z+ = F y + F_z z``, on the
+measurements ``y = [x; i_L; di_L/dt; r]`` with ``i_L = Y v + i_0``.
+
+The states are advanced as columns of one block: the sweep engine advances the points that
+share a network together. Load ramps rebuild ``A_cl`` at every sample and keep the degree and
+scaling chosen for the larger of the ramp's two ends (``A_cl`` is affine in the load, so its
+norm is bounded by the ends').
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TypeAlias
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from mgsim.assembly import Model
+from mgsim.engine.closed_loop import ref_angle
+from mgsim.physics.discretize import dq_rotation, dq_rotation_generator
+from mgsim.physics.expm_action import TaylorAction, taylor_action
+from mgsim.schedule import Segment
+
+Array = NDArray[np.float64]
+Sparse: TypeAlias = sp.csr_array
+
+
+@dataclass(frozen=True)
+class SampleSystem:
+    """The plant + loads of one setting (loads, references) in the form one sample needs.
+
+    Attributes
+    ----------
+    Yx
+        Load current per plant state, ``i_L = Yx x + i0`` [S], ``(2n, nx)``.
+    i0
+        Constant-current part of the loads [A], ``(2n,)``.
+    A_cl, e
+        ``dx/dt = A_cl x + B_u u + e`` [1/s, V/s or A/s].
+    ref
+        References ``[v_d*; v_q*]`` [V], ``(2n,)``.
+    action
+        ``exp(T_s M)`` of the augmented per-unit generator, as an action on blocks.
+    G, g
+        The control law on the closed-loop state: ``[u; z+] = G [x; z] + g`` [V, SI], from
+        ``u = D y + D_z z``, ``z+ = F y + F_z z`` and ``y = M_y x + m_y`` (the inverter voltage
+        with the hold's angle advance).
+    """
+
+    Yx: Sparse
+    i0: Array
+    A_cl: Sparse
+    e: Array
+    ref: Array
+    action: TaylorAction
+    G: Sparse
+    g: Array
+
+
+class SparseModelTerms:
+    """The pieces of a sparse model shared by every sample: selectors, scales, the hold."""
+
+    def __init__(self, model: Model) -> None:
+        pl = model.plant
+        n, nx = pl.n, pl.nx
+        self.model = model
+        self.n, self.nx = n, nx
+        sv = np.arange(nx)[pl.layout.span("v_od", "v_oq")]
+        self.S_v = Sparse((np.ones(2 * n), (np.arange(2 * n), sv)), shape=(2 * n, nx))
+        self.A = Sparse(pl.net.A)
+        self.B_u = Sparse(pl.net.B_u)
+        self.B_L = Sparse(pl.net.B_L)
+        self.scale = np.asarray(model.scale[:nx], dtype=np.float64)
+        self.v_base = float(pl.pu.v_base)
+        sim = model.scenario.simulation
+        stationary = sim.hold == "stationary_frame"
+        self.W = Sparse(dq_rotation_generator(n, pl.pu.omega)) if stationary else None
+        angle = 0.5 * pl.pu.omega * model.T_s if sim.hold_compensation == "half_sample" else 0.0
+        self.R = Sparse(dq_rotation(n, angle)) if stationary and angle != 0.0 else None
+
+    def loads(self, p: Array, q: Array, ref: Array) -> tuple[Sparse, Array]:
+        """``(Yx, i0)`` of load powers ``p, q`` [pu] at references ``ref`` [V]."""
+        n = self.n
+        g, b, i0 = self.model.loads.affine_parts(p, q, ref_angle(self.model, ref))
+        idx = np.arange(n)
+        rows = np.concatenate([idx, idx, n + idx, n + idx])
+        cols = np.concatenate([idx, n + idx, idx, n + idx])
+        Y = Sparse((np.concatenate([g, b, -b, g]), (rows, cols)), shape=(2 * n, 2 * n))
+        return Sparse(Y @ self.S_v), i0
+
+    def generator(self, A_cl: Sparse, e: Array) -> Sparse:
+        """The augmented generator ``M`` of ``[x / scale; u / v_base; 1]`` [1/s]."""
+        nx, nu = self.nx, 2 * self.n
+        W = self.W if self.W is not None else Sparse((nu, nu))
+        M = sp.block_array(
+            [
+                [A_cl, self.B_u, Sparse(e[:, None])],
+                [None, W, None],
+                [Sparse((1, nx)), None, Sparse((1, 1))],
+            ],
+            format="csr",
+        )
+        sc = np.concatenate([self.scale, np.full(nu, self.v_base), [1.0]])
+        return Sparse(sp.diags_array(1.0 / sc) @ M @ sp.diags_array(sc))
+
+    def system(
+        self, p: Array, q: Array, ref: Array, like: TaylorAction | None = None
+    ) -> SampleSystem:
+        """The sample system of one setting; its action's parameters chosen here, or those of
+        ``like`` (a ramp's samples)."""
+        Yx, i0 = self.loads(p, q, ref)
+        A_cl = Sparse(self.A + self.B_L @ Yx)
+        e = np.asarray(self.B_L @ i0, dtype=np.float64)
+        M = self.generator(A_cl, e)
+        T = self.model.T_s
+        if like is None:
+            action = taylor_action(M, T, balance=True)
+        else:
+            action = TaylorAction(M, T, like.m, like.s, like.shift, like.tol, like.d)
+        G, g = self.law_on_state(Yx, i0, A_cl, e, ref)
+        return SampleSystem(Yx, i0, A_cl, e, ref, action, G, g)
+
+    def law_on_state(
+        self, Yx: Sparse, i0: Array, A_cl: Sparse, e: Array, ref: Array
+    ) -> tuple[Sparse, Array]:
+        """``G, g`` of :class:`SampleSystem`: the measurements ``y = M_y x + m_y`` closed into
+        the law once per setting, so a sample costs one sparse product."""
+        law, nx, nu = self.model.law, self.nx, 2 * self.n
+        My = sp.vstack([sp.eye_array(nx), Yx, Yx @ A_cl, Sparse((nu, nx))], format="csr")
+        my = np.concatenate([np.zeros(nx), i0, Yx @ e, ref])
+        D, D_z = Sparse(law.D @ My), Sparse(law.D_z)
+        d0 = np.asarray(law.D @ my, dtype=np.float64)
+        if self.R is not None:  # the hold's angle advance of the command
+            D, D_z, d0 = Sparse(self.R @ D), Sparse(self.R @ D_z), self.R @ d0
+        G = sp.block_array([[D, D_z], [Sparse(law.F @ My), Sparse(law.F_z)]], format="csr")
+        return Sparse(G), np.concatenate([d0, np.asarray(law.F @ my, dtype=np.float64)])
+
+
+def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
+    """One sample of the SI closed-loop states ``X = [x; z]``, columns of ``(N, p)``."""
+    nx, nu = terms.nx, 2 * terms.n
+    uz = sys.G @ X + sys.g[:, None]
+    w = np.vstack([X[:nx] / terms.scale[:, None], uz[:nu] / terms.v_base, np.ones((1, X.shape[1]))])
+    out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
+    return out
+
+
+class SparsePath:
+    """The sparse path of one model: :meth:`advance` steps the scaled homogeneous state
+    ``[X / scale; 1]`` through a segment, as :class:`mgsim.engine.segments.LinearPath` does."""
+
+    def __init__(self, model: Model) -> None:
+        self.model = model
+        self.terms = SparseModelTerms(model)
+        self.systems: dict[bytes, SampleSystem] = {}
+
+    def system_at(self, k: int) -> SampleSystem:
+        """The (cached) sample system in effect at sample ``k``."""
+        ref = self.model.references(np.array([k]))[0]
+        p, q = self.model.loads.powers(np.array([k]))
+        key = p.tobytes() + q.tobytes() + ref.tobytes()
+        hit = self.systems.get(key)
+        if hit is None:
+            hit = self.systems[key] = self.terms.system(p[0], q[0], ref)
+        return hit
+
+    def _ramp_systems(self, k0: int, k1: int) -> list[SampleSystem]:
+        ends = [self.system_at(k0), self.system_at(k1 - 1)]
+        like = max(ends, key=lambda s: (s.action.cost, s.action.s)).action
+        ks = np.arange(k0, k1)
+        P, Q = self.model.loads.powers(ks)
+        ref = ends[0].ref
+        return [self.terms.system(P[i], Q[i], ref, like) for i in range(len(ks))]
+
+    def advance_block(
+        self, X: Array, k0: int, k1: int, ramp: bool, stored: NDArray[np.int64]
+    ) -> tuple[Array, Array]:
+        """SI states ``X`` ``(N, p)`` from sample ``k0`` to ``k1``: the states at the stored
+        samples in ``(k0, k1]``, ``(stored, N, p)``, and the state at ``k1``."""
+        lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
+        want = stored[lo:hi]
+        out = np.empty((len(want), *X.shape))
+        systems = self._ramp_systems(k0, k1) if ramp and k1 > k0 else None
+        fixed = None if systems is not None else self.system_at(k0)
+        pos = 0
+        for i, k in enumerate(range(k0, k1)):
+            sys = systems[i] if systems is not None else fixed
+            assert sys is not None
+            X = step(self.terms, sys, X)
+            if pos < len(want) and want[pos] == k + 1:
+                out[pos] = X
+                pos += 1
+        return out, X
+
+    def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
+        """Advance the scaled homogeneous state through one segment (or chunk of one)."""
+        scale = self.model.scale
+        si = (X[:-1] * scale)[:, None]
+        rec, X1 = self.advance_block(si, seg.first, seg.last, seg.ramp, stored)
+        scaled = np.append(X1[:, 0] / scale, 1.0)
+        rows = rec[:, :, 0] / scale
+        return np.hstack([rows, np.ones((len(rows), 1))]), scaled

@@ -1,0 +1,204 @@
+"""The sparse engine (mgsim/engine/sparse.py, mgsim/engine/equilibrium.py) against the dense
+exact maps, the matrix exponential and the continuous-time equilibrium equations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+from numpy.typing import NDArray
+from support import bundled
+from typer.testing import CliRunner
+
+from mgsim.assembly import Model, build_model
+from mgsim.cli import app
+from mgsim.engine.closed_loop import measure
+from mgsim.engine.equilibrium import operating_point
+from mgsim.engine.linear import scaled_map
+from mgsim.engine.run import simulate
+from mgsim.engine.segments import run_segments
+from mgsim.engine.sparse import SparsePath, step
+from mgsim.engine.steady import steady_state
+from mgsim.scenario.engine_choice import SPARSE_FROM_STATES, plant_state_count
+from mgsim.scenario.errors import InputError
+from mgsim.scenario.generate import grid_scenario
+from mgsim.scenario.loader import load_scenario, parse_override
+from mgsim.scenario.scenario import Scenario
+
+Array = NDArray[np.float64]
+SPARSE = "simulation.engine=sparse"
+runner = CliRunner()
+
+
+def _pair(name: str, *sets: str) -> tuple[Model, Model]:
+    dense = build_model(bundled(name, "simulation.engine=dense", *sets))
+    sparse = build_model(bundled(name, SPARSE, *sets))
+    assert not dense.plant.sparse and sparse.plant.sparse
+    return dense, sparse
+
+
+def _trajectory(model: Model, X0: Array) -> Array:
+    """Scaled states at every sample from the SI state ``X0`` (no bound check)."""
+    stored = np.arange(model.n_samples + 1, dtype=np.int64)
+
+    def no_check(a: int, b: int, X: Array) -> None:
+        del a, b, X
+
+    return run_segments(model, X0 / model.scale, stored, no_check, scaled_map)
+
+
+def _plain_iteration(model: Model, X0: Array) -> Array:
+    """The reference: scaled states at every sample by plain iteration of the dense exact
+    homogeneous map of each sample, ``[X; 1] <- Phi~ [X; 1]`` (rebuilt at every sample of a
+    ramp, no fixed point and no powers: rounding grows with the sample count only)."""
+    out = np.empty((model.n_samples + 1, model.size + 1))
+    out[0] = np.append(X0 / model.scale, 1.0)
+    for seg in model.schedule.segments():
+        assert seg.reset is None
+        ref = model.references(np.array([seg.first]))[0]
+        phi = None if seg.ramp else scaled_map(model, seg.first, ref)
+        for k in range(seg.first, seg.last):
+            out[k + 1] = (scaled_map(model, k, ref) if phi is None else phi) @ out[k]
+    return out[:, :-1]
+
+
+@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "three_dg_mixed.yaml"])
+def test_each_sparse_sample_matches_the_dense_map(name: str) -> None:
+    """From states along the load-step transient, one sample of the sparse path (Taylor
+    action, sparse law) against the dense exact homogeneous map: 1e-13 pu."""
+    dense, sparse = _pair(name, "simulation.horizon=0.53")
+    X0 = steady_state(dense)
+    ref = _plain_iteration(dense, X0)
+    path = SparsePath(sparse)
+    k_event = dense.schedule.sample(0.5)
+    worst = 0.0
+    for k in [0, *range(k_event, dense.n_samples, 25)]:
+        sys = path.system_at(k)
+        X1 = step(path.terms, sys, (ref[k] * dense.scale)[:, None])[:, 0] / dense.scale
+        worst = max(worst, float(np.max(np.abs(X1 - ref[k + 1]))))
+    assert worst < 1e-13, worst
+
+
+@pytest.mark.parametrize(
+    ("name", "tol"),
+    [("three_dg_pi.yaml", 1e-12), ("three_dg.yaml", 1e-9), ("three_dg_mixed.yaml", 1e-9)],
+)
+def test_sparse_runs_follow_the_dense_maps(name: str, tol: float) -> None:
+    """The same initial state through the load step, against plain iteration of the dense
+    maps. With the proposed controller the two maps' fixed points differ by up to 5e-10 pu
+    (the sampled loop is ill-conditioned there, condition 1e7: docs/engine.md, 'Large
+    networks'), so the runs drift apart by that much over the 0.5 s slow sharing mode; with
+    the PI loop they agree to round-off."""
+    dense, sparse = _pair(name, "simulation.horizon=0.53")
+    X0 = steady_state(dense)
+    ref, b = _plain_iteration(dense, X0), _trajectory(sparse, X0)
+    assert np.max(np.abs(ref - ref[0])) > 1e-3  # the step moves the state
+    assert np.max(np.abs(ref - b)) < tol, np.max(np.abs(ref - b))
+
+
+@pytest.mark.slow
+def test_sparse_path_follows_the_ramp_and_the_periodic_updates() -> None:
+    """six_dg over its 3 s: a load step, a load ramp (the sample systems rebuilt at every
+    sample) and the periodic secondary updates, against plain iteration: the maps' fixed
+    points differ by about 1e-9 pu here (the proposed controller's slow sharing mode, as in
+    the test above), and the runs drift apart by that over the 3 s."""
+    dense, sparse = _pair("six_dg.yaml")
+    X0 = steady_state(dense)
+    ref, b = _plain_iteration(dense, X0), _trajectory(sparse, X0)
+    assert np.max(np.abs(ref - b)) < 3e-9, np.max(np.abs(ref - b))
+
+
+@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg.yaml"])
+def test_operating_point_solves_the_equilibrium_equations(name: str) -> None:
+    """The equations of the plant with the control held, evaluated with the dense matrices:
+    ``dx/dt = 0`` and ``z = F y + F_z z`` to round-off; the dense fixed point of the sampled
+    map is the same operating point within its conditioning (1e-8 pu)."""
+    dense, sparse = _pair(name)
+    X = operating_point(sparse)
+    pl, law, nx = dense.plant, dense.law, dense.plant.nx
+    p, q = dense.loads.powers(np.array([0]))
+    ref = dense.references(np.array([0]))
+    y = measure(dense, X[None, :nx], p, q, ref)[0]
+    u = law.D @ y + law.D_z @ X[nx:]
+    i_l = y[nx : nx + 2 * pl.n]
+    xdot = pl.net.A @ X[:nx] + pl.net.B_u @ u + pl.net.B_L @ i_l
+    # per unit of each state's rate at the sample rate: 1 pu per sample would be 1 / T_s
+    rate = np.abs(xdot) * dense.T_s / pl.scale
+    assert np.max(rate) < 1e-12, np.max(rate)
+    z_res = (law.F @ y + law.F_z @ X[nx:] - X[nx:]) / dense.scale[nx:]
+    assert np.max(np.abs(z_res), initial=0.0) < 1e-12
+    assert np.max(np.abs(X - steady_state(dense)) / dense.scale) < 1e-8
+    # one sample of the sparse path leaves it in place
+    path = SparsePath(sparse)
+    X1 = step(path.terms, path.system_at(0), X[:, None])[:, 0]
+    assert np.max(np.abs(X1 - X) / dense.scale) < 1e-13
+
+
+def test_one_sample_action_matches_the_matrix_exponential() -> None:
+    """The action on ``[x; u; 1]`` of one sample's generator (4 x 4 grid, 112 states) against
+    scipy's dense ``expm``: within the stated backward error (2^-53 of ``||T M||_1``)."""
+    sc = load_scenario("g.yaml", grid_scenario(4, 4), overrides=(parse_override(SPARSE),))
+    model = build_model(sc)
+    path = SparsePath(model)
+    sys = path.system_at(0)
+    action = sys.action
+    M = sys.action.A.toarray()
+    rng = np.random.default_rng(7)
+    W = rng.standard_normal((M.shape[0], 3))
+    W[-1] = 1.0
+    exact = scipy.linalg.expm(model.T_s * M) @ W
+    got, tail = action.apply(W, with_tail=True)
+    err = np.abs(got - exact).sum(axis=0).max() / np.abs(exact).sum(axis=0).max()
+    norm = np.abs(model.T_s * M).sum(axis=0).max()
+    assert err < 100 * action.backward_error_bound * norm, (err, norm)
+    assert tail < 1e-15 * np.abs(exact).sum(axis=0).max()
+
+
+def _grid(side: int, *sets: str) -> Scenario:
+    return load_scenario(
+        "g.yaml", grid_scenario(side, side), overrides=tuple(parse_override(s) for s in sets)
+    )
+
+
+def test_auto_takes_the_sparse_engine_from_the_threshold() -> None:
+    small, large = _grid(16), _grid(17)
+    assert plant_state_count(small) < SPARSE_FROM_STATES <= plant_state_count(large)
+    assert not build_model(small).plant.sparse
+    assert build_model(large).plant.sparse
+    # what the sparse engine cannot run stays dense under auto
+    cpl = _grid(17, "buses[0].load.model=constant_power")
+    assert not build_model(cpl).plant.sparse
+
+
+def test_a_sparse_run_reports_its_path(tmp_path: Path) -> None:
+    res = simulate(build_model(bundled("three_dg_pi.yaml", SPARSE, "simulation.horizon=0.51")))
+    assert res.engine_path == "sparse"
+    out = runner.invoke(
+        app, ["run", "three_dg_pi", "-o", str(tmp_path / "o"), "--set", SPARSE, "--no-plots"]
+    )
+    assert out.exit_code == 0, out.output
+
+
+@pytest.mark.parametrize(
+    ("sets", "where", "words"),
+    [
+        (("buses[0].load.model=constant_power",), "simulation.engine", "constant-power"),
+        (("simulation.control=continuous",), "simulation.control", "continuous"),
+        (("simulation.hold=stationary_frame",), "simulation.hold", "stationary"),
+        (("metrics.between_samples=true",), "metrics.between_samples", "between samples"),
+    ],
+)
+def test_what_the_sparse_engine_cannot_run_is_refused(
+    sets: tuple[str, ...], where: str, words: str, tmp_path: Path
+) -> None:
+    with pytest.raises(InputError) as info:
+        bundled("three_dg.yaml", SPARSE, *sets)
+    text = str(info.value)
+    assert where in text and words in text and "engine 'sparse'" in text, text
+    args = [a for s in (SPARSE, *sets) for a in ("--set", s)]
+    out = runner.invoke(app, ["run", "three_dg", "-o", str(tmp_path / "out"), *args])
+    assert out.exit_code == 2, out.output
+    assert where in out.output, out.output
+    assert not (tmp_path / "out").exists()
