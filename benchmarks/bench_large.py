@@ -4,7 +4,8 @@
 For each size, in a fresh process (so the peak memory is the run's own): build time, run time
 (``simulate``: steady state, propagation, metric signals), peak resident memory, and the cost
 per closed-loop state per sample. The dense engine runs the 100- and 400-DG grids in the same
-benchmark for the ratio (``--quick``: 100 and 400 DGs over 0.6 s, no dense 400-DG run).
+benchmark for the ratio (``--quick``: 100 and 400 DGs over 0.6 s, no dense 400-DG run). On
+the largest grid the power balance is checked at every sample (:func:`power_balance`).
 
 Prints a Markdown table (the machine may be shared: compare numbers measured in one run).
 """
@@ -15,6 +16,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,16 +36,63 @@ t0 = time.perf_counter()
 res = simulate(model)
 run = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+balance = float("nan")
+if len(sys.argv) > 4:  # the power balance at every sample
+    from mgsim.engine.run import propagate_states
+    sys.path.insert(0, "benchmarks")
+    from bench_large import power_balance
+    balance = power_balance(model, propagate_states(model)[0])
 print("RESULT=" + json.dumps({"dgs": side * side, "states": model.size,
       "samples": model.n_samples, "build": build, "run": run, "engine": res.engine_seconds,
-      "path": res.engine_path, "peak": peak}))
+      "path": res.engine_path, "peak": peak, "balance": balance}))
 """
 
 
-def measure(side: int, engine: str, horizon: str) -> dict[str, float | str]:
-    """One run in a fresh interpreter; its numbers."""
+def power_balance(model: Any, X: Any, chunk: int = 2000) -> float:
+    """Largest residual of the power balance over every sample of the SI states ``X``, per
+    unit of the total inverter power: ``P_inv = sum r |i|^2 + P_load + dE/dt`` with
+    ``P = 3/2 v . i`` and the stored energy ``E = 3/4 (L_f |i_a|^2 + C_f |v|^2 + L_l |i_l|^2)``
+    (its rate from the plant equations at the sample)."""
+    import numpy as np
+
+    from mgsim.engine.closed_loop import control_output, measure
+
+    pl, lay, n = model.plant, model.plant.layout, model.plant.n
+    w = np.zeros(pl.nx)
+    for names, values in ((("i_ad", "i_aq"), pl.L_f), (("v_od", "v_oq"), pl.C_f)):
+        for name in names:
+            w[lay[name]] = values
+    for name in ("i_ld", "i_lq"):
+        w[lay[name]] = pl.L_l
+    r = np.zeros(pl.nx)
+    for name in ("i_ad", "i_aq"):
+        r[lay[name]] = pl.r_f
+    for name in ("i_ld", "i_lq"):
+        r[lay[name]] = pl.r_l
+    worst = 0.0
+    for a in range(0, len(X), chunk):
+        ks = np.arange(a, min(a + chunk, len(X)))
+        x, z = X[ks, : pl.nx], X[ks, pl.nx :]
+        p, q = model.loads.powers(ks)
+        y = measure(model, x, p, q, model.references(ks))
+        u = control_output(model, y, z)
+        i_load = y[:, pl.nx : pl.nx + 2 * n]
+        xdot = x @ pl.net.A.T + u @ pl.net.B_u.T + i_load @ pl.net.B_L.T
+        ia = x[:, lay.span("i_ad", "i_aq")]
+        v = x[:, lay.span("v_od", "v_oq")]
+        p_inv = 1.5 * np.sum(u * ia, axis=1)
+        losses = 1.5 * np.sum(r * x * x, axis=1)
+        p_load = 1.5 * np.sum(v * i_load, axis=1)
+        rate = 1.5 * np.sum(w * x * xdot, axis=1)
+        res = np.abs(p_inv - losses - p_load - rate) / np.abs(p_inv).max()
+        worst = max(worst, float(res.max()))
+    return worst
+
+
+def measure(side: int, engine: str, horizon: str, balance: bool) -> dict[str, float | str]:
+    """One run in a fresh interpreter; its numbers (and the power balance at every sample)."""
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(side), engine, horizon],
+        [sys.executable, "-c", CHILD, str(side), engine, horizon, *(["balance"] * balance)],
         capture_output=True,
         text=True,
         check=True,
@@ -66,7 +115,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     rows = {}
     for side, engine in runs:
-        r = measure(side, engine, horizon)
+        r = measure(side, engine, horizon, balance=side == max(s for s, _ in runs))
         rows[(side, engine)] = r
         per = 1e9 * float(r["engine"]) / (float(r["states"]) * float(r["samples"]))
         print(
@@ -74,6 +123,8 @@ def main() -> None:
             f"{float(r['run']):.1f} | {float(r['peak']) / 2**30:.2f} | {per:.0f} |",
             flush=True,
         )
+        if r["balance"] == r["balance"]:  # not NaN
+            print(f"  power balance at every sample: residual {float(r['balance']):.1e} of P_inv")
     for side in (10, 20):
         if (side, "dense") in rows and (side, "sparse") in rows:
             ratio = float(rows[(side, "dense")]["run"]) / float(rows[(side, "sparse")]["run"])

@@ -207,6 +207,11 @@ def _radius(model: Model, time: float) -> tuple[float | None, str]:
 
     continuous = model.scenario.simulation.control == "continuous"
     try:
+        if model.plant.sparse:  # the slowest modes only (ARPACK): the radius is exact
+            spec = spectrum(model, time)
+            worst = max(spec.modes, key=lambda m: abs(m.lam))
+            unstable = spec.radius > 1.0 + RADIUS_TOL
+            return spec.radius, ", ".join(n for n, _ in worst.participation) if unstable else ""
         with np.errstate(all="ignore"):
             w = np.linalg.eigvals(closed_loop_matrix(model, time))
             radius = float(np.max(np.exp(w.real * model.T_s)) if continuous else np.max(np.abs(w)))

@@ -59,12 +59,16 @@ T_BUILD = 1e-9
 """Cost of building the model per state^3 [s] (dense plant and control matrices)."""
 T_BETWEEN = 3e-5
 """Cost of the peaks between samples per state^2 [s]."""
-T_PER_SAMPLE_PATH = 3.0
+T_PER_SAMPLE_PATH = 1.45
 """Constant-power loads: the state-dependent cost of a sample relative to the linear path [-]
-(collocation nodes, Newton iterations)."""
-T_NONLINEAR_SAMPLE = 2.2e-4
-"""Constant-power loads: fixed cost per control sample [s] (the per-sample path's Python
-loop: measured 0.23-0.26 ms on three_dg and six_dg with constant-power loads)."""
+(the compiled kernel, mgsim/engine/cpl_kernel.py: collocation nodes, Newton iterations;
+measured with the model build 5.6-6.4 us per sample on three_dg with one or two
+constant-power loads, 9.3 us on three_dg_pi, 14.5 us on six_dg with its ramp: this predicts
+9.2, 10.8 and 13.7 us). Without numba the numpy version runs, about 30 times slower than this
+predicts (0.17-0.24 ms per sample)."""
+T_NONLINEAR_SAMPLE = 5e-7
+"""Constant-power loads: fixed cost per control sample [s] (the compiled kernel's loop over
+the samples, its load settings)."""
 K_SPARSE = 400.0
 """Numbers held per closed-loop state by the sparse engine (matrices, action workspace) [-]."""
 T_SPARSE_SAMPLE = 1.5e-4
@@ -236,7 +240,7 @@ def sweep_point_seconds(sc: Scenario) -> float:
     state of every sample, ramps on the per-sample path; measured 6 ms per point on the
     three_dg a_ij sweep, 83 ms on six_dg with its ramp: this predicts 11 and 150 ms)."""
     z = sizes(sc)
-    if z.per_sample:  # constant-power loads: the run's own path
+    if z.per_sample or z.sparse:  # constant-power loads, large networks: the run's own path
         return seconds_of(z)
     T_s = sc.simulation.T_s
     ramp = sum(b - a for a, b in (e.span() for e in sc.events))  # events that last: ramps

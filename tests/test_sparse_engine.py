@@ -202,3 +202,23 @@ def test_what_the_sparse_engine_cannot_run_is_refused(
     assert out.exit_code == 2, out.output
     assert where in out.output, out.output
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", ["three_dg.yaml", "six_dg.yaml"])
+def test_sparse_eig_finds_the_slowest_modes_of_the_dense_spectrum(name: str) -> None:
+    """ARPACK on the one-sample map as an operator (mgsim/analysis/sparse_eigen.py) against
+    the dense decomposition of the same loop: the modes it finds are the slowest, to 1e-10."""
+    from mgsim.analysis.eigen import spectrum
+
+    dense, sparse = _pair(name)
+    full, found = spectrum(dense), spectrum(sparse)
+    assert found.of_states == sparse.size and 0 < len(found.modes) <= sparse.size
+    lam = np.sort(np.abs(full.lam_values()))[::-1]
+    assert abs(found.radius - lam[0]) < 1e-12
+    assert abs(found.slowest - full.slowest) < 1e-6  # Re s = ln|lambda| / T_s
+    for m in found.modes:
+        assert np.min(np.abs(full.lam_values() - m.lam)) < 1e-10
+        assert abs(m.lam) >= lam[len(found.modes) - 1] - 1e-10  # among the slowest
+    out = runner.invoke(app, ["eig", name.removesuffix(".yaml"), "--set", SPARSE])
+    assert out.exit_code == 0, out.output
+    assert "slowest of" in out.output and "ARPACK" in out.output

@@ -75,12 +75,16 @@ class Spectrum:
         ``"sampled"`` or ``"continuous"``.
     time
         Operating point: the loads and references in effect at this time [s].
+    of_states
+        0 when ``modes`` is the whole spectrum; else the closed loop's state count, of which
+        only the slowest modes were found (large networks, :mod:`mgsim.analysis.sparse_eigen`).
     """
 
     modes: tuple[Mode, ...]
     T_s: float
     control: str
     time: float
+    of_states: int = 0
 
     @property
     def radius(self) -> float:
@@ -102,11 +106,17 @@ class Spectrum:
     def verdict(self) -> str:
         """One line: stable or not, with the margin."""
         word = "stable" if self.stable else "UNSTABLE"
+        found = (
+            f" (the {len(self.modes)} slowest of {self.of_states} modes, ARPACK)"
+            if self.of_states
+            else ""
+        )
         tau = -1.0 / self.slowest if self.slowest < 0 else float("inf")
         return (
             f"{word}: max |lambda| = {self.radius:.8f} ({self.control} control, "
             f"T_s = {self.T_s:g} s); slowest mode Re s = {self.slowest:.4g} 1/s"
             + (f" (time constant {tau:.3g} s)" if np.isfinite(tau) else "")
+            + found
         )
 
     def s_values(self) -> CArray:
@@ -204,7 +214,13 @@ def modes_of(
 
 
 def spectrum(model: Model, time: float = 0.0, top: int = 3) -> Spectrum:
-    """Modes of a model's closed loop at the operating point of ``time`` [s]."""
+    """Modes of a model's closed loop at the operating point of ``time`` [s]: all of them
+    (dense decomposition), or the slowest of a sparse model's (ARPACK on the map as an
+    operator)."""
+    if model.plant.sparse:
+        from mgsim.analysis.sparse_eigen import sparse_spectrum
+
+        return sparse_spectrum(model, time, top=top)
     cont = model.scenario.simulation.control == "continuous"
     return modes_of(
         closed_loop_matrix(model, time), model.T_s, model.layout.names(), cont, time, top

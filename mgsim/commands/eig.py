@@ -100,8 +100,10 @@ def eig(
     Prints each mode's |lambda| (sampled map), continuous equivalent s = ln(lambda)/T_s (real
     part, frequency, damping ratio) and the states that participate most, then a stability
     verdict. With --aij or --param, one line per sweep point and a loci figure,
-    OUT/<name>_eig.png (OUT is checked before any spectrum is computed). Bad input: exit
-    code 2.
+    OUT/<name>_eig.png (OUT is checked before any spectrum is computed). Large networks (the
+    sparse engine, simulation.engine): only the slowest modes, from ARPACK on the one-sample
+    map as an operator, the map never formed (their largest eigenvector entries stand for
+    the participating states). Bad input: exit code 2.
     """
     from mgsim.analysis.eigen import format_rows, mode_table, spectrum
     from mgsim.api import build_model
@@ -135,6 +137,13 @@ def eig(
             spec = spectrum(build_model(sc), at)
         except ValueError as exc:
             bad_option(str(scenario), str(exc))
+        except ArithmeticError as exc:  # ARPACK on a large network found no mode
+            typer.echo(
+                f"{scenario}: no modes found: {exc} (near-degenerate slow modes of identical "
+                "DGs converge slowly; the run itself is not affected)",
+                err=True,
+            )
+            raise typer.Exit(1) from None
         spectra.append((values, spec))
         if not names:
             typer.echo(
