@@ -96,21 +96,27 @@ def test_memory_grows_with_samples_and_squared_states(root: Path) -> None:
     short = resources.estimate_run(_scenario(root, "three_dg.yaml"))
     long = resources.estimate_run(_scenario(root, "three_dg.yaml", "simulation.horizon=25 s"))
     assert long.memory > 6 * short.memory and long.dominant == "samples"
-    big = resources.estimate_run(load_scenario("ring.yaml", ring_scenario(1500)))
+    text = ring_scenario(1500)
+    dense = (parse_override("simulation.engine=dense"),)
+    big = resources.estimate_run(load_scenario("ring.yaml", text, overrides=dense))
     assert big.dominant == "dense" and big.memory > 16 * 2**30  # 9,000 states
     assert big.sizes.states == 9000
+    # the same network on the sparse engine (auto from 2,000 plant states): linear in size
+    thin = resources.estimate_run(load_scenario("ring.yaml", text))
+    assert thin.sizes.sparse and thin.dominant == "samples" and thin.memory < big.memory / 2
 
 
-def test_constant_power_loads_cost_milliseconds_per_sample(root: Path) -> None:
-    """The per-sample path runs in Python (measured 6.4 s for three_dg with two constant-power
-    loads over its 2.5 s, 0.26 ms per sample): its estimate is within a factor of two of that
-    and far above the linear path's."""
+def test_constant_power_loads_cost_microseconds_per_sample(root: Path) -> None:
+    """The per-sample path runs compiled (mgsim/engine/cpl_kernel.py; measured 0.14 s for
+    three_dg with two constant-power loads over its 2.5 s with the model build, 5.6 us per
+    sample, against 0.02 s on the linear path): its estimate is within a factor of two of that
+    and above the linear path's (an estimate 7 times the measured run)."""
     sets = ("buses[0].load.model=constant_power", "buses[1].load.model=constant_power")
     slow = resources.estimate_run(_scenario(root, "three_dg.yaml", *sets))
     fast = resources.estimate_run(_scenario(root, "three_dg.yaml"))
     assert slow.sizes.per_sample and not fast.sizes.per_sample
-    assert 3.2 < slow.seconds < 12.8 and fast.seconds < 1.0
-    assert slow.seconds > 20.0 * fast.seconds
+    assert 0.07 < slow.seconds < 0.28 and fast.seconds < 1.0
+    assert slow.seconds > 1.2 * fast.seconds
 
 
 def test_available_memory_is_read() -> None:
@@ -162,11 +168,13 @@ def test_billion_point_sweep_is_refused_at_once(root: Path, tmp_path: Path) -> N
 @pytest.mark.slow
 def test_two_thousand_dg_network_is_refused_quickly(tmp_path: Path) -> None:
     """2,000 DGs are more values than a scenario may hold; 1,500 load, and their dense maps
-    (9,000 states) exceed this machine: both exit 2 with one message, no traceback."""
+    (9,000 states, forced with engine: dense; auto takes the sparse engine, which runs them in
+    under a minute) exceed this machine: both exit 2 with one message, no traceback."""
     for n, expect in ((2000, "values"), (1500, "needs an estimated")):
         path = tmp_path / f"ring{n}.yaml"
         path.write_text(ring_scenario(n))
-        code, err, seconds = _run(["run", str(path), "-o", str(tmp_path / "o"), "--no-plots"])
+        args = ["run", str(path), "-o", str(tmp_path / "o"), "--no-plots"]
+        code, err, seconds = _run([*args, "--set", "simulation.engine=dense"])
         assert code == 2, err
         assert expect in err and "Traceback" not in err and len(err.splitlines()) == 1
         assert seconds < 5.0

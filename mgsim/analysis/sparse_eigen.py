@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.analysis.eigen import Mode, Spectrum
+from mgsim.analysis.modes import Mode, Spectrum
 from mgsim.assembly import Model
 from mgsim.engine.sparse import SparsePath
 
