@@ -11,9 +11,21 @@ maps, :mod:`mgsim.engine.cpl_nodes`), and the node values are found by Newton's 
 unknowns are the ``2n`` bus currents per node only; the linear part is exact.
 tests/test_engine_nonlinear.py measures the error against ``solve_ivp``; docs/engine.md gives
 the numbers.
+
+The samples of a run go to the compiled kernel :mod:`mgsim.engine.cpl_kernel` when numba can
+be imported (the ``fast`` extra) and :data:`NO_NUMBA_ENV` is not set, else one at a time to
+the numpy version :func:`mgsim.engine.cpl_numpy.step` (the same iteration, about 30 times
+slower; the results agree to round-off). numba is imported on the first run with
+constant-power loads, not with this module.
 """
 
 from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from types import ModuleType
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +34,9 @@ import mgsim.engine.cpl_numpy as cpl_numpy
 from mgsim.assembly import Model
 from mgsim.engine.cpl_loads import LoadParams, load_params
 from mgsim.engine.cpl_nodes import node_matrices
+
+if TYPE_CHECKING:
+    from mgsim.engine.cpl_arrays import Prepared
 
 Array = NDArray[np.float64]
 
@@ -36,6 +51,35 @@ NODES = 5
 
 HERMITE = True
 """Whether the load-current rate at each sub-interval start is interpolated too."""
+
+NO_NUMBA_ENV = "MGSIM_NO_NUMBA"
+"""Environment variable: set to a non-empty value other than ``0``, the numpy version runs
+even where numba is installed."""
+
+INPUT_WINDOW = 8192
+"""Samples whose references and load settings :meth:`PerSamplePath.advance` computes at once
+(a run comes to it in chunks)."""
+
+USE_KERNEL = True
+"""Whether to use the compiled kernel where numba imports (tests set it False)."""
+
+
+@functools.cache
+def _import_kernel() -> ModuleType | None:
+    """:mod:`mgsim.engine.cpl_kernel`, or None where numba does not import (tried once)."""
+    try:
+        import mgsim.engine.cpl_kernel as compiled
+    except ImportError:
+        return None
+    return compiled
+
+
+def kernel() -> ModuleType | None:
+    """:mod:`mgsim.engine.cpl_kernel`, or None where it is switched off (:data:`USE_KERNEL`,
+    :data:`NO_NUMBA_ENV`) or numba does not import."""
+    if not USE_KERNEL or os.environ.get(NO_NUMBA_ENV, "") not in ("", "0"):
+        return None
+    return _import_kernel()
 
 
 class ConvergenceError(ArithmeticError):
@@ -84,9 +128,20 @@ class PerSamplePath:
     ) -> None:
         self.model = model
         self.plan = plan(model, substeps, nodes, hermite)
+        self._kernel: Prepared | None = None
+        self._window: tuple[int, int, Array, LoadParams] | None = None
 
     def _run(self, X: Array, k0: int, R: Array, prm: LoadParams) -> Array:
-        """States after each of the ``len(R)`` samples from ``X`` at ``k0``."""
+        """States after each of the ``len(R)`` samples from ``X`` at ``k0`` (compiled where
+        :func:`kernel` gives the kernel)."""
+        compiled = kernel()
+        if compiled is not None:
+            if self._kernel is None:
+                self._kernel = compiled.prepare(self.plan)
+            states, failed = compiled.run(self._kernel, X, R, prm)
+            if failed >= 0:
+                raise ConvergenceError(k0 + failed)
+            return cast(Array, states)
         out = np.empty((len(R), len(X)))
         for i in range(len(R)):
             X1 = cpl_numpy.step(self.plan, X, R[i], prm, i)
@@ -94,6 +149,21 @@ class PerSamplePath:
                 raise ConvergenceError(k0 + i)
             out[i] = X = X1
         return out
+
+    def _inputs(self, k0: int, k1: int) -> tuple[Array, LoadParams]:
+        """References [V] and load settings of the samples ``k0 .. k1 - 1``, from a window of
+        :data:`INPUT_WINDOW` samples computed at once (they depend on the sample only)."""
+        w = self._window
+        if w is None or k0 < w[0] or k1 > w[1]:
+            hi = max(k1, min(self.model.n_samples, k0 + INPUT_WINDOW))
+            ks = np.arange(k0, hi)
+            P, Q = self.model.loads.powers(ks)
+            R = self.model.references(ks)
+            w = self._window = (k0, hi, R, load_params(self.model, P, Q, R))
+        a, b = k0 - w[0], k1 - w[0]
+        prm = w[3]
+        part = {f.name: getattr(prm, f.name)[a:b] for f in dataclasses.fields(prm)}
+        return w[2][a:b], LoadParams(**part)
 
     def step(self, X: Array, k: int, p: Array, q: Array, ref: Array) -> Array:
         """The state at sample ``k + 1`` from the state ``X`` [SI] at ``k``, with the loads
@@ -123,9 +193,6 @@ class PerSamplePath:
         """
         if k1 <= k0:
             return np.empty((0, len(X))), X
-        ks = np.arange(k0, k1)
-        P, Q = self.model.loads.powers(ks)
-        R = self.model.references(ks)
-        states = self._run(X, k0, R, load_params(self.model, P, Q, R))
+        states = self._run(X, k0, *self._inputs(k0, k1))
         lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
         return states[stored[lo:hi] - k0 - 1], states[-1]
