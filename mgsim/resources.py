@@ -64,11 +64,15 @@ T_PER_SAMPLE_PATH = 1.45
 (the compiled kernel, mgsim/engine/cpl_kernel.py: collocation nodes, Newton iterations;
 measured with the model build 5.6-6.4 us per sample on three_dg with one or two
 constant-power loads, 9.3 us on three_dg_pi, 14.5 us on six_dg with its ramp: this predicts
-9.2, 10.8 and 13.7 us). Without numba the numpy version runs, about 30 times slower than this
-predicts (0.17-0.24 ms per sample)."""
+9.2, 10.8 and 13.7 us). Without numba: :data:`T_PER_SAMPLE_PATH_NUMPY`."""
 T_NONLINEAR_SAMPLE = 5e-7
 """Constant-power loads: fixed cost per control sample [s] (the compiled kernel's loop over
 the samples, its load settings)."""
+T_PER_SAMPLE_PATH_NUMPY = 3.0
+"""As :data:`T_PER_SAMPLE_PATH` for the numpy version (numba missing or ``MGSIM_NO_NUMBA``)."""
+T_NONLINEAR_SAMPLE_NUMPY = 2.2e-4
+"""As :data:`T_NONLINEAR_SAMPLE` for the numpy version: its Python loop (measured 0.14-0.26 ms
+per sample on three_dg and six_dg with constant-power loads)."""
 K_SPARSE = 400.0
 """Numbers held per closed-loop state by the sparse engine (matrices, action workspace) [-]."""
 T_SPARSE_SAMPLE = 1.5e-4
@@ -211,6 +215,16 @@ _ADVICE = {
 }
 
 
+def compiled_constant_power() -> bool:
+    """Whether constant-power loads run on the compiled kernel: numba is installed and
+    ``MGSIM_NO_NUMBA`` is not set (mgsim/engine/nonlinear.py; numba is not imported here)."""
+    import importlib.util
+
+    if os.environ.get("MGSIM_NO_NUMBA", "") not in ("", "0"):
+        return False
+    return importlib.util.find_spec("numba") is not None
+
+
 def seconds_of(z: Sizes) -> float:
     """Predicted run time [s] (build, maps, propagation, peaks between samples)."""
     n = z.states
@@ -220,7 +234,12 @@ def seconds_of(z: Sizes) -> float:
     t2 = T_STATE2_SMALL if n <= 200 else T_STATE2_LARGE
     per_sample = T_SAMPLE + T_STATE * n + T_COMPONENT * z.components + t2 * n * n
     if z.per_sample:
-        per_sample = T_NONLINEAR_SAMPLE + T_PER_SAMPLE_PATH * per_sample
+        fixed, factor = (
+            (T_NONLINEAR_SAMPLE, T_PER_SAMPLE_PATH)
+            if compiled_constant_power()
+            else (T_NONLINEAR_SAMPLE_NUMPY, T_PER_SAMPLE_PATH_NUMPY)
+        )
+        per_sample = fixed + factor * per_sample
     aug = n + z.inputs + 1
     total = z.samples * per_sample + T_MAP * z.maps * aug**3 + T_BUILD * n**3
     if z.between_samples:

@@ -119,6 +119,16 @@ def test_constant_power_loads_cost_microseconds_per_sample(root: Path) -> None:
     assert slow.seconds > 1.2 * fast.seconds
 
 
+def test_constant_power_estimate_without_numba(root: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the numpy version (MGSIM_NO_NUMBA) the estimate is the Python loop's: three_dg
+    with two constant-power loads measured 6.4 s over its 2.5 s (0.26 ms per sample)."""
+    monkeypatch.setenv("MGSIM_NO_NUMBA", "1")
+    sets = ("buses[0].load.model=constant_power", "buses[1].load.model=constant_power")
+    est = resources.estimate_run(_scenario(root, "three_dg.yaml", *sets))
+    assert not resources.compiled_constant_power()
+    assert 3.2 < est.seconds < 12.8
+
+
 def test_available_memory_is_read() -> None:
     avail = resources.available_memory()
     assert avail is not None and 2**20 < avail < 2**50
