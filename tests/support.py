@@ -318,3 +318,53 @@ def pi_step(
         zv1[k], zv1[n + k] = zvk + T_s * ev
         zi1[k], zi1[n + k] = zik + T_s * ei
     return va, zv1, zi1
+
+
+def radau_interval_max(res: Results, k: int, held: Callable[[Array, float], Array]) -> Array:
+    """The reference for the peaks between samples: largest ``|i_l|`` per line, then
+    ``|v - v*|`` per bus, inside sample interval ``k`` of a run, from Radau (rtol 1e-11) on
+    the plant with the inverter voltage ``held(u_k, tau)`` [V] over the interval, maxima on
+    201 points of the dense output polished by a bounded scalar search."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import minimize_scalar
+
+    model, sc = res.model, res.model.scenario
+    f = plant_rhs(sc)
+    T = model.T_s
+    row = int(np.flatnonzero(res.sample == k)[0])
+    x0, u, p, q = res.x[row], res.u[row], res.p_set[row], res.q_set[row]
+    sol = solve_ivp(
+        lambda t, x: f(x, held(u, t), load_current(sc, x, p, q)),
+        (0.0, T),
+        x0,
+        method="Radau",
+        rtol=1e-11,
+        atol=1e-11 * model.plant.scale,
+        dense_output=True,
+    )
+    assert sol.success
+    lay, pu, n = model.plant.layout, model.plant.pu, model.plant.n
+    ref = res.v_ref[row] / pu.v_base
+
+    def signals(t: Array) -> Array:
+        xs = sol.sol(np.atleast_1d(t)).T
+        il = np.hypot(xs[:, lay["i_ld"]], xs[:, lay["i_lq"]]) / pu.i_base
+        dv = np.hypot(
+            xs[:, lay["v_od"]] / pu.v_base - ref[:n], xs[:, lay["v_oq"]] / pu.v_base - ref[n:]
+        )
+        out: Array = np.concatenate([il, dv], axis=1)
+        return out
+
+    grid = np.linspace(0.0, T, 201)
+    vals = signals(grid)
+    best: Array = vals.max(axis=0)
+    for c, j in enumerate(np.argmax(vals, axis=0)):  # polish each maximum on the dense output
+        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
+        opt = minimize_scalar(
+            lambda t, c=c: -signals(t)[0, c],
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-13},
+        )
+        best[c] = max(best[c], -opt.fun)
+    return best

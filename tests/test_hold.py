@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-from scipy.optimize import minimize_scalar
 from support import (
     FBL,
     PI,
@@ -29,6 +28,7 @@ from support import (
     load_current,
     pi_step,
     plant_rhs,
+    radau_interval_max,
 )
 from typer.testing import CliRunner
 
@@ -208,46 +208,8 @@ def test_closed_loop_with_stationary_hold_matches_restarted_radau(
 def _radau_interval_max(res: Results, k: int, theta: float) -> Array:
     """Largest |i_l| per line and |v - v*| per bus inside interval ``k`` (Radau, dense
     output), with the held voltage rotating over the interval."""
-    model, sc = res.model, res.model.scenario
-    f = plant_rhs(sc)
-    w, T = model.plant.pu.omega, model.T_s
-    row = int(np.flatnonzero(res.sample == k)[0])
-    x0, u, p, q = res.x[row], res.u[row], res.p_set[row], res.q_set[row]
-    sol = solve_ivp(
-        lambda t, x: f(x, _held(u, w, theta, t), load_current(sc, x, p, q)),
-        (0.0, T),
-        x0,
-        method="Radau",
-        rtol=1e-11,
-        atol=1e-11 * model.plant.scale,
-        dense_output=True,
-    )
-    assert sol.success
-    lay, pu, n = model.plant.layout, model.plant.pu, model.plant.n
-    ref = res.v_ref[row] / pu.v_base
-
-    def signals(t: Array) -> Array:
-        xs = sol.sol(np.atleast_1d(t)).T
-        il = np.hypot(xs[:, lay["i_ld"]], xs[:, lay["i_lq"]]) / pu.i_base
-        dv = np.hypot(
-            xs[:, lay["v_od"]] / pu.v_base - ref[:n], xs[:, lay["v_oq"]] / pu.v_base - ref[n:]
-        )
-        out: Array = np.concatenate([il, dv], axis=1)
-        return out
-
-    grid = np.linspace(0.0, T, 201)
-    vals = signals(grid)
-    best: Array = vals.max(axis=0)
-    for c, j in enumerate(np.argmax(vals, axis=0)):
-        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
-        opt = minimize_scalar(
-            lambda t, c=c: -signals(t)[0, c],
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-13},
-        )
-        best[c] = max(best[c], -opt.fun)
-    return best
+    w = res.model.plant.pu.omega
+    return radau_interval_max(res, k, lambda u, t: _held(u, w, theta, t))
 
 
 @pytest.mark.slow

@@ -12,9 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
-from scipy.optimize import minimize_scalar
-from support import load_current, plant_rhs
+from support import radau_interval_max
 
 from mgsim.assembly import build_model
 from mgsim.engine.intersample import SUBDIVISIONS, _refined_max
@@ -34,48 +32,9 @@ def _run(name: str, t_end: float, *sets: str) -> Results:
 
 def _radau_interval_max(res: Results, k: int) -> tuple[Array, Array]:
     """Largest |i_l| per line and |v - v*| per bus inside interval k, from Radau on the plant
-    with the sampled inverter voltage held (dense output on 400 points)."""
-    model, sc = res.model, res.model.scenario
-    f = plant_rhs(sc)
-    row = int(np.flatnonzero(res.sample == k)[0])
-    x0, u = res.x[row], res.u[row]
-    p, q = res.p_set[row], res.q_set[row]
-    sol = solve_ivp(
-        lambda t, x: f(x, u, load_current(sc, x, p, q)),
-        (0.0, model.T_s),
-        x0,
-        method="Radau",
-        rtol=1e-11,
-        atol=1e-11 * model.plant.scale,
-        dense_output=True,
-    )
-    assert sol.success
-    lay, pu = model.plant.layout, model.plant.pu
-    ref = res.v_ref[row] / pu.v_base
-    n = model.plant.n
-
-    def signals(t: Array) -> Array:
-        xs = sol.sol(np.atleast_1d(t)).T
-        il = np.hypot(xs[:, lay["i_ld"]], xs[:, lay["i_lq"]]) / pu.i_base
-        dv = np.hypot(
-            xs[:, lay["v_od"]] / pu.v_base - ref[:n], xs[:, lay["v_oq"]] / pu.v_base - ref[n:]
-        )
-        out: Array = np.concatenate([il, dv], axis=1)
-        return out
-
-    grid = np.linspace(0.0, model.T_s, 201)
-    vals = signals(grid)
-    best = vals.max(axis=0)
-    for c, j in enumerate(np.argmax(vals, axis=0)):  # polish each maximum on the dense output
-        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
-        opt = minimize_scalar(
-            lambda t, c=c: -signals(t)[0, c],
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-13},
-        )
-        best[c] = max(best[c], -opt.fun)
-    m = model.plant.m
+    with the sampled inverter voltage held (support.radau_interval_max)."""
+    best = radau_interval_max(res, k, lambda u, t: u)
+    m = res.model.plant.m
     return best[:m], best[m:]
 
 
