@@ -222,3 +222,35 @@ def test_sparse_eig_finds_the_slowest_modes_of_the_dense_spectrum(name: str) -> 
     out = runner.invoke(app, ["eig", name.removesuffix(".yaml"), "--set", SPARSE])
     assert out.exit_code == 0, out.output
     assert "slowest of" in out.output and "ARPACK" in out.output
+
+
+def test_shift_invert_operator_inverts_phi_minus_identity() -> None:
+    """``(Phi - I)^-1`` of mgsim/analysis/sparse_eigen.py (LU of the equilibrium Jacobian,
+    GMRES on T phi_1(A T)) against the dense map: ``(Phi - I) w = v`` to the loop's
+    conditioning (the slow sharing mode: 1e-8 relative)."""
+    from mgsim.analysis.eigen import closed_loop_matrix
+    from mgsim.analysis.sparse_eigen import _shift_invert
+
+    dense, sparse = _pair("three_dg.yaml")
+    phi = closed_loop_matrix(dense)
+    n, op = _shift_invert(sparse, 0)
+    v = np.random.default_rng(1).standard_normal(n)
+    w = op.matvec(v)  # type: ignore[attr-defined]
+    assert np.max(np.abs(phi @ w - w - v)) < 1e-8 * np.max(np.abs(v))
+
+
+@pytest.mark.slow
+def test_sparse_eig_separates_the_clustered_slow_modes_of_a_grid() -> None:
+    """The 100-DG grid's 200 slow modes lie within 2e-5 of each other in |lambda|; in
+    shift-invert form ARPACK finds the slowest ones, those of the dense decomposition."""
+    from mgsim.analysis.eigen import spectrum
+
+    text = grid_scenario(10, 10)
+    dense = build_model(load_scenario("g.yaml", text))
+    sparse = build_model(load_scenario("g.yaml", text, overrides=(parse_override(SPARSE),)))
+    full, found = spectrum(dense), spectrum(sparse)
+    lam = np.sort(np.abs(full.lam_values()))[::-1]
+    assert abs(found.radius - lam[0]) < 1e-12
+    for m in found.modes:
+        assert np.min(np.abs(full.lam_values() - m.lam)) < 1e-11
+        assert abs(m.lam) >= lam[len(found.modes) - 1] - 1e-11

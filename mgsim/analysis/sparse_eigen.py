@@ -1,15 +1,17 @@
 """Small-signal analysis of large networks: the slowest modes of the sparse closed loop from
-ARPACK (implicitly restarted Arnoldi, ``scipy.sparse.linalg.eigs``) on the one-sample map as
-an operator, never formed.
+ARPACK (implicitly restarted Arnoldi, ``scipy.sparse.linalg.eigs``) in shift-invert form about
+``lambda = 1``, the one-sample map never formed.
 
-The operator is the homogeneous part of one sample of :mod:`mgsim.engine.sparse` on the
-per-unit scaled state: the control law ``[u; z+] = G [x; z]`` and the Taylor action of
-``exp(T_s M)`` on ``[x; u; 0]``. Its eigenvalues of largest modulus are the slowest modes
-(``Re s = ln|lambda| / T_s`` grows with ``|lambda|``), so the spectral radius and the slowest
-mode are exact; the least-damped mode is the least damped among those found (a fast, lightly
-damped mode far inside the unit circle can be missed: ask for more with ``count``). Each mode
-lists the states of largest share in its right eigenvector (``|r_i|^2`` normalized), not the
-participation factors of the dense analysis (which need the left eigenvectors too).
+The operator is ``(Phi - I)^-1`` of the per-unit scaled homogeneous one-sample map of
+:mod:`mgsim.engine.sparse` (:func:`_shift_invert`: one sparse LU of the equilibrium Jacobian
+and GMRES on ``T phi_1(A T)``, whose products are Taylor actions). Its eigenvalues of largest
+modulus, ``theta = 1 / (lambda - 1)``, are the modes nearest ``s = 0``: the slowest, so the
+spectral radius and the slowest mode are exact, and clusters of near-degenerate slow modes
+(identical DGs) are far apart in ``theta`` (ARPACK on ``Phi`` itself does not separate 200
+modes within 2e-5 of each other in ``|lambda|``). A fast, lightly damped mode far from
+``s = 0`` is not among them. Each mode lists the states of largest share in its right
+eigenvector (``|r_i|^2`` normalized), not the participation factors of the dense analysis
+(which need the left eigenvectors too).
 """
 
 from __future__ import annotations
@@ -25,35 +27,13 @@ Array = NDArray[np.float64]
 
 SPARSE_MODES = 6
 """Modes :func:`sparse_spectrum` finds by default (the slowest)."""
-TOLERANCE = 1e-8
-"""ARPACK's relative accuracy of each eigenvalue (``|lambda|`` near 1: ``Re s`` to about
-1e-4 1/s at T_s = 0.1 ms). Identical DGs give clusters of near-degenerate slow modes (200
-within 2e-5 of each other on a 100-DG grid), which converge slowly; the slowest pair comes
-first."""
+TOLERANCE = 1e-10
+"""ARPACK's relative accuracy of each ``theta = 1 / (lambda - 1)``."""
+GMRES_TOLERANCE = 1e-12
+"""Relative residual of each GMRES solve with ``T phi_1(A T)`` in the shift-invert operator."""
 MAX_RESTARTS = 300
 """Arnoldi restarts allowed; modes not converged by then are left out (the slowest, largest
 ``|lambda|``, converge first)."""
-
-
-def _operator(model: Model, k: int) -> tuple[int, object]:
-    """The scaled homogeneous one-sample map at sample ``k`` as a ``LinearOperator``."""
-    from scipy.sparse.linalg import LinearOperator
-
-    path = SparsePath(model)
-    sys, terms = path.system_at(k), path.terms
-    nx, nu = terms.nx, 2 * terms.n
-    scale = model.scale
-
-    def matvec(v: Array) -> Array:
-        X = np.asarray(v, dtype=np.float64).reshape(-1) * scale
-        uz = sys.G @ X
-        w = np.concatenate([X[:nx] / terms.scale, uz[:nu] / terms.v_base, [0.0]])
-        x_next = sys.action.apply(w)[:nx] * terms.scale
-        out: Array = np.concatenate([x_next, uz[nu:]]) / scale
-        return out
-
-    n = model.size
-    return n, LinearOperator((n, n), matvec=matvec, dtype=np.float64)
 
 
 def sparse_spectrum(
@@ -70,15 +50,16 @@ def sparse_spectrum(
     from scipy.sparse.linalg import ArpackNoConvergence, eigs
 
     k = int(np.clip(round(time / model.T_s), 0, max(model.n_samples - 1, 0)))
-    n, op = _operator(model, k)
+    n, op = _shift_invert(model, k)
     count = max(1, min(count, n - 2))
-    ncv = min(n, max(4 * count, 100))
+    ncv = min(n, max(4 * count, 40))
     try:
-        lam, vec = eigs(op, k=count, which="LM", ncv=ncv, tol=TOLERANCE, maxiter=MAX_RESTARTS)
+        theta, vec = eigs(op, k=count, which="LM", ncv=ncv, tol=TOLERANCE, maxiter=MAX_RESTARTS)
     except ArpackNoConvergence as exc:  # keep what converged, if anything did
-        lam, vec = exc.eigenvalues, exc.eigenvectors
-        if len(lam) == 0:
+        theta, vec = exc.eigenvalues, exc.eigenvectors
+        if len(theta) == 0:
             raise ArithmeticError(f"ARPACK found none of the {count} slowest modes") from None
+    lam = 1.0 + 1.0 / theta
     names = model.layout.names()
     share = np.abs(vec) ** 2
     share /= np.maximum(share.sum(axis=0, keepdims=True), 1e-300)
@@ -91,3 +72,59 @@ def sparse_spectrum(
         modes.append(Mode(complex(lam[j]), complex(s[j]), parts))
     modes.sort(key=lambda m: (-m.s.real, -m.s.imag))
     return Spectrum(tuple(modes), model.T_s, "sampled", time, of_states=n)
+
+
+def _shift_invert(model: Model, k: int) -> tuple[int, object]:
+    """``(Phi - I)^-1`` of the scaled homogeneous one-sample map at sample ``k`` as an operator,
+    never forming ``Phi``.
+
+    With the inverter voltage held, ``E - I = T phi_1(A T) A`` and ``Gamma = T phi_1(A T) B_u``
+    (``E = exp(A T)``, ``phi_1(z) = (e^z - 1) / z``), so ``Phi - I = diag(T phi_1(A T), I) J``
+    with the sparse equilibrium Jacobian ``J = [[A + B_u K_x, B_u K_z], [F_x, F_z - I]]`` of
+    the law ``[u; z+] = [[K_x, K_z], [F_x, F_z]] [x; z]``. ``J`` is factorized once (sparse
+    LU); ``T phi_1(A T) y = (E - I) A^-1 y`` is inverted by GMRES (its eigenvalues
+    ``(e^{lambda T} - 1) / lambda`` stay away from 0 for ``|lambda T| < 2 pi``), each step one
+    Taylor action and one sparse solve with ``A``.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import LinearOperator, gmres, splu
+
+    path = SparsePath(model)
+    sys, terms = path.system_at(k), path.terms
+    nx, nu = terms.nx, 2 * terms.n
+    n = model.size
+    nz = n - nx
+    G = sys.G
+    K, Fl = G[:nu], G[nu:]
+    J = sp.vstack(
+        [
+            sp.hstack([sys.A_cl + terms.B_u @ K[:, :nx], terms.B_u @ K[:, nx:]]),
+            sp.hstack([Fl[:, :nx], Fl[:, nx:] - sp.eye_array(nz)]),
+        ],
+        format="csc",
+    )
+    lu_J, lu_A = splu(J), splu(sp.csc_array(sys.A_cl))
+    sx, scale = terms.scale, model.scale
+    zeros = np.zeros(nu + 1)
+
+    def phi1_pu(y: Array) -> Array:  # T phi_1(A T) on per-unit plant states
+        a = lu_A.solve(y * sx)
+        e_a = terms_exp(a)
+        out: Array = (e_a - a) / sx
+        return out
+
+    def terms_exp(a: Array) -> Array:  # exp(A T) a [SI], the action with u = 0, no offset
+        return sys.action.apply(np.concatenate([a / sx, zeros]))[:nx] * sx
+
+    phi1 = LinearOperator((nx, nx), matvec=phi1_pu, dtype=np.float64)
+
+    def matvec(v: Array) -> Array:
+        w = np.asarray(v, dtype=np.float64).reshape(-1)
+        y, info = gmres(phi1, w[:nx], rtol=GMRES_TOLERANCE, restart=60, maxiter=20)
+        if info != 0:
+            raise ArithmeticError("GMRES did not converge on T phi_1(A T)")
+        rhs = np.concatenate([y * sx, w[nx:] * scale[nx:]])
+        out: Array = lu_J.solve(rhs) / scale
+        return out
+
+    return n, LinearOperator((n, n), matvec=matvec, dtype=np.float64)

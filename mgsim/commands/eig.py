@@ -101,8 +101,8 @@ def eig(
     part, frequency, damping ratio) and the states that participate most, then a stability
     verdict. With --aij or --param, one line per sweep point and a loci figure,
     OUT/<name>_eig.png (OUT is checked before any spectrum is computed). Large networks (the
-    sparse engine, simulation.engine): only the slowest modes, from ARPACK on the one-sample
-    map as an operator, the map never formed (their largest eigenvector entries stand for
+    sparse engine, simulation.engine): the slowest modes only, from ARPACK in shift-invert
+    form about lambda = 1, the map never formed (their largest eigenvector entries stand for
     the participating states). Bad input: exit code 2.
     """
     from mgsim.analysis.eigen import format_rows, mode_table, spectrum
@@ -138,11 +138,7 @@ def eig(
         except ValueError as exc:
             bad_option(str(scenario), str(exc))
         except ArithmeticError as exc:  # ARPACK on a large network found no mode
-            typer.echo(
-                f"{scenario}: no modes found: {exc} (near-degenerate slow modes of identical "
-                "DGs converge slowly; the run itself is not affected)",
-                err=True,
-            )
+            typer.echo(f"{scenario}: no modes found: {exc}", err=True)
             raise typer.Exit(1) from None
         spectra.append((values, spec))
         if not names:
