@@ -134,7 +134,14 @@ def eig(
     spectra = []
     for values, sc in points:
         try:
-            spec = spectrum(build_model(sc), at)
+            model = build_model(sc)
+            if model.plant.sparse:  # large networks: this can take a minute
+                typer.echo(
+                    f"{scenario}: finding the slowest of {model.size} modes (ARPACK in "
+                    "shift-invert form; about 15 s per 1,000 states)",
+                    err=True,
+                )
+            spec = spectrum(model, at)
         except ValueError as exc:
             bad_option(str(scenario), str(exc))
         except ArithmeticError as exc:  # ARPACK on a large network found no mode
