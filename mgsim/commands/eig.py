@@ -138,7 +138,7 @@ def eig(
             if model.plant.sparse:  # large networks: this can take a minute
                 typer.echo(
                     f"{scenario}: finding the slowest of {model.size} modes (ARPACK in "
-                    "shift-invert form; about 20 s per 1,000 states)",
+                    "shift-invert form; about 20-30 s per 1,000 states)",
                     err=True,
                 )
             spec = spectrum(model, at)
