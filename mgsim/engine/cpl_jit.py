@@ -70,6 +70,22 @@ def matvec_t(MT: Array, v: Array, at: int, out: Array) -> None:
             out[r] += MT[np.uint64(c), r] * vc
 
 
+@jit_inline
+def pivot_rows(A: Array, c: Any, m: Any, width: Any) -> Any:
+    """Partial pivoting at step ``c`` of an ``m``-row factorization: the row ``p >= c`` of the
+    largest ``|A[p, c]|`` (the first of equals) swapped with row ``c`` over ``width`` columns;
+    returns ``p``."""
+    one = np.uint64(1)
+    p, big = c, abs(A[c, c])
+    for r in range(c + one, m):
+        if abs(A[r, c]) > big:
+            p, big = r, abs(A[r, c])
+    if p != c:
+        for j in range(width):
+            A[c, j], A[p, j] = A[p, j], A[c, j]
+    return p
+
+
 @jit
 def lu_factor(A: Array, L: Array, piv: Index) -> None:
     """LU factorization with partial pivoting of ``A[:, :m]`` (``m = len(piv)``) in place:
@@ -85,14 +101,7 @@ def lu_factor(A: Array, L: Array, piv: Index) -> None:
     m, one = np.uint64(piv.size), np.uint64(1)
     width = np.uint64(A.shape[1])
     for c in range(m):
-        p, big = c, abs(A[c, c])
-        for r in range(c + one, m):
-            if abs(A[r, c]) > big:
-                p, big = r, abs(A[r, c])
-        piv[c] = p
-        if p != c:
-            for j in range(width):
-                A[c, j], A[p, j] = A[p, j], A[c, j]
+        piv[c] = pivot_rows(A, c, m, width)
         inv = 1.0 / A[c, c]
         for r in range(c + one, m):
             f = A[r, c] * inv
@@ -155,14 +164,8 @@ def solve(A: Array, b: Array) -> None:
     m, one = np.uint64(b.size), np.uint64(1)
     width = np.uint64(A.shape[1])
     for c in range(m):
-        p, big = c, abs(A[c, c])
-        for r in range(c + one, m):
-            if abs(A[r, c]) > big:
-                p, big = r, abs(A[r, c])
-        if p != c:
-            for j in range(width):
-                A[c, j], A[p, j] = A[p, j], A[c, j]
-            b[c], b[p] = b[p], b[c]
+        p = pivot_rows(A, c, m, width)
+        b[c], b[p] = b[p], b[c]
         inv = 1.0 / A[c, c]
         for r in range(c + one, m):
             f = A[r, c] * inv
