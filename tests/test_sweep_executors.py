@@ -100,11 +100,30 @@ def test_a_process_sweep_draws_its_figures_in_two_processes(root: Path, tmp_path
     assert all(p.stat().st_size > 1000 for p in pngs)
 
 
+def _live_workers() -> list[object]:
+    """Child processes still running at the OS level. ``multiprocessing.active_children()``
+    can keep listing a killed worker when the pool's manager thread reaped it first (two
+    threads wait on one child: the loser never sees its exit status), so each listed child
+    is looked up by pid (gone, or a zombie waiting only for its exit status, is not running).
+    """
+    import multiprocessing
+
+    alive = []
+    for child in multiprocessing.active_children():
+        try:
+            with open(f"/proc/{child.pid}/stat", encoding="ascii") as fh:
+                state = fh.read().rsplit(")", 1)[-1].split()[0]
+        except OSError:  # no such process
+            continue
+        if state != "Z":
+            alive.append(child)
+    return alive
+
+
 @pytest.mark.slow
 def test_a_warm_pool_is_taken_over_or_stopped(root: Path, tmp_path: Path) -> None:
     """The pool started while a sweep is validated: ``start`` takes it (no second pool);
     a sweep refused after it started leaves no worker behind."""
-    import multiprocessing
 
     from typer.testing import CliRunner
 
@@ -117,14 +136,14 @@ def test_a_warm_pool_is_taken_over_or_stopped(root: Path, tmp_path: Path) -> Non
     with executors.start("process", 2, warm=warm) as ex:
         assert ex.local is pool and warm.pool is None  # taken over, not a new one
     warm.close()  # nothing left to stop
-    assert not multiprocessing.active_children()
+    assert not _live_workers()
     other = WarmPool(3)  # a size the sweep does not ask for: not taken
     with executors.start("process", 2, warm=other) as ex:
         assert ex.local is not other.pool
     other.close()
-    assert not multiprocessing.active_children()
+    assert not _live_workers()
     # validation fails after the point count started the pool: exit 2, no worker left
     bad = ["sweep", "three_dg", "--param", "controller.K_v=-1:-0.5:0.0025", "-o", str(tmp_path)]
     res = CliRunner().invoke(app, [*bad, "--executor", "process", "--workers", "2"])
     assert res.exit_code == 2, res.output
-    assert not multiprocessing.active_children()
+    assert not _live_workers()
