@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -100,7 +101,7 @@ def test_a_process_sweep_draws_its_figures_in_two_processes(root: Path, tmp_path
     assert all(p.stat().st_size > 1000 for p in pngs)
 
 
-def _live_workers() -> list[object]:
+def _live_workers() -> list[Any]:
     """Child processes still running at the OS level. ``multiprocessing.active_children()``
     can keep listing a killed worker when the pool's manager thread reaped it first (two
     threads wait on one child: the loser never sees its exit status), so each listed child
