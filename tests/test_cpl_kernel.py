@@ -5,6 +5,7 @@ switch between them (numba optional, ``MGSIM_NO_NUMBA``)."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +72,7 @@ def test_each_sample_matches_numpy(case: Model) -> None:
     """From the numpy path's state at every sample (a load step at sample 100), one kernel
     sample agrees with one numpy sample to 1e-12 of the state (per unit, at least 1 pu):
     measured 2e-15 to 7e-15."""
-    ck = pytest.importorskip("mgsim.engine.cpl_kernel")
+    ck = importlib.import_module("mgsim.engine.cpl_kernel")  # numba: the dev extra
     model = case
     plan = PerSamplePath(model).plan
     X0 = steady_state(model)
@@ -95,7 +96,7 @@ def test_a_run_matches_numpy(case: Model) -> None:
     apart only by round-off, which the FBL loop amplifies (one ulp of noise per sample moves
     the numpy path itself by 2-3e-12 pu over these samples): measured 1e-14 (PI) to 1.8e-11
     pu (six_dg); the step moves the states by up to 2 pu."""
-    ck = pytest.importorskip("mgsim.engine.cpl_kernel")
+    ck = importlib.import_module("mgsim.engine.cpl_kernel")  # numba: the dev extra
     model = case
     plan = PerSamplePath(model).plan
     X0 = steady_state(model)
@@ -114,7 +115,7 @@ def test_non_convergence_names_the_sample(
     """With one Newton iteration allowed, the first sample that needs two (the load step at
     sample 100) stops the run; both paths name it, and simulate's error gives its time."""
     if use_kernel:
-        ck = pytest.importorskip("mgsim.engine.cpl_kernel")
+        ck = importlib.import_module("mgsim.engine.cpl_kernel")  # numba: the dev extra
     monkeypatch.setattr(nonlinear, "USE_KERNEL", use_kernel)
     model = _model(root, *CASES["three_dg, one constant-power bus"])
     path = PerSamplePath(model)
@@ -144,8 +145,7 @@ def test_the_numpy_path_can_be_forced(root: Path, monkeypatch: pytest.MonkeyPatc
     assert nonlinear.kernel() is None
     slow = simulate(model)
     monkeypatch.delenv(nonlinear.NO_NUMBA_ENV)
-    if nonlinear.kernel() is None:
-        pytest.skip("numba is not installed: only the numpy path runs")
+    assert nonlinear.kernel() is not None, "numba comes with the dev extra (make test)"
     fast = simulate(model)
     assert np.max(np.abs(fast.x - slow.x) / model.plant.scale) < 1e-10
     monkeypatch.setenv(nonlinear.NO_NUMBA_ENV, "0")  # "0" leaves the kernel on

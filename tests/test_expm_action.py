@@ -122,16 +122,35 @@ def test_tiny_norm_is_cheap_and_zero_is_identity() -> None:
     np.testing.assert_array_equal(zero.apply(B), B)
 
 
-def test_cost_grows_linearly_with_t() -> None:
-    """A normal matrix with zero trace: ``d_p = ||A||_1``, so the plain 1-norm selection."""
+PAPER_THETA = {
+    1: 2.29e-16, 2: 2.58e-8, 3: 1.39e-5, 4: 3.40e-4, 5: 2.40e-3, 6: 9.07e-3, 7: 2.38e-2,
+    8: 5.00e-2, 9: 8.96e-2, 10: 1.44e-1, 11: 2.14e-1, 12: 3.00e-1, 13: 4.00e-1, 14: 5.14e-1,
+    15: 6.41e-1, 16: 7.81e-1, 17: 9.31e-1, 18: 1.09, 19: 1.26, 20: 1.44, 21: 1.62, 22: 1.82,
+    23: 2.01, 24: 2.22, 25: 2.43, 26: 2.64, 27: 2.86, 28: 3.08, 29: 3.31, 30: 3.54, 35: 4.70,
+    40: 6.00, 45: 7.20, 50: 8.50, 55: 9.90,
+}  # fmt: skip
+"""theta_m of Al-Mohy and Higham 2011, Table 3.1 (double precision), typed from the paper."""
+
+
+def test_cost_of_a_normal_matrix_is_the_papers_closed_form() -> None:
+    """A normal matrix with zero trace: ``||A^p||^(1/p) = ||A||_1``, so the cost is
+    ``min_m m ceil(||t A||_1 / theta_m)`` over the paper's table: 40, 300, 1155, 2255."""
     A = np.diag([1.0, -1.0])
-    costs = {target: taylor_action(A, target).cost for target in (5.0, 50.0, 200.0, 400.0)}
-    assert costs[5.0] == 40  # m = 40, s = 1
-    assert costs[50.0] == 300  # m = 50, s = 6
-    assert 1.8 <= costs[400.0] / costs[200.0] <= 2.2
+    for target in (5.0, 50.0, 200.0, 400.0):
+        want = min(m * math.ceil(target / theta) for m, theta in PAPER_THETA.items())
+        assert taylor_action(A, target).cost == want, target
+
+
+def test_doubling_t_at_most_doubles_the_cost() -> None:
+    """``alpha_p(2 t A) = 2 alpha_p(t A)``, so per degree ``m`` the steps go from
+    ``ceil(x)`` to ``ceil(2 x)``, between ``2 ceil(x) - 1`` and ``2 ceil(x)``: the least
+    cost ``c(2t)`` lies in ``[2 c(t) - 55, 2 c(t)]`` (55 the largest degree), for a
+    non-normal matrix whose power norms refine the selection."""
     big = _physical(100, seed=6)
-    t = 100.0 / _norm1(big)
-    assert 1.7 <= taylor_action(big, 2 * t).cost / taylor_action(big, t).cost <= 2.3
+    for scale in (20.0, 100.0, 400.0):
+        t = scale / _norm1(big)
+        c1, c2 = taylor_action(big, t).cost, taylor_action(big, 2 * t).cost
+        assert 2 * c1 - 55 <= c2 <= 2 * c1, (scale, c1, c2)
 
 
 def test_vector_and_block_agree_and_apply_is_deterministic() -> None:
