@@ -37,11 +37,8 @@ def operating_point(model: Model) -> Array:
     nz, nu = law.nz, 2 * n
     p, q = model.loads.powers(np.array([0]))
     ref = model.references(np.array([0]))[0]
-    Yx, i0 = terms.loads(p[0], q[0], ref)
-    A_cl = Sparse(terms.A + terms.B_L @ Yx)
-    e = np.asarray(terms.B_L @ i0, dtype=np.float64)
-    My = sp.vstack([sp.eye_array(nx), Yx, Yx @ A_cl, Sparse((nu, nx))], format="csr")
-    my = np.concatenate([np.zeros(nx), i0, Yx @ e, ref])
+    Yx, i0, A_cl, e = terms.closed_loads(p[0], q[0], ref)
+    My, my = terms.measurements(Yx, i0, A_cl, e, ref)
     lhs = sp.block_array(
         [
             [A_cl, None, terms.B_u],

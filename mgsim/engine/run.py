@@ -186,8 +186,8 @@ def propagate_states(
     t0 = _time.perf_counter()
     stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
-    path = engine_path(model)
     X0 = steady_state(model)
+    path = engine_path(model)
     segment_map = continuous_scaled_map if path == "continuous" else scaled_map
     # continuous control: constant segments whole (the numbers of single-segment stepping)
     chunk = None if path == "continuous" else CHUNK_SAMPLES

@@ -12,14 +12,15 @@ below the unit round-off (``||Delta M|| <= 2^-53 ||M||``). The control law acts 
 sample with its sparse matrices, ``u = D y + D_z z``, ``z+ = F y + F_z z``, on the
 measurements ``y = [x; i_L; di_L/dt; r]`` with ``i_L = Y v + i_0``.
 
-The states are advanced as columns of one block: the sweep engine advances the points that
-share a network together. Load ramps rebuild ``A_cl`` at every sample and keep the degree and
-scaling chosen for the larger of the ramp's two ends (``A_cl`` is affine in the load, so its
-norm is bounded by the ends').
+:func:`step` takes the states as columns of a block. Load ramps rebuild the sample system at
+every sample (one at a time, never the ramp's all at once) and keep the degree and scaling
+chosen for the larger of the ramp's two ends (``A_cl`` is affine in the load, so its norm is
+bounded by the ends').
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeAlias
 
@@ -43,14 +44,8 @@ class SampleSystem:
 
     Attributes
     ----------
-    Yx
-        Load current per plant state, ``i_L = Yx x + i0`` [S], ``(2n, nx)``.
-    i0
-        Constant-current part of the loads [A], ``(2n,)``.
-    A_cl, e
-        ``dx/dt = A_cl x + B_u u + e`` [1/s, V/s or A/s].
-    ref
-        References ``[v_d*; v_q*]`` [V], ``(2n,)``.
+    A_cl
+        ``dx/dt = A_cl x + B_u u + e`` [1/s] (the plant with the loads closed in).
     action
         ``exp(T_s M)`` of the augmented per-unit generator, as an action on blocks.
     G, g
@@ -59,11 +54,7 @@ class SampleSystem:
         with the hold's angle advance).
     """
 
-    Yx: Sparse
-    i0: Array
     A_cl: Sparse
-    e: Array
-    ref: Array
     action: TaylorAction
     G: Sparse
     g: Array
@@ -115,31 +106,41 @@ class SparseModelTerms:
         sc = np.concatenate([self.scale, np.full(nu, self.v_base), [1.0]])
         return Sparse(sp.diags_array(1.0 / sc) @ M @ sp.diags_array(sc))
 
+    def closed_loads(self, p: Array, q: Array, ref: Array) -> tuple[Sparse, Array, Sparse, Array]:
+        """``(Yx, i0, A_cl, e)``: the loads of powers ``p, q`` [pu] at references ``ref`` [V]
+        closed into the plant, ``i_L = Yx x + i0``, ``dx/dt = A_cl x + B_u u + e``."""
+        Yx, i0 = self.loads(p, q, ref)
+        A_cl = Sparse(self.A + self.B_L @ Yx)
+        return Yx, i0, A_cl, np.asarray(self.B_L @ i0, dtype=np.float64)
+
+    def measurements(
+        self, Yx: Sparse, i0: Array, A_cl: Sparse, e: Array, ref: Array
+    ) -> tuple[Sparse, Array]:
+        """``(M_y, m_y)`` of the measurements ``y = [x; i_L; di_L/dt; r] = M_y x + m_y`` (the
+        rate exact: ``v`` does not depend on ``u`` directly)."""
+        nx, nu = self.nx, 2 * self.n
+        My = sp.vstack([sp.eye_array(nx), Yx, Yx @ A_cl, Sparse((nu, nx))], format="csr")
+        return My, np.concatenate([np.zeros(nx), i0, Yx @ e, ref])
+
     def system(
         self, p: Array, q: Array, ref: Array, like: TaylorAction | None = None
     ) -> SampleSystem:
         """The sample system of one setting; its action's parameters chosen here, or those of
         ``like`` (a ramp's samples)."""
-        Yx, i0 = self.loads(p, q, ref)
-        A_cl = Sparse(self.A + self.B_L @ Yx)
-        e = np.asarray(self.B_L @ i0, dtype=np.float64)
+        Yx, i0, A_cl, e = self.closed_loads(p, q, ref)
         M = self.generator(A_cl, e)
         T = self.model.T_s
         if like is None:
             action = taylor_action(M, T, balance=True)
         else:
             action = TaylorAction(M, T, like.m, like.s, like.shift, like.tol, like.d)
-        G, g = self.law_on_state(Yx, i0, A_cl, e, ref)
-        return SampleSystem(Yx, i0, A_cl, e, ref, action, G, g)
+        G, g = self.law_on_state(*self.measurements(Yx, i0, A_cl, e, ref))
+        return SampleSystem(A_cl, action, G, g)
 
-    def law_on_state(
-        self, Yx: Sparse, i0: Array, A_cl: Sparse, e: Array, ref: Array
-    ) -> tuple[Sparse, Array]:
-        """``G, g`` of :class:`SampleSystem`: the measurements ``y = M_y x + m_y`` closed into
-        the law once per setting, so a sample costs one sparse product."""
-        law, nx, nu = self.model.law, self.nx, 2 * self.n
-        My = sp.vstack([sp.eye_array(nx), Yx, Yx @ A_cl, Sparse((nu, nx))], format="csr")
-        my = np.concatenate([np.zeros(nx), i0, Yx @ e, ref])
+    def law_on_state(self, My: Sparse, my: Array) -> tuple[Sparse, Array]:
+        """``G, g`` of :class:`SampleSystem`: the measurements closed into the law once per
+        setting, so a sample costs one sparse product."""
+        law = self.model.law
         D, D_z = Sparse(law.D @ My), Sparse(law.D_z)
         d0 = np.asarray(law.D @ my, dtype=np.float64)
         if self.R is not None:  # the hold's angle advance of the command
@@ -155,6 +156,16 @@ def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
     w = np.vstack([X[:nx] / terms.scale[:, None], uz[:nu] / terms.v_base, np.ones((1, X.shape[1]))])
     out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
     return out
+
+
+def _always(system: SampleSystem) -> Callable[[int], SampleSystem]:
+    """The system of every sample of a constant segment."""
+    return lambda k: system
+
+
+def _cost(system: SampleSystem) -> tuple[int, int]:
+    """Cost of a system's action, then its steps (the costlier of two ramp ends)."""
+    return system.action.cost, system.action.s
 
 
 class SparsePath:
@@ -176,13 +187,17 @@ class SparsePath:
             hit = self.systems[key] = self.terms.system(p[0], q[0], ref)
         return hit
 
-    def _ramp_systems(self, k0: int, k1: int) -> list[SampleSystem]:
-        ends = [self.system_at(k0), self.system_at(k1 - 1)]
-        like = max(ends, key=lambda s: (s.action.cost, s.action.s)).action
-        ks = np.arange(k0, k1)
-        P, Q = self.model.loads.powers(ks)
-        ref = ends[0].ref
-        return [self.terms.system(P[i], Q[i], ref, like) for i in range(len(ks))]
+    def _ramp_system(self, k0: int, k1: int) -> Callable[[int], SampleSystem]:
+        """The system of sample ``k`` of the ramp ``k0 .. k1``, built when asked (with the
+        degree and scaling of the costlier end)."""
+        like = max(self.system_at(k0), self.system_at(k1 - 1), key=_cost).action
+        ref = self.model.references(np.array([k0]))[0]
+
+        def at(k: int) -> SampleSystem:
+            p, q = self.model.loads.powers(np.array([k]))
+            return self.terms.system(p[0], q[0], ref, like)
+
+        return at
 
     def advance_block(
         self, X: Array, k0: int, k1: int, ramp: bool, stored: NDArray[np.int64]
@@ -192,13 +207,11 @@ class SparsePath:
         lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
         want = stored[lo:hi]
         out = np.empty((len(want), *X.shape))
-        systems = self._ramp_systems(k0, k1) if ramp and k1 > k0 else None
-        fixed = None if systems is not None else self.system_at(k0)
+        fixed = None if ramp and k1 > k0 else self.system_at(k0)
+        system_of = self._ramp_system(k0, k1) if fixed is None else _always(fixed)
         pos = 0
-        for i, k in enumerate(range(k0, k1)):
-            sys = systems[i] if systems is not None else fixed
-            assert sys is not None
-            X = step(self.terms, sys, X)
+        for k in range(k0, k1):
+            X = step(self.terms, system_of(k), X)
             if pos < len(want) and want[pos] == k + 1:
                 out[pos] = X
                 pos += 1
