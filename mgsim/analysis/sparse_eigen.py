@@ -93,16 +93,7 @@ def _shift_invert(model: Model, k: int) -> tuple[int, object]:
     sys, terms = path.system_at(k), path.terms
     nx, nu = terms.nx, 2 * terms.n
     n = model.size
-    nz = n - nx
-    G = sys.G
-    K, Fl = G[:nu], G[nu:]
-    J = sp.vstack(
-        [
-            sp.hstack([sys.A_cl + terms.B_u @ K[:, :nx], terms.B_u @ K[:, nx:]]),
-            sp.hstack([Fl[:, :nx], Fl[:, nx:] - sp.eye_array(nz)]),
-        ],
-        format="csc",
-    )
+    J = terms.jacobian(sys.A_cl, sys.G)
     lu_J, lu_A = splu(J), splu(sp.csc_array(sys.A_cl))
     sx, scale = terms.scale, model.scale
     zeros = np.zeros(nu + 1)

@@ -1,7 +1,10 @@
 """The operating point of a closed loop with linear loads, from the continuous-time
 equilibrium: with the inverter voltage held (rotating-frame hold) nothing moves within a
 sample at a fixed point of the sampled map, so the fixed point is the equilibrium of the plant
-with the control held, ``A_cl x + B_u u + e = 0``, ``u = D y + D_z z``, ``z = F y + F_z z``.
+with the control held, ``A_cl x + B_u u + e = 0``, ``u = D y + D_z z``, ``z = F y + F_z z``,
+``u`` kept as an unknown: eliminating it (the law closed into the plant rows, ``J`` of
+:meth:`mgsim.engine.sparse.SparseModelTerms.jacobian`, whose products ``B_u K`` carry the
+law's rounding into them) was measured 2e-10 pu off on three_dg, against 3e-14 here.
 That system has the scenario's exact coefficients (no matrix exponential), so one sparse LU
 solve refined with extended-precision residuals gives the operating point to round-off of its
 data, even where the closed loop's slow sharing mode makes it ill-conditioned (condition 1e7 on

@@ -148,6 +148,23 @@ class SparseModelTerms:
         G = sp.block_array([[D, D_z], [Sparse(law.F @ My), Sparse(law.F_z)]], format="csr")
         return Sparse(G), np.concatenate([d0, np.asarray(law.F @ my, dtype=np.float64)])
 
+    def jacobian(self, A_cl: Sparse, G: Sparse) -> sp.csc_array:
+        """``J = [[A_cl + B_u K_x, B_u K_z], [F_x, F_z - I]]`` of the law ``G = [[K_x, K_z],
+        [F_x, F_z]]`` held over the sample: ``J [x; z] + [e + B_u g_u; g_z]`` is the rate
+        of the plant and the controller states' change over a sample (zero at an operating
+        point; ``Phi - I = diag(T phi_1(A_cl T), I) J`` for the rotating-frame hold)."""
+        nx, nu = self.nx, 2 * self.n
+        K, F = G[:nu], G[nu:]
+        return sp.csc_array(
+            sp.vstack(
+                [
+                    sp.hstack([A_cl + self.B_u @ K[:, :nx], self.B_u @ K[:, nx:]]),
+                    sp.hstack([F[:, :nx], F[:, nx:] - sp.eye_array(F.shape[0])]),
+                ],
+                format="csc",
+            )
+        )
+
 
 def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
     """One sample of the SI closed-loop states ``X = [x; z]``, columns of ``(N, p)``."""
