@@ -31,7 +31,11 @@ import os
 from dataclasses import dataclass
 
 from mgsim.assembly import BETWEEN_SAMPLES_AUTO_MAX_STATES
-from mgsim.scenario.engine_choice import plant_state_count, uses_sparse_engine
+from mgsim.scenario.engine_choice import (
+    constant_power_buses,
+    plant_state_count,
+    uses_sparse_engine,
+)
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule import sample_index
 
@@ -156,7 +160,7 @@ def sizes(sc: Scenario) -> Sizes:
     ramps = sum(1 for e in sc.events if e.kind == "load_ramp")
     setting = sc.metrics.between_samples
     between = states <= BETWEEN_SAMPLES_AUTO_MAX_STATES if setting == "auto" else bool(setting)
-    nonlinear = any(b.load is not None and b.load.model == "constant_power" for b in sc.buses)
+    nonlinear = bool(constant_power_buses(sc))
     sparse = uses_sparse_engine(sc)
     return Sizes(
         states=states,

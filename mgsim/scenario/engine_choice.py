@@ -16,11 +16,16 @@ def plant_state_count(sc: Scenario) -> int:
     return 2 * (len(sc.dgs) + len(sc.buses) + len(sc.lines))
 
 
+def constant_power_buses(sc: Scenario) -> list[str]:
+    """Ids of the buses with a constant-power load (the per-sample path's)."""
+    return [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
+
+
 def sparse_limits(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
     """What keeps a scenario off the sparse engine: ``(location, reason)`` pairs."""
     sim = sc.simulation
     out: list[tuple[tuple[str | int, ...], str]] = []
-    cpl = [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
+    cpl = constant_power_buses(sc)
     if cpl:
         out.append(((), f"constant-power loads (at {', '.join(cpl)}) need the per-sample path"))
     if sim.control == "continuous":

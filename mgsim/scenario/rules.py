@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
-from mgsim.scenario.engine_choice import sparse_limits
+from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadStep
 
 if TYPE_CHECKING:
@@ -61,7 +61,7 @@ def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 
 def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Combinations the engine cannot run, found here rather than at run time."""
-    buses = [b.id for b in sc.buses if b.load is not None and b.load.model == "constant_power"]
+    buses = constant_power_buses(sc)
     if sc.simulation.control == "continuous" and buses:
         yield (
             ("simulation", "control"),
