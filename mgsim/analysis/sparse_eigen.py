@@ -36,6 +36,10 @@ MAX_RESTARTS = 300
 ``|lambda|``, converge first)."""
 
 
+START_SEED = 20261224
+"""Seed of ARPACK's start vector (reproducible spectra)."""
+
+
 def sparse_spectrum(
     model: Model, time: float = 0.0, count: int = SPARSE_MODES, top: int = 3
 ) -> Spectrum:
@@ -53,8 +57,13 @@ def sparse_spectrum(
     n, op = _shift_invert(model, k)
     count = max(1, min(count, n - 2))
     ncv = min(n, max(4 * count, 40))
+    # a seeded start vector: the same model gives the same numbers, run after run (ARPACK's
+    # own is random)
+    v0 = np.random.default_rng(START_SEED).standard_normal(n)
     try:
-        theta, vec = eigs(op, k=count, which="LM", ncv=ncv, tol=TOLERANCE, maxiter=MAX_RESTARTS)
+        theta, vec = eigs(
+            op, k=count, which="LM", ncv=ncv, tol=TOLERANCE, maxiter=MAX_RESTARTS, v0=v0
+        )
     except ArpackNoConvergence as exc:  # keep what converged, if anything did
         theta, vec = exc.eigenvalues, exc.eigenvectors
         if len(theta) == 0:
