@@ -91,13 +91,22 @@ def growth(
     with np.errstate(invalid="ignore", over="ignore"):
         steps = np.abs(np.diff(x, axis=0))
         per_state = np.stack([w.max(axis=0) for w in np.array_split(steps, windows)])
+    return growth_of_envelopes(per_state, float(t[-1] - t[0]), min_ratio, floor)
+
+
+def growth_of_envelopes(
+    per_state: Array, span: float, min_ratio: float = MIN_RATIO, floor: float = FLOOR_PU
+) -> Growth | None:
+    """:func:`growth` from the largest step of each state in each window, ``per_state``
+    ``(windows, states)`` [pu], over a stretch of ``span`` [s] (what
+    :class:`mgsim.stream.growth.GrowthTracker` accumulates chunk by chunk)."""
+    windows = len(per_state)
     envelope = per_state.max(axis=1)
     if not np.all(np.isfinite(envelope)) or envelope[-1] < floor or envelope[0] <= 0.0:
         return None
     if not (np.all(envelope[1:] > envelope[:-1]) and envelope[-1] >= min_ratio * envelope[0]):
         return None
     ratio = float(envelope[-1] / envelope[0])
-    span = float(t[-1] - t[0])
     centres = span * (windows - 1) / windows  # between the first and the last window
     return Growth(
         ratio=ratio,
@@ -184,12 +193,18 @@ def last_stretch(model: Model, samples: NDArray[np.int64], x: Array) -> tuple[Ar
     """The rows of ``x`` (plant states [pu] at ``samples``, time first) and their times [s]
     in the second half of the stretch after the last breakpoint, equally spaced (an appended
     last sample off the stride is dropped)."""
+    keep = last_stretch_mask(model, samples)
+    return x[keep], samples[keep].astype(np.float64) * model.T_s
+
+
+def last_stretch_mask(model: Model, samples: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which of the stored ``samples`` form the last stretch (see :func:`last_stretch`)."""
     end = model.n_samples
     last = max((b for b in model.breakpoints() if b < end), default=0)
-    keep = samples >= last + (end - last) // 2
+    keep: NDArray[np.bool_] = samples >= last + (end - last) // 2
     if len(samples) > 2 and samples[-1] - samples[-2] != samples[-2] - samples[-3]:
         keep[-1] = False  # the appended final sample is not on the stride
-    return x[keep], samples[keep].astype(np.float64) * model.T_s
+    return keep
 
 
 def end_growth(model: Model, samples: NDArray[np.int64], x: Array) -> Growth | None:
@@ -230,6 +245,13 @@ def check_run(res: Results) -> Verdict:
     """The verdict on a finished run (cheap next to the run: the stored samples of the last
     stretch, and one dense eigenvalue problem for loops of at most :data:`EIG_MAX_STATES`)."""
     model = res.model
+    x, t = last_stretch(model, res.sample, res.x / model.plant.scale)
+    return verdict_of(model, growth(x, t), len(x))
+
+
+def verdict_of(model: Model, found: Growth | None, stretch_rows: int) -> Verdict:
+    """The verdict from the growth of the last stretch (``found``, of ``stretch_rows``
+    stored samples) and the spectral radius at the final operating point."""
     time = model.n_samples * model.T_s
     notes: list[str] = []
     radius: float | None = None
@@ -242,9 +264,7 @@ def check_run(res: Results) -> Verdict:
         radius, mode = _radius(model, time)
         if radius is None:
             notes.append("eigenvalues at the final operating point could not be computed")
-    x, t = last_stretch(model, res.sample, res.x / model.plant.scale)
-    found = growth(x, t)
-    if found is None and len(x) < 2 * WINDOWS + 1:
+    if found is None and stretch_rows < 2 * WINDOWS + 1:
         notes.append("the last stretch has too few stored samples to judge its growth")
     unstable = radius is not None and radius > 1.0 + RADIUS_TOL
     grower = model.layout.describe(found.index) if found is not None else ""

@@ -16,7 +16,7 @@ from mgsim.engine.continuous import continuous_scaled_map
 from mgsim.engine.intersample import intersample_peaks
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
-from mgsim.engine.segments import CHUNK_SAMPLES, Check, run_segments
+from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
 from mgsim.engine.steady import steady_state
 from mgsim.results import Results
 from mgsim.series import MetricSeries, metric_series
@@ -84,6 +84,23 @@ def _checker(
     return check
 
 
+OUTPUT_ROWS = 256
+"""Stored samples whose outputs are computed by one matrix product: a fixed block, so a
+streamed run (which sees its samples a chunk at a time) computes every product with the
+same shapes as a run held in memory, and BLAS gives the same bits (its round-off depends
+on the shape)."""
+
+
+def in_blocks(rows: Callable[[int, int], Array], count: int) -> Array:
+    """``rows(a, b)`` for the blocks ``[a, b)`` of :data:`OUTPUT_ROWS` of ``count`` rows,
+    stacked."""
+    if count <= OUTPUT_ROWS:
+        return rows(0, count)
+    parts = [rows(a, min(a + OUTPUT_ROWS, count)) for a in range(0, count, OUTPUT_ROWS)]
+    out: Array = np.concatenate(parts)
+    return out
+
+
 def assemble_results(
     model: Model,
     stored: NDArray[np.int64],
@@ -97,13 +114,14 @@ def assemble_results(
     nx, n = model.plant.nx, model.plant.n
     p, q = model.loads.powers(stored)
     ref = model.references(stored)
-    y = measure(model, X[:, :nx], p, q, ref)
+    y = in_blocks(lambda a, b: measure(model, X[a:b, :nx], p[a:b], q[a:b], ref[a:b]), len(X))
+    u = in_blocks(lambda a, b: control_output(model, y[a:b], X[a:b, nx:]), len(X))
     return Results(
         model=model,
         sample=stored,
         x=X[:, :nx],
         z=X[:, nx:],
-        u=control_output(model, y, X[:, nx:]),
+        u=u,
         i_load=y[:, MeasurementIndex(nx, n).i_load],
         v_ref=ref,
         p_set=p,
@@ -184,6 +202,32 @@ def propagate_states(
     """The SI closed-loop states at every sample ``(N + 1, size)`` and the engine time [s]
     (steady state and propagation), as :func:`simulate` computes them."""
     t0 = _time.perf_counter()
+    X = _propagate(model, bound_pu, progress, None)
+    assert X is not None
+    return X * model.scale, _time.perf_counter() - t0
+
+
+def propagate_into(
+    model: Model,
+    sink: Sink,
+    bound_pu: float = BOUND_PU,
+    progress: Callable[[float], None] | None = None,
+) -> float:
+    """Advance the model like :func:`propagate_states`, handing each chunk of scaled states
+    to ``sink`` (nothing kept; see :func:`mgsim.engine.segments.run_segments`); returns the
+    wall time [s], the sink's included."""
+    t0 = _time.perf_counter()
+    _propagate(model, bound_pu, progress, sink)
+    return _time.perf_counter() - t0
+
+
+def _propagate(
+    model: Model,
+    bound_pu: float,
+    progress: Callable[[float], None] | None,
+    sink: Sink | None,
+) -> Array | None:
+    """The scaled states at every sample (None with a ``sink``)."""
     stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
     X0 = steady_state(model)
@@ -193,11 +237,9 @@ def propagate_states(
     chunk = None if path == "continuous" else CHUNK_SAMPLES
     with np.errstate(over="ignore", invalid="ignore"):
         try:
-            X = run_segments(model, X0 / model.scale, stored, check, segment_map, chunk)
+            return run_segments(model, X0 / model.scale, stored, check, segment_map, chunk, sink)
         except ConvergenceError as exc:
             t = exc.k * model.T_s
             raise SimulationError(
                 f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
             ) from None
-        X = X * model.scale
-    return X, _time.perf_counter() - t0

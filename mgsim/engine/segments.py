@@ -39,6 +39,9 @@ SegmentMap = Callable[[Model, float, Array], Array]
 """``segment_map(model, k, ref)``: the homogeneous scaled map of one sample at (fractional)
 sample ``k`` with the references ``ref`` [V]."""
 Check = Callable[[int, int, Array], None]
+Sink = Callable[[int, Array], None]
+"""``sink(k, X)``: the scaled states ``X`` ``(rows, size)`` of the samples ``k, k + 1, ...``
+(a streamed run: nothing is kept)."""
 
 CHUNK_SAMPLES = 5000
 """Constant linear segments are advanced (and checked, and progress reported) in chunks of
@@ -46,6 +49,14 @@ at most this many samples; the maps and fixed points are shared between chunks."
 
 PER_SAMPLE_CHUNK = 512
 """Per-sample segments are checked (and progress reported) every this many samples."""
+CHUNK_BYTES = 32 << 20
+"""Large systems: a chunk holds at most this many bytes of states (at least one sample) [B]."""
+
+
+def chunk_samples(size: int, most: int = CHUNK_SAMPLES) -> int:
+    """Samples per chunk of a closed loop of ``size`` states: ``most``, fewer for large
+    systems (at most :data:`CHUNK_BYTES` of states per chunk)."""
+    return max(1, min(most, CHUNK_BYTES // (8 * (size + 1))))
 
 
 def segments(model: Model) -> list[tuple[int, int, bool]]:
@@ -169,7 +180,8 @@ def run_segments(
     check: Check,
     segment_map: SegmentMap,
     chunk: int | None = CHUNK_SAMPLES,
-) -> Array:
+    sink: Sink | None = None,
+) -> Array | None:
     """Advance the scaled closed-loop state from sample 0 and return it at ``stored``.
 
     Parameters
@@ -179,7 +191,7 @@ def run_segments(
     X0
         Scaled initial state ``X_0 / scale``, shape ``(N,)``.
     stored
-        Sorted samples to return (must include 0).
+        Sorted samples to return (must include 0; every sample when ``sink`` is given).
     check
         ``check(k_a, k_b, X)`` is called after each segment (or chunk) with the stored
         states ``X`` of the stored samples ``k_a .. k_b`` and raises to stop the run.
@@ -187,11 +199,18 @@ def run_segments(
         The map of one sample on the linear path (see :data:`SegmentMap`).
     chunk
         Linear constant segments are cut into chunks of at most this many samples (None:
-        whole); per-sample segments always into :data:`PER_SAMPLE_CHUNK`.
+        whole; fewer for large systems, :func:`chunk_samples`); per-sample segments always
+        into :data:`PER_SAMPLE_CHUNK`, and so are the ramps of the sparse path.
+    sink
+        When given, each chunk's states go to ``sink`` (after ``check``) and are not kept:
+        None is returned.
     """
-    out = np.empty((len(stored), len(X0) + 1))
+    size = len(X0)
+    out = np.empty((len(stored) if sink is None else 1, size + 1))
     out[0] = np.append(X0, 1.0)
     X = out[0]
+    if sink is not None:
+        sink(0, out[:1, :-1])
     pos = 1
     linear: LinearPath | SparsePath = LinearPath(model, segment_map)
     if model.plant.sparse:
@@ -205,10 +224,15 @@ def run_segments(
             per_sample = per_sample or ScaledPerSample(model)
             path = per_sample
         X = apply_reset(model, X, seg)
-        size = PER_SAMPLE_CHUNK if path is per_sample else chunk
-        for part in split([seg], size, path is per_sample):
+        step = PER_SAMPLE_CHUNK if path is per_sample else chunk
+        if step is not None:
+            step = chunk_samples(size, step)
+        for part in split([seg], step, not isinstance(path, LinearPath)):
             rec, X = path.advance(X, part, stored)
-            out[pos : pos + len(rec)] = rec
-            check(pos, pos + len(rec), out[pos : pos + len(rec), :-1])
+            check(pos, pos + len(rec), rec[:, :-1])
+            if sink is None:
+                out[pos : pos + len(rec)] = rec
+            else:
+                sink(pos, rec[:, :-1])
             pos += len(rec)
-    return out[:, :-1]
+    return out[:, :-1] if sink is None else None
