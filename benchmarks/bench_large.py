@@ -25,7 +25,7 @@ import json, resource, sys, time
 from mgsim.api import build_model, load_scenario, simulate
 from mgsim.scenario.generate import grid_scenario
 from mgsim.scenario.loader import parse_override
-side, engine, horizon = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+side, engine, horizon, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
 sets = (f"simulation.engine={engine}", f"simulation.horizon={horizon}")
 sc = load_scenario("grid.yaml", grid_scenario(side, side),
                    overrides=tuple(parse_override(s) for s in sets))
@@ -33,18 +33,28 @@ t0 = time.perf_counter()
 model = build_model(sc)
 build = time.perf_counter() - t0
 t0 = time.perf_counter()
-res = simulate(model)
+size = 0
+if mode == "stream":  # written to the results file as it runs (mgsim/stream)
+    import tempfile
+    from pathlib import Path
+    from mgsim.results_file import Provenance
+    from mgsim.stream.run import stream_run
+    with tempfile.TemporaryDirectory() as folder:
+        res = stream_run(model, Path(folder), Provenance("bench_large"))
+        size = res.path.stat().st_size
+else:
+    res = simulate(model)
 run = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 balance = float("nan")
-if len(sys.argv) > 4:  # the power balance at every sample
+if len(sys.argv) > 5:  # the power balance at every sample
     from mgsim.engine.run import propagate_states
     sys.path.insert(0, "benchmarks")
     from bench_large import power_balance
     balance = power_balance(model, propagate_states(model)[0])
 print("RESULT=" + json.dumps({"dgs": side * side, "states": model.size,
       "samples": model.n_samples, "build": build, "run": run, "engine": res.engine_seconds,
-      "path": res.engine_path, "peak": peak, "balance": balance}))
+      "path": res.engine_path, "peak": peak, "balance": balance, "file": size}))
 """
 
 
@@ -89,10 +99,14 @@ def power_balance(model: Any, X: Any, chunk: int = 2000) -> float:
     return worst
 
 
-def measure(side: int, engine: str, horizon: str, balance: bool) -> dict[str, float | str]:
-    """One run in a fresh interpreter; its numbers (and the power balance at every sample)."""
+def measure(
+    side: int, engine: str, horizon: str, balance: bool, mode: str = "memory"
+) -> dict[str, float | str]:
+    """One run in a fresh interpreter (held in memory, or streamed to a results file); its
+    numbers (and the power balance at every sample)."""
+    args = [str(side), engine, horizon, mode, *(["balance"] * balance)]
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(side), engine, horizon, *(["balance"] * balance)],
+        [sys.executable, "-c", CHILD, *args],
         capture_output=True,
         text=True,
         check=True,
@@ -117,18 +131,51 @@ def main() -> None:
     for side, engine in runs:
         r = measure(side, engine, horizon, balance=side == max(s for s, _ in runs))
         rows[(side, engine)] = r
-        per = 1e9 * float(r["engine"]) / (float(r["states"]) * float(r["samples"]))
-        print(
-            f"| {r['dgs']} | {engine} | {r['states']} | {float(r['build']):.2f} | "
-            f"{float(r['run']):.1f} | {float(r['peak']) / 2**30:.2f} | {per:.0f} |",
-            flush=True,
-        )
-        if r["balance"] == r["balance"]:  # not NaN
-            print(f"  power balance at every sample: residual {float(r['balance']):.1e} of P_inv")
+        _row(r, engine)
     for side in (10, 20):
         if (side, "dense") in rows and (side, "sparse") in rows:
             ratio = float(rows[(side, "dense")]["run"]) / float(rows[(side, "sparse")]["run"])
             print(f"dense / sparse run time, {side * side} DGs: {ratio:.2f}")
+    streamed(quick, horizon, rows)
+
+
+def _row(r: dict[str, float | str], label: str) -> None:
+    per = 1e9 * float(r["engine"]) / (float(r["states"]) * float(r["samples"]))
+    print(
+        f"| {r['dgs']} | {label} | {r['states']} | {float(r['build']):.2f} | "
+        f"{float(r['run']):.1f} | {float(r['peak']) / 2**30:.2f} | {per:.0f} |",
+        flush=True,
+    )
+    if r["balance"] == r["balance"]:  # not NaN
+        print(f"  power balance at every sample: residual {float(r['balance']):.1e} of P_inv")
+
+
+def streamed(
+    quick: bool, horizon: str, held: dict[tuple[int, str], dict[str, float | str]]
+) -> None:
+    """Streamed runs (outputs.stream: the results file written as the run goes, metrics from
+    the scratch file): the same grids, and four times the horizon, for the peak memory."""
+    long = str(4 * float(horizon))
+    runs = [(10, horizon), (10, long)] if quick else [(20, horizon), (20, long), (32, horizon)]
+    print("\nStreamed to the results file (sparse engine; run = propagation, file, metrics):")
+    print("| DGs | horizon [s] | states | build [s] | run [s] | peak memory [GiB] | file [MiB] |")
+    print("|---|---|---|---|---|---|---|")
+    for side, h in runs:
+        r = measure(side, "sparse", h, balance=False, mode="stream")
+        print(
+            f"| {r['dgs']} | {h} | {r['states']} | {float(r['build']):.2f} | "
+            f"{float(r['run']):.1f} | {float(r['peak']) / 2**30:.2f} | "
+            f"{float(r['file']) / 2**20:.0f} |",
+            flush=True,
+        )
+        if h == horizon and (side, "sparse") in held:
+            base = held[(side, "sparse")]
+            time_ratio = float(r["run"]) / float(base["run"])
+            memory_ratio = float(r["peak"]) / float(base["peak"])
+            print(
+                f"  against the run held in memory: run time x{time_ratio:.2f}, "
+                f"peak memory x{memory_ratio:.3f}"
+            )
 
 
 if __name__ == "__main__":

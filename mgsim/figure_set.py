@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 from mgsim.plot_rules import Family, draw_components, legend
 from mgsim.plots import overview_figure, save_figure, secondary_figure
 from mgsim.png_meta import png_metadata
-from mgsim.results_file import StoredResults
+from mgsim.results_read import StoredResults
 
 FIGURE_KINDS = ("overview", "secondary", "frequency")
 

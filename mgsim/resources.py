@@ -86,6 +86,13 @@ T_SPARSE_STATE = 2.0e-7
 map's action: measured 0.77 ms per sample on the 400-DG grid of 3,120 states)."""
 T_SPARSE_BUILD = 1.5e-4
 """Sparse engine: cost per state of the model and of each distinct sample system [s]."""
+STREAM_FROM_BYTES = 1 << 30
+"""``outputs.stream: auto`` streams a run whose samples would take more than this [B]."""
+K_STREAM = 4.0
+"""Copies of a chunk of states alive in a streamed run (the chunk, its SI copy, outputs) [-]."""
+STREAM_FIXED_BYTES = 192 << 20
+"""A streamed run's buffers besides its chunk: the metric blocks read after the run, the
+chunks of the results file and of the scratch file being filled [B]."""
 SWEEP_POINT_BYTES = 100_000
 """Memory of one validated sweep point (its scenario, its record) [bytes]."""
 SWEEP_POINT_SECONDS = 3e-4
@@ -130,6 +137,8 @@ class Sizes:
         Whether the general per-sample path runs (constant-power loads).
     sparse
         Whether the sparse engine runs (``simulation.engine``).
+    streamed
+        Whether the run streams its results (``outputs.stream``, :func:`streams`).
     """
 
     states: int
@@ -140,6 +149,7 @@ class Sizes:
     between_samples: bool
     per_sample: bool
     sparse: bool = False
+    streamed: bool = False
 
 
 def _controller_states(sc: Scenario) -> int:
@@ -162,16 +172,26 @@ def sizes(sc: Scenario) -> Sizes:
     between = states <= BETWEEN_SAMPLES_AUTO_MAX_STATES if setting == "auto" else bool(setting)
     nonlinear = bool(constant_power_buses(sc))
     sparse = uses_sparse_engine(sc)
+    samples = sample_index(sim.horizon, sim.T_s) + 1
+    held = BYTES * K_SAMPLES * samples * (states + n_dg + n_bus + n_line)
+    setting = sc.outputs.stream
     return Sizes(
         states=states,
         inputs=2 * n_dg,
         components=n_dg + n_bus + n_line,
-        samples=sample_index(sim.horizon, sim.T_s) + 1,
+        samples=samples,
         maps=1 + 2 * len(sc.events) + updates + 16 * ramps,
         between_samples=between and not sparse,
         per_sample=nonlinear,
         sparse=sparse,
+        streamed=held > STREAM_FROM_BYTES if setting == "auto" else bool(setting),
     )
+
+
+def streams(sc: Scenario) -> bool:
+    """Whether ``mgsim run`` streams the results of a validated scenario: ``outputs.stream``,
+    or with ``auto`` when its samples would hold more than :data:`STREAM_FROM_BYTES`."""
+    return sizes(sc).streamed
 
 
 @dataclass(frozen=True)
@@ -197,9 +217,16 @@ class Estimate:
 
 
 def _memory_terms(z: Sizes) -> dict[str, float]:
+    from mgsim.engine.segments import chunk_samples
+
     aug = z.states + z.inputs + 1
+    held = BYTES * K_SAMPLES * z.samples * (z.states + z.components)
+    if z.streamed:  # one chunk of states; the metric signals of a block of components
+        held = BYTES * K_STREAM * chunk_samples(z.states) * aug + STREAM_FIXED_BYTES
+        if z.between_samples:  # the peaks between samples read every signal at once
+            held += BYTES * 8 * z.samples * z.components
     terms = {
-        "samples": BYTES * K_SAMPLES * z.samples * (z.states + z.components),
+        "samples": held,
         "sparse" if z.sparse else "dense": BYTES
         * (K_SPARSE * aug if z.sparse else K_DENSE * aug**2),
     }

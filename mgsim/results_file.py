@@ -42,7 +42,7 @@ import hashlib
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,14 +51,25 @@ from mgsim import __version__
 from mgsim.atomic import atomic_hdf5
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
-from mgsim.plots import OverviewData, SecondaryData
 from mgsim.results import Results
 from mgsim.scenario.dump import scenario_yaml
 from mgsim.scenario.scenario import Outputs
 
+if TYPE_CHECKING:
+    from mgsim.assembly import Model
+
 Array = NDArray[np.float64]
 CHUNK_TIME = 1000
-"""Samples per chunk along time."""
+"""Samples per chunk along time (at most)."""
+CHUNK_BYTES = 4 << 20
+"""Bytes per chunk of a time series (at most, but one sample): large networks get fewer
+samples per chunk, so a chunk is cheap to write whole while the run streams [B]."""
+
+
+def time_chunk(shape: tuple[int, ...]) -> int:
+    """Samples per chunk of a time series of ``shape`` (time first)."""
+    row = 8 * int(np.prod(shape[1:], dtype=np.int64))
+    return max(1, min(shape[0], CHUNK_TIME, CHUNK_BYTES // max(row, 1)))
 
 
 @dataclass(frozen=True)
@@ -120,7 +131,7 @@ class ScaleWriter:
         if arr.ndim and arr.size > 1:
             chunks = list(arr.shape)
             if dims and dims[0] == "time":
-                chunks[0] = min(arr.shape[0], CHUNK_TIME)
+                chunks[0] = time_chunk(arr.shape)
             kw = {"chunks": tuple(max(c, 1) for c in chunks), **self.compression}
         ds = self.f.create_dataset(f"{group}/{name}", data=arr, **kw)
         ds.attrs["units"] = units
@@ -143,38 +154,62 @@ def compression_options(outputs: Outputs) -> dict[str, Any]:
     return {}
 
 
-def _write_series(w: ScaleWriter, res: Results) -> None:
-    topo = res.model.plant.topology
-    time = res.time
+SeriesData = tuple[str, str, Array, tuple[str, ...], str]
+"""``(group, name, values, dims, units)`` of one stored time series."""
+
+
+def series_datasets(res: Results) -> list[SeriesData]:
+    """The stored time series of ``res`` (every row of it), in the file's layout."""
+    v, v_ref, i_l = res.bus_v_dq, res.bus_v_ref_dq, res.line_i_dq
+    bus, line, dg, load = (
+        ("time", "bus", "axis"),
+        ("time", "line", "axis"),
+        ("time", "dg"),
+        (
+            "time",
+            "bus",
+        ),
+    )
+    out: list[SeriesData] = [
+        ("bus", "v_dq", v, bus, "pu"),
+        ("bus", "v_ref_dq", v_ref, bus, "pu"),
+        ("bus", "v_mag", magnitude(v[..., 0], v[..., 1]), bus[:2], "pu"),
+        ("line", "i_dq", i_l, line, "pu"),
+        ("line", "i_mag", magnitude(i_l[..., 0], i_l[..., 1]), line[:2], "pu"),
+        ("dg", "i_a_dq", res.dg_i_a_dq, (*dg, "axis"), "pu"),
+        ("dg", "v_a_dq", res.dg_v_a_dq, (*dg, "axis"), "pu"),
+    ]
+    out += [("dg", name, values, dg, "pu") for name, values in (
+        ("p", res.dg_p), ("q", res.dg_q), ("p_ref", res.dg_p_ref)
+    )]  # fmt: skip
+    out += [("load", name, values, load, "pu") for name, values in (
+        ("p", res.load_p), ("q", res.load_q), ("p_set", res.p_set), ("q_set", res.q_set)
+    )]  # fmt: skip
+    return out
+
+
+def write_series_scales(w: ScaleWriter, model: Model, time: Array) -> None:
+    """The coordinate scales of the series groups (``time``, component ids, ``axis``)."""
+    topo = model.plant.topology
     groups = {"bus": topo.bus_ids, "line": topo.line_ids, "dg": topo.dg_ids, "load": topo.bus_ids}
     for group, ids in groups.items():
         w.scale(group, "time", time, "s")
         w.scale(group, "bus" if group == "load" else group, list(ids))
         if group != "load":
             w.scale(group, "axis", ["d", "q"])
-    v, v_ref, i_l = res.bus_v_dq, res.bus_v_ref_dq, res.line_i_dq
-    w.data("bus", "v_dq", v, ("time", "bus", "axis"), "pu")
-    w.data("bus", "v_ref_dq", v_ref, ("time", "bus", "axis"), "pu")
-    w.data("bus", "v_mag", magnitude(v[..., 0], v[..., 1]), ("time", "bus"), "pu")
-    w.data("line", "i_dq", i_l, ("time", "line", "axis"), "pu")
-    w.data("line", "i_mag", magnitude(i_l[..., 0], i_l[..., 1]), ("time", "line"), "pu")
-    w.data("dg", "i_a_dq", res.dg_i_a_dq, ("time", "dg", "axis"), "pu")
-    w.data("dg", "v_a_dq", res.dg_v_a_dq, ("time", "dg", "axis"), "pu")
-    for name, values in (("p", res.dg_p), ("q", res.dg_q), ("p_ref", res.dg_p_ref)):
-        w.data("dg", name, values, ("time", "dg"), "pu")
-    for name, values in (
-        ("p", res.load_p),
-        ("q", res.load_q),
-        ("p_set", res.p_set),
-        ("q_set", res.q_set),
-    ):
-        w.data("load", name, values, ("time", "bus"), "pu")
 
 
-def _write_secondary(w: ScaleWriter, res: Results) -> None:
-    ups = res.model.updates
+def _write_series(w: ScaleWriter, res: Results) -> None:
+    write_series_scales(w, res.model, res.time)
+    for group, name, values, dims, units in series_datasets(res):
+        w.data(group, name, values, dims, units)
+
+
+def write_secondary(w: ScaleWriter, model: Model) -> None:
+    """``/secondary``: the secondary control's updates."""
+    ups = model.updates
     w.scale("secondary", "update", np.arange(len(ups)))
-    w.scale("secondary", "dg", list(res.model.plant.topology.dg_ids))
+    w.scale("secondary", "dg", list(model.plant.topology.dg_ids))
     dims = ("update",)
     w.data("secondary", "time", [u.time for u in ups], dims, "s")
     w.data("secondary", "apply_time", [u.apply_time for u in ups], dims, "s")
@@ -208,8 +243,9 @@ CONTINUOUS_METRICS: tuple[tuple[str, str, str], ...] = (
 """Per-window metric datasets: name, component dimension, units."""
 
 
-def _write_metrics(w: ScaleWriter, res: Results, report: MetricsReport) -> None:
-    topo = res.model.plant.topology
+def write_metrics(w: ScaleWriter, model: Model, report: MetricsReport) -> None:
+    """``/metrics``: every metric per window, and the headline numbers as attributes."""
+    topo = model.plant.topology
     w.scale("metrics", "window", [win.label for win in report.windows])
     for dim, ids in (("line", topo.line_ids), ("bus", topo.bus_ids), ("dg", topo.dg_ids)):
         w.scale("metrics", dim, list(ids))
@@ -230,6 +266,54 @@ def _write_metrics(w: ScaleWriter, res: Results, report: MetricsReport) -> None:
         group.attrs[key] = value
 
 
+def write_header(
+    f: Any,
+    model: Model,
+    scenario_text: str | None,
+    provenance: Provenance,
+    engine_path: str,
+    time: Array,
+) -> ScaleWriter:
+    """The root attributes, ``/time``, the scenario texts and ``/names`` of a results file;
+    returns the writer for the rest (the scenario's compression)."""
+    import h5py
+    import scipy
+
+    sc = model.scenario
+    text = scenario_text or ""
+    f.attrs["mgsim_version"] = __version__
+    f.attrs["numpy_version"] = np.__version__
+    f.attrs["scipy_version"] = scipy.__version__
+    f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    f.attrs["scenario_name"] = sc.name
+    f.attrs["scenario_sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    f.attrs["command_line"] = provenance.command_line
+    f.attrs["overrides"] = "\n".join(provenance.overrides)
+    f.attrs["git_commit"] = git_commit()
+    f.attrs["horizon_s"] = sc.simulation.horizon
+    f.attrs["T_s"] = sc.simulation.T_s
+    f.attrs["output_stride"] = sc.simulation.output_stride
+    f.attrs["n_samples"] = model.n_samples
+    f.attrs["engine_path"] = engine_path
+    f.attrs["controller"] = sc.controller_summary()
+    f.attrs["secondary_update"] = sc.secondary.update.policy
+    f.attrs["event_times_s"] = np.array(model.schedule.event_starts, dtype=np.float64)
+    w = ScaleWriter(f, compression_options(sc.outputs))
+    w.scale("", "time", time, "s")
+    for name, value in (("scenario", text), ("scenario_effective", scenario_yaml(sc))):
+        f.create_dataset(name, data=value, dtype=h5py.string_dtype("utf-8"))
+        f[name].attrs["units"] = "1"
+    topo = model.plant.topology
+    for group, ids in (("bus", topo.bus_ids), ("line", topo.line_ids), ("dg", topo.dg_ids)):
+        f.create_dataset(
+            f"names/{group}",
+            data=np.array(list(ids), dtype=object),
+            dtype=h5py.string_dtype("utf-8"),
+        )
+        f[f"names/{group}"].attrs["units"] = "1"
+    return w
+
+
 def write_results(
     res: Results,
     report: MetricsReport,
@@ -241,155 +325,12 @@ def write_results(
 
     ``attrs`` are extra file attributes (the divergence verdict of :mod:`mgsim.divergence`).
     """
-    import h5py
-    import scipy
-
-    sc = res.model.scenario
-    target = Path(folder) / f"{sc.name}.h5"
-    text = res.scenario_text or ""
+    target = Path(folder) / f"{res.model.scenario.name}.h5"
     with atomic_hdf5(target) as f:  # HDF5 in memory: a full disk is one OSError
-        f.attrs["mgsim_version"] = __version__
-        f.attrs["numpy_version"] = np.__version__
-        f.attrs["scipy_version"] = scipy.__version__
-        f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-        f.attrs["scenario_name"] = sc.name
-        f.attrs["scenario_sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
-        f.attrs["command_line"] = provenance.command_line
-        f.attrs["overrides"] = "\n".join(provenance.overrides)
-        f.attrs["git_commit"] = git_commit()
-        f.attrs["horizon_s"] = sc.simulation.horizon
-        f.attrs["T_s"] = sc.simulation.T_s
-        f.attrs["output_stride"] = sc.simulation.output_stride
-        f.attrs["n_samples"] = res.model.n_samples
-        f.attrs["engine_path"] = res.engine_path
-        f.attrs["controller"] = sc.controller_summary()
-        f.attrs["secondary_update"] = sc.secondary.update.policy
-        f.attrs["event_times_s"] = np.array(res.model.schedule.event_starts, dtype=np.float64)
-        w = ScaleWriter(f, compression_options(res.model.scenario.outputs))
-        w.scale("", "time", res.time, "s")
-        for name, value in (("scenario", text), ("scenario_effective", scenario_yaml(sc))):
-            f.create_dataset(name, data=value, dtype=h5py.string_dtype("utf-8"))
-            f[name].attrs["units"] = "1"
-        for group, ids in (
-            ("bus", res.model.plant.topology.bus_ids),
-            ("line", res.model.plant.topology.line_ids),
-            ("dg", res.model.plant.topology.dg_ids),
-        ):
-            f.create_dataset(
-                f"names/{group}",
-                data=np.array(list(ids), dtype=object),
-                dtype=h5py.string_dtype("utf-8"),
-            )
-            f[f"names/{group}"].attrs["units"] = "1"
+        w = write_header(f, res.model, res.scenario_text, provenance, res.engine_path, res.time)
         _write_series(w, res)
-        _write_secondary(w, res)
-        _write_metrics(w, res, report)
+        write_secondary(w, res.model)
+        write_metrics(w, res.model, report)
         for key, value in (attrs or {}).items():
             f.attrs[key] = value
     return target
-
-
-# ----------------------------------------------------------------------------- reading
-
-
-class ResultsFileError(ValueError):
-    """A file that is not an mgsim results file (or is damaged)."""
-
-
-def _names(f: Any, group: str) -> tuple[str, ...]:
-    return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f[f"names/{group}"][()])
-
-
-@dataclass(frozen=True)
-class StoredResults:
-    """What ``inspect`` and ``plot`` need from a results file.
-
-    ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
-    ``/scenario_effective``; None where the file has no such dataset (older files).
-    """
-
-    path: Path
-    attrs: dict[str, Any]
-    overview: OverviewData
-    secondary: SecondaryData
-    metrics: dict[str, Array]
-    window_labels: tuple[str, ...]
-    periodic_secondary: bool
-    scenario_as_read: str | None = None
-    scenario_effective: str | None = None
-
-
-def read_results_file(path: Path) -> StoredResults:
-    """Read a results file written by :func:`write_results`.
-
-    Raises
-    ------
-    ResultsFileError
-        If the file is missing, not HDF5, or lacks the datasets of an mgsim results file.
-    """
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            return _read(path, f)
-    except FileNotFoundError:
-        raise ResultsFileError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ResultsFileError(f"{path}: not an HDF5 file ({exc})") from None
-    except KeyError as exc:
-        raise ResultsFileError(f"{path}: not an mgsim results file (missing {exc})") from None
-
-
-def _read(path: Path, f: Any) -> StoredResults:
-    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
-    events = tuple(float(t) for t in np.atleast_1d(attrs.get("event_times_s", [])))
-    title = f"{attrs['scenario_name']} ({attrs.get('controller', '?')})"
-    dg = _names(f, "dg")
-    overview = OverviewData(
-        time=f["time"][()],
-        bus_names=_names(f, "bus"),
-        line_names=_names(f, "line"),
-        dg_names=dg,
-        bus_v_dq=f["bus/v_dq"][()],
-        bus_v_ref_dq=f["bus/v_ref_dq"][()],
-        line_i_mag=f["line/i_mag"][()],
-        dg_p=f["dg/p"][()],
-        dg_p_ref=f["dg/p_ref"][()],
-        dg_v_a_dq=f["dg/v_a_dq"][()],
-        event_times=events,
-        title=title,
-    )
-    secondary = SecondaryData(
-        update_time=f["secondary/apply_time"][()],
-        K_u=f["secondary/K_u"][()],
-        delta=f["secondary/delta"][()],
-        dg_names=dg,
-        t_end=float(overview.time[-1]),
-        event_times=events,
-        title=title,
-    )
-    metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
-    metrics.update(
-        {
-            name: f[f"metrics/{name}"][()]
-            for name, _, _ in CONTINUOUS_METRICS
-            if name in f["metrics"]
-        }
-    )
-    metrics["overcurrent_time"] = f["metrics/overcurrent_time"][()]
-    labels = tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f["metrics/window"][()])
-    for key, value in f["metrics"].attrs.items():
-        attrs[f"metrics.{key}"] = value
-    periodic = attrs.get("secondary_update") == "periodic"
-    as_read, effective = (_text(f, name) for name in ("scenario", "scenario_effective"))
-    return StoredResults(
-        path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective
-    )
-
-
-def _text(f: Any, name: str) -> str | None:
-    """The string dataset ``name``, or None where the file does not have it."""
-    if name not in f:
-        return None
-    value = f[name][()]
-    return value.decode("utf-8") if isinstance(value, bytes) else str(value)

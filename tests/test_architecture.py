@@ -25,8 +25,16 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("series", "metrics"),
     ("results",),
     ("engine", "resources"),
-    ("results_file", "plots", "figure_set", "plot_rules", "plot_layout", "png_meta"),
-    ("analysis", "divergence", "sweep", "api"),
+    (
+        "results_file",
+        "results_read",
+        "plots",
+        "figure_set",
+        "plot_rules",
+        "plot_layout",
+        "png_meta",
+    ),
+    ("analysis", "divergence", "sweep", "api", "stream"),
     ("diagnose", "inputs", "commands"),
     ("cli", "__main__"),
 )

@@ -154,7 +154,7 @@ def six_dg_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize("width", [50, 80, 110])
 def test_the_metrics_table_fits_the_width_without_wrapping(six_dg_file: Path, width: int) -> None:
     from mgsim.commands.report import metrics_lines
-    from mgsim.results_file import read_results_file
+    from mgsim.results_read import read_results_file
 
     stored = read_results_file(six_dg_file)
     lines = metrics_lines(stored, width)
@@ -170,7 +170,7 @@ def test_the_overshoot_is_a_percentage_not_pu(six_dg_file: Path) -> None:
     import numpy as np
 
     from mgsim.commands.report import metric_rows
-    from mgsim.results_file import read_results_file
+    from mgsim.results_read import read_results_file
 
     stored = read_results_file(six_dg_file)
     rows = dict(metric_rows(stored))

@@ -146,7 +146,7 @@ def test_ctrl_c_leaves_no_partial_file(tmp_path: Path, monkeypatch: pytest.Monke
     def interrupted(*args: object, **kwargs: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(rf, "_write_metrics", interrupted)  # interrupt mid-write
+    monkeypatch.setattr(rf, "write_metrics", interrupted)  # interrupt mid-write
     result = runner.invoke(app, ["run", str(THREE_DG), "-o", str(tmp_path), "--t-end", "0.2"])
     assert result.exit_code == 130
     assert "interrupted" in result.stderr

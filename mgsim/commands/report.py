@@ -11,7 +11,7 @@ if TYPE_CHECKING:  # loaded by the functions that need them (start-up: mgsim/cli
     import numpy as np
     from rich.console import Console
 
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
 GAP = 2
 """Spaces between columns."""

@@ -24,7 +24,7 @@ from mgsim.text import counted, shown, tidy
 
 def _read(path: Path) -> object:
     """A run's results file, read; anything else (a sweep file included) exits 2."""
-    from mgsim.results_file import ResultsFileError, read_results_file
+    from mgsim.results_read import ResultsFileError, read_results_file
 
     if file_kind(path) == "sweep":
         bad_option(shown(path), "a sweep file, not a run's results file")
@@ -60,7 +60,7 @@ def _recorded(attrs: dict[str, object], key: str, unit: str = "") -> str:
 
 def _effective_lines(stored: object) -> list[str]:
     """What ran: horizon, sampling, engine path, controller, overrides."""
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
     assert isinstance(stored, StoredResults)
     a, ov = stored.attrs, stored.overview
@@ -85,7 +85,7 @@ def _effective_lines(stored: object) -> list[str]:
 
 def _print_scenario(file: Path, stored: object, which: str) -> None:
     """Print the effective or as-read scenario text of a results file to stdout."""
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
     assert isinstance(stored, StoredResults)
     if which not in SCENARIO_TEXTS:
@@ -116,7 +116,7 @@ def inspect(
     each headline metric over the finished points, provenance.
     """
     from mgsim.commands.report import print_metrics
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
     file = tidy(file)
     if file_kind(file) == "sweep":
@@ -185,7 +185,7 @@ def plot(
     anything is drawn.
     """
     from mgsim.figure_set import FIGURE_KINDS, draw_figures, save_figures, signals_figure
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
     file = tidy(file)
     if file_kind(file) == "sweep":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shlex
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -22,12 +23,14 @@ from mgsim.commands.common import console as make_console
 from mgsim.commands.outputs import check_output_folder, warn_overwrite
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Callable, Mapping
 
     from rich.console import Console
     from rich.progress import Progress, TaskID
 
-    from mgsim.results import Results
+    from mgsim.divergence import Verdict
+    from mgsim.results_file import Provenance
+    from mgsim.scenario.scenario import Scenario
 
 PROGRESS_AFTER_S = 1.0
 """Show a progress bar once a run has taken this long [s]."""
@@ -131,15 +134,15 @@ def run(
     A run whose estimated memory exceeds the machine's is refused (exit code 2; --force runs
     it). A diverging run warns on stderr (exit code 0, or 3 with --strict).
     """
-    from mgsim.api import Provenance, build_model, simulate
+    from mgsim.api import Provenance
     from mgsim.atomic import disk_error
     from mgsim.commands.faults import disk_failure, interrupted
     from mgsim.diagnose import eig_hint, stability_note
     from mgsim.engine.run import SimulationError
     from mgsim.engine.steady import SteadyStateError
     from mgsim.interrupts import raise_if_requested
-    from mgsim.results import results_metrics
-    from mgsim.results_file import read_results_file, write_results
+    from mgsim.resources import streams
+    from mgsim.results_read import figure_step, read_results_file
     from mgsim.scenario.files import preset_override
     from mgsim.scenario.loader import InputError, load_scenario, parse_override, read_text
     from mgsim.schedule.truncate import with_horizon
@@ -162,7 +165,6 @@ def run(
     out = tidy(out)  # printed as typed, only tidied: a/../b/ is b
     check_output_folder("-o", out)
     from mgsim.commands.checks import check_run, report_divergence
-    from mgsim.divergence import check_run as verdict_of
 
     check_run(str(scenario), sc, force, quiet)
     warn_overwrite([out / f"{sc.name}.h5"], force)
@@ -175,25 +177,19 @@ def run(
         if stderr_is_terminal()
         else StatusLines(label, 1.0, enabled=not quiet)
     )
+    provenance = Provenance(
+        invocation()  # the real argv; rebuilt (and labelled) only inside Python
+        or _command_line(scenario, out, sets, controller, t_end, no_plots, quiet) + RECONSTRUCTED,
+        (*([f"controller={controller}"] if controller else []), *sets),
+    )
+    streamed = streams(sc)
     try:
         try:
-            results = simulate(build_model(sc), scenario_text=text, progress=progress)
+            facts, verdict = _simulate_and_write(sc, text, out, provenance, progress, streamed)
         finally:
             progress.close()
-        verdict = verdict_of(results)
-        path = write_results(
-            results,
-            results_metrics(results),
-            out,
-            Provenance(
-                invocation()  # the real argv; rebuilt (and labelled) only inside Python
-                or _command_line(scenario, out, sets, controller, t_end, no_plots, quiet)
-                + RECONSTRUCTED,
-                (*([f"controller={controller}"] if controller else []), *sets),
-            ),
-            verdict.attrs(),
-        )
-        stored = read_results_file(path)
+        step = figure_step(facts.path) if streamed else 1
+        stored = read_results_file(facts.path, step)
         figure_paths: list[Path] = []
         notes: list[str] = []
         if not no_plots:
@@ -201,6 +197,8 @@ def run(
 
             figures, notes = draw_figures(stored, sc.outputs.figures)
             figure_paths = save_figures(figures, out)
+            if step > 1:
+                notes.append(f"figures drawn from every {step}th stored sample (a large run)")
         raise_if_requested()  # an interrupt swallowed on the way still stops the run
     except (SimulationError, SteadyStateError) as exc:
         note = stability_note(sc, eig_hint(scenario, sets, controller))
@@ -212,8 +210,50 @@ def run(
         if not disk_error(exc):
             raise
         disk_failure(scenario, exc, "no partial file left behind")
-    _print_summary(console, scenario, path, figure_paths, notes, results, stored)
+    _print_summary(console, scenario, figure_paths, notes, facts, stored)
     report_divergence(scenario, verdict, sets, controller, strict)
+
+
+@dataclass(frozen=True)
+class RunFacts:
+    """What ``mgsim run`` prints of a finished run (held in memory or streamed)."""
+
+    path: Path
+    summary: dict[str, Any]
+    samples: int
+    engine_seconds: float
+    dg_ids: tuple[str, ...]
+    streamed: bool
+
+
+def _simulate_and_write(
+    sc: Scenario,
+    text: str,
+    out: Path,
+    provenance: Provenance,
+    progress: Callable[[float], None],
+    streamed: bool,
+) -> tuple[RunFacts, Verdict]:
+    """Run the scenario and write its results file: held in memory then written, or
+    written while it runs (``outputs.stream``)."""
+    from mgsim.api import build_model, simulate
+    from mgsim.divergence import check_run as verdict_of
+    from mgsim.results import results_metrics
+    from mgsim.results_file import write_results
+
+    model = build_model(sc)
+    ids = tuple(model.plant.topology.dg_ids)
+    if streamed:
+        from mgsim.stream.run import stream_run
+
+        run = stream_run(model, out, provenance, scenario_text=text, progress=progress)
+        facts = RunFacts(run.path, run.summary, run.stored, run.engine_seconds, ids, True)
+        return facts, run.verdict
+    results = simulate(model, scenario_text=text, progress=progress)
+    verdict = verdict_of(results)
+    path = write_results(results, results_metrics(results), out, provenance, verdict.attrs())
+    summary = results.summary()
+    return RunFacts(path, summary, len(results.time), results.engine_seconds, ids, False), verdict
 
 
 def _command_line(
@@ -241,21 +281,20 @@ def _command_line(
 def _print_summary(
     console: Console,
     scenario: Path,
-    path: Path,
     figure_paths: list[Path],
     notes: list[str],
-    results: object,
+    facts: RunFacts,
     stored: object,
 ) -> None:
     from mgsim.commands.report import print_metrics
-    from mgsim.results import Results
-    from mgsim.results_file import StoredResults
+    from mgsim.results_read import StoredResults
 
-    assert isinstance(results, Results) and isinstance(stored, StoredResults)
-    s = results.summary()
+    assert isinstance(stored, StoredResults)
+    s = facts.summary
+    how = ", streamed" if facts.streamed else ""
     console.print(
-        f"{scenario}: wrote {path} ({len(results.time)} samples, "
-        f"engine {1e3 * results.engine_seconds:.1f} ms)"
+        f"{scenario}: wrote {facts.path} ({facts.samples} samples, "
+        f"engine {1e3 * facts.engine_seconds:.1f} ms{how})"
     )
     for fig in figure_paths:
         console.print(f"  figure {fig}")
@@ -270,7 +309,7 @@ def _print_summary(
         f"  peak bus-voltage dev.  {s['peak_voltage_deviation_pu']:.4f} pu "
         f"(|v - v*|; magnitude {s['peak_voltage_magnitude_deviation_pu']:.4f} pu)"
     )
-    console.print(f"  final P_G / P_G* [pu]  {_sharing_text(results, s)}")
+    console.print(f"  final P_G / P_G* [pu]  {_sharing_text(facts.dg_ids, s)}")
     print_metrics(stored, console)
 
 
@@ -281,12 +320,11 @@ SHARING_LISTED = 12
 """Up to this many DGs the final generation of each is printed; above, the worst few."""
 
 
-def _sharing_text(results: Results, s: Mapping[str, Any]) -> str:
+def _sharing_text(ids: tuple[str, ...], s: Mapping[str, Any]) -> str:
     """``DG P/P*`` of each DG, or of the :data:`SHARING_LISTED` farthest from their
     reference (large networks: the results file holds every one)."""
     import numpy as np
 
-    ids = results.model.plant.topology.dg_ids
     p, r = np.asarray(s["final_p_pu"]), np.asarray(s["final_p_ref_pu"])
     order = np.arange(len(ids))
     if len(ids) > SHARING_LISTED:

@@ -108,6 +108,17 @@ class Outputs(StrictModel):
     compression_level: Annotated[
         int, Field(ge=0, le=9, description="gzip level (ignored by the other filters).")
     ] = 4
+    stream: Annotated[
+        Literal["auto"] | bool,
+        Field(
+            description="Write the results file while the run advances, keeping no sample "
+            "in memory after its chunk (the metrics are computed afterwards from a scratch file "
+            "beside it, a chunk of samples at a time): memory then does not grow with the "
+            "horizon. The file and every number are those of a run held in memory. 'auto' "
+            "(default) streams when the run's samples would take more than 1 GiB of memory "
+            "(large networks, long horizons). See docs/engine.md, 'Streaming output'."
+        ),
+    ] = "auto"
 
 
 class MetricsSettings(StrictModel):

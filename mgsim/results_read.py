@@ -1,0 +1,139 @@
+"""Read an mgsim results file back (``inspect``, ``plot``, the figures of ``run``).
+
+The layout is described in :mod:`mgsim.results_file`, which writes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.plots import OverviewData, SecondaryData
+from mgsim.results_file import CONTINUOUS_METRICS, METRIC_DATASETS
+
+Array = NDArray[np.float64]
+
+
+class ResultsFileError(ValueError):
+    """A file that is not an mgsim results file (or is damaged)."""
+
+
+def _names(f: Any, group: str) -> tuple[str, ...]:
+    return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f[f"names/{group}"][()])
+
+
+@dataclass(frozen=True)
+class StoredResults:
+    """What ``inspect`` and ``plot`` need from a results file.
+
+    ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
+    ``/scenario_effective``; None where the file has no such dataset (older files).
+    """
+
+    path: Path
+    attrs: dict[str, Any]
+    overview: OverviewData
+    secondary: SecondaryData
+    metrics: dict[str, Array]
+    window_labels: tuple[str, ...]
+    periodic_secondary: bool
+    scenario_as_read: str | None = None
+    scenario_effective: str | None = None
+
+
+def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
+    """Read a results file written by :func:`write_results` (the series at every
+    ``time_step``-th stored sample: a large file's figures, :func:`figure_step`).
+
+    Raises
+    ------
+    ResultsFileError
+        If the file is missing, not HDF5, or lacks the datasets of an mgsim results file.
+    """
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            return _read(path, f, time_step)
+    except FileNotFoundError:
+        raise ResultsFileError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ResultsFileError(f"{path}: not an HDF5 file ({exc})") from None
+    except KeyError as exc:
+        raise ResultsFileError(f"{path}: not an mgsim results file (missing {exc})") from None
+
+
+FIGURE_BYTES = 256 << 20
+"""The series read for figures take at most about this much memory [B]."""
+
+
+def figure_step(path: Path) -> int:
+    """Every how many stored samples the figures of ``path`` read, so that the series they
+    read stay within :data:`FIGURE_BYTES` (1 for all but large, long runs)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        names = ("bus/v_dq", "bus/v_ref_dq", "line/i_mag", "dg/p", "dg/p_ref", "dg/v_a_dq")
+        total = sum(f[n].size * 8 for n in names if n in f)
+        samples = len(f["time"])
+    return max(1, -(-total // FIGURE_BYTES)) if samples > 1 else 1
+
+
+def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
+    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    events = tuple(float(t) for t in np.atleast_1d(attrs.get("event_times_s", [])))
+    title = f"{attrs['scenario_name']} ({attrs.get('controller', '?')})"
+    dg = _names(f, "dg")
+    every = slice(None, None, step)
+    overview = OverviewData(
+        time=f["time"][every],
+        bus_names=_names(f, "bus"),
+        line_names=_names(f, "line"),
+        dg_names=dg,
+        bus_v_dq=f["bus/v_dq"][every],
+        bus_v_ref_dq=f["bus/v_ref_dq"][every],
+        line_i_mag=f["line/i_mag"][every],
+        dg_p=f["dg/p"][every],
+        dg_p_ref=f["dg/p_ref"][every],
+        dg_v_a_dq=f["dg/v_a_dq"][every],
+        event_times=events,
+        title=title,
+    )
+    secondary = SecondaryData(
+        update_time=f["secondary/apply_time"][()],
+        K_u=f["secondary/K_u"][()],
+        delta=f["secondary/delta"][()],
+        dg_names=dg,
+        t_end=float(f["time"][-1]),
+        event_times=events,
+        title=title,
+    )
+    metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
+    metrics.update(
+        {
+            name: f[f"metrics/{name}"][()]
+            for name, _, _ in CONTINUOUS_METRICS
+            if name in f["metrics"]
+        }
+    )
+    metrics["overcurrent_time"] = f["metrics/overcurrent_time"][()]
+    labels = tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f["metrics/window"][()])
+    for key, value in f["metrics"].attrs.items():
+        attrs[f"metrics.{key}"] = value
+    periodic = attrs.get("secondary_update") == "periodic"
+    as_read, effective = (_text(f, name) for name in ("scenario", "scenario_effective"))
+    return StoredResults(
+        path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective
+    )
+
+
+def _text(f: Any, name: str) -> str | None:
+    """The string dataset ``name``, or None where the file does not have it."""
+    if name not in f:
+        return None
+    value = f[name][()]
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)
