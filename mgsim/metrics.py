@@ -38,11 +38,15 @@ continuous peaks
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.series import IntersamplePeaks
+
+if TYPE_CHECKING:
+    from mgsim.protection import Trip
 
 FloatArray = NDArray[np.float64]
 
@@ -173,7 +177,8 @@ class MetricsReport:
     """All metrics of one run, per window (row 0 is the whole run).
 
     Array attributes are ``(window, component)``: components are lines for ``line_*``, buses
-    for ``v_*`` and DGs for ``p_*`` and ``sharing_error``.
+    for ``v_*`` and DGs for ``p_*`` and ``sharing_error``. ``trips``: when each relay of
+    ``protection.relays`` would operate (:mod:`mgsim.protection`).
     """
 
     windows: tuple[Window, ...]
@@ -195,6 +200,7 @@ class MetricsReport:
     v_dev_vec_continuous: FloatArray | None = None
     v_dev_mag_continuous: FloatArray | None = None
     continuous_method: str = ""
+    trips: tuple[Trip, ...] = ()
 
     def headline(self) -> dict[str, float]:
         """Table III numbers: the first event's window (or the whole run without events).

@@ -5,6 +5,7 @@ Writing and reading the HDF5 file is :mod:`mgsim.results_file`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -13,6 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
+from mgsim.protection import Trip, protection_scan
 from mgsim.series import MetricSeries
 
 if TYPE_CHECKING:
@@ -209,7 +211,7 @@ def results_metrics(res: Results) -> MetricsReport:
     """Every metric of a run (see :mod:`mgsim.metrics`), with the scenario's settings."""
     settings = res.model.scenario.metrics
     s = res.metric_series()
-    return compute_metrics(
+    report = compute_metrics(
         s.time,
         s.line_i_mag,
         s.bus_v_dq,
@@ -221,3 +223,13 @@ def results_metrics(res: Results) -> MetricsReport:
         band=settings.settling_band,
         peaks=s.peaks,
     )
+    return dataclasses.replace(report, trips=series_trips(res.model, s))
+
+
+def series_trips(model: Model, s: MetricSeries) -> tuple[Trip, ...]:
+    """When each relay of the scenario would operate, on the samples of ``s``."""
+    stride = round(float(s.time[1] - s.time[0]) / model.T_s) if len(s.time) > 1 else 1
+    step = model.T_s * stride  # every control sample, or the stored ones
+    scan = protection_scan(model.scenario, model.plant.topology, step)
+    scan.advance(s.line_i_mag, s.bus_v_dq)
+    return scan.trips()

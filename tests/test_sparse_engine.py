@@ -46,7 +46,9 @@ def _trajectory(model: Model, X0: Array) -> Array:
     def no_check(a: int, b: int, X: Array) -> None:
         del a, b, X
 
-    return run_segments(model, X0 / model.scale, stored, no_check, scaled_map)
+    out = run_segments(model, X0 / model.scale, stored, no_check, scaled_map)
+    assert out is not None
+    return out
 
 
 def _plain_iteration(model: Model, X0: Array) -> Array:

@@ -10,6 +10,7 @@ from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadStep
+from mgsim.scenario.protection import protection_problems
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -25,7 +26,8 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     ending after they start; a periodic secondary period of at least ``T_s``;
     total load never above total ``P_max``; continuous control only without constant-power
     loads; the stationary-frame hold only with sampled control and without constant-power
-    loads, its compensation only with it; the sparse engine only where it runs.
+    loads, its compensation only with it; the sparse engine only where it runs; relays on
+    existing lines and DGs, one of a kind per device.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -38,6 +40,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from _sample_counts(sc)
     yield from _feasibility(sc)
     yield from _controller_groups(sc, dg_ids)
+    yield from protection_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
