@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from mgsim.series import IntersamplePeaks
 
 if TYPE_CHECKING:
-    from mgsim.protection import Trip
+    from mgsim.protection import Margin, Trip
 
 FloatArray = NDArray[np.float64]
 
@@ -178,7 +178,8 @@ class MetricsReport:
 
     Array attributes are ``(window, component)``: components are lines for ``line_*``, buses
     for ``v_*`` and DGs for ``p_*`` and ``sharing_error``. ``trips``: when each relay of
-    ``protection.relays`` would operate (:mod:`mgsim.protection`).
+    ``protection.relays`` would operate (:mod:`mgsim.protection`), ``margins``: how close
+    each of their elements came.
     """
 
     windows: tuple[Window, ...]
@@ -201,6 +202,7 @@ class MetricsReport:
     v_dev_mag_continuous: FloatArray | None = None
     continuous_method: str = ""
     trips: tuple[Trip, ...] = ()
+    margins: tuple[Margin, ...] = ()
 
     def headline(self) -> dict[str, float]:
         """Table III numbers: the first event's window (or the whole run without events).

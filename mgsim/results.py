@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
-from mgsim.protection import Trip, protection_scan
+from mgsim.protection import ProtectionScan, protection_scan
 from mgsim.series import MetricSeries
 
 if TYPE_CHECKING:
@@ -223,13 +223,14 @@ def results_metrics(res: Results) -> MetricsReport:
         band=settings.settling_band,
         peaks=s.peaks,
     )
-    return dataclasses.replace(report, trips=series_trips(res.model, s))
+    scan = series_protection(res.model, s)
+    return dataclasses.replace(report, trips=scan.trips(), margins=scan.margins())
 
 
-def series_trips(model: Model, s: MetricSeries) -> tuple[Trip, ...]:
-    """When each relay of the scenario would operate, on the samples of ``s``."""
+def series_protection(model: Model, s: MetricSeries) -> ProtectionScan:
+    """The scenario's relays scanned over the samples of ``s``."""
     stride = round(float(s.time[1] - s.time[0]) / model.T_s) if len(s.time) > 1 else 1
     step = model.T_s * stride  # every control sample, or the stored ones
     scan = protection_scan(model.scenario, model.plant.topology, step)
     scan.advance(s.line_i_mag, s.bus_v_dq)
-    return scan.trips()
+    return scan

@@ -264,6 +264,39 @@ def write_metrics(w: ScaleWriter, model: Model, report: MetricsReport) -> None:
     group.attrs["settling_band"] = report.band
     for key, value in report.headline().items():
         group.attrs[key] = value
+    write_protection(w, model, report)
+
+
+def write_protection(w: ScaleWriter, model: Model, report: MetricsReport) -> None:
+    """``/protection``: one row per relay that would operate (``trip`` dimension, in time
+    order) and one per relay element with how close it came (``relay_element``:
+    ``element_*``);
+    the attribute ``relays`` counts the scenario's relay entries."""
+    tables = (
+        ("trip", "", report.trips, ("relay", "device", "element"),
+         (("time", "s"), ("pickup_time", "s"), ("value", "pu"), ("threshold", "pu"))),
+        ("relay_element", "element_", report.margins, ("relay", "element"),
+         (("threshold", "pu"), ("extreme", "pu"), ("progress", "1"))),
+    )  # fmt: skip
+    for dim, prefix, rows, words, numbers in tables:
+        w.scale("protection", dim, np.arange(len(rows), dtype=np.int64))
+        for name in words:
+            _strings(w, f"protection/{prefix}{name}", [getattr(r, name) for r in rows], dim)
+        for name, units in numbers:
+            values = np.array([getattr(r, name) for r in rows], dtype=np.float64)
+            w.data("protection", f"{prefix}{name}", values, (dim,), units)
+    w.f["protection"].attrs["relays"] = len(model.scenario.protection.relays)
+    w.f["protection"].attrs["acts"] = "no: the relays report, the run goes on"
+
+
+def _strings(w: ScaleWriter, path: str, values: list[str], dim: str) -> None:
+    """A UTF-8 string dataset along the scale ``dim`` of its group."""
+    import h5py
+
+    data = np.array(values, dtype=object)
+    ds = w.f.create_dataset(path, data=data, dtype=h5py.string_dtype("utf-8"))
+    ds.attrs["units"] = "1"
+    ds.dims[0].attach_scale(w.f[f"{path.rsplit('/', 1)[0]}/{dim}"])
 
 
 def write_header(

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.plots import OverviewData, SecondaryData
+from mgsim.protection import Margin, Trip
 from mgsim.results_file import CONTINUOUS_METRICS, METRIC_DATASETS
 
 Array = NDArray[np.float64]
@@ -30,8 +31,11 @@ def _names(f: Any, group: str) -> tuple[str, ...]:
 class StoredResults:
     """What ``inspect`` and ``plot`` need from a results file.
 
-    ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
-    ``/scenario_effective``; None where the file has no such dataset (older files).
+        ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
+        ``/scenario_effective``; None where the file has no such dataset (older files).
+        ``trips`` are the relay operations of ``/protection``, ``relays`` the number of relay
+        entries of the scenario (0 in files without ``/protection``), ``margins`` how close each
+    relay element came to operating.
     """
 
     path: Path
@@ -43,6 +47,9 @@ class StoredResults:
     periodic_secondary: bool
     scenario_as_read: str | None = None
     scenario_effective: str | None = None
+    trips: tuple[Trip, ...] = ()
+    relays: int = 0
+    margins: tuple[Margin, ...] = ()
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -126,9 +133,35 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
         attrs[f"metrics.{key}"] = value
     periodic = attrs.get("secondary_update") == "periodic"
     as_read, effective = (_text(f, name) for name in ("scenario", "scenario_effective"))
+    trips, relays, margins = _protection(f)
     return StoredResults(
-        path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective
+        path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
+        trips, relays, margins,
+    )  # fmt: skip
+
+
+def _protection(f: Any) -> tuple[tuple[Trip, ...], int, tuple[Margin, ...]]:
+    """The relay operations of ``/protection``, the relay count and the element margins
+    (none in older files)."""
+    if "protection" not in f:
+        return (), 0, ()
+    g = f["protection"]
+
+    def rows(prefix: str, words: tuple[str, ...], numbers: tuple[str, ...]) -> list[Any]:
+        text = [[_decode(v) for v in g[prefix + k][()]] for k in words]
+        return list(zip(*text, *(g[prefix + k][()].tolist() for k in numbers), strict=True))
+
+    trips = rows("", ("relay", "device", "element"), ("time", "pickup_time", "value", "threshold"))
+    margins = rows("element_", ("relay", "element"), ("threshold", "extreme", "progress"))
+    return (
+        tuple(Trip(*r) for r in trips),
+        int(g.attrs.get("relays", 0)),
+        tuple(Margin(*r) for r in margins),
     )
+
+
+def _decode(value: Any) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def _text(f: Any, name: str) -> str | None:

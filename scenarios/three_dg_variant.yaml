@@ -102,3 +102,14 @@ events:
 
 outputs:
   figures: [overview]
+
+# NOT from the paper: the paper asks whether the transient line currents "might trigger false
+# protection" but gives no settings. These are common practice, stated in docs/protection.md:
+# phase overcurrent on every line, IEC standard inverse, pickup 1.25 pu of I_base (125 % of
+# one DG's rated current), TMS 0.1, high-set instantaneous element at 2 pu; the DGs' voltage
+# ride-through at the IEEE Std 1547-2018 Category II default trip settings. The relays report
+# when they would operate; they do not open anything.
+protection:
+  relays:
+    - {kind: overcurrent, line: all, curve: standard_inverse, pickup: 1.25, time_multiplier: 0.1, instantaneous: 2.0}
+    - {kind: voltage_ride_through, dg: all}

@@ -22,7 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("model",),
     ("control", "secondary"),
     ("assembly",),
-    ("series", "metrics"),
+    ("series", "metrics", "protection"),
     ("results",),
     ("engine", "resources"),
     (

@@ -299,12 +299,13 @@ def test_repro_reports_each_step(monkeypatch: pytest.MonkeyPatch) -> None:
         monkeypatch.setattr(ex, name, lambda *a, **k: None)
     monkeypatch.setattr(study, "spectrum", lambda *a, **k: type("S", (), {"radius": 1.0}))
     monkeypatch.setattr(study, "build_case", lambda *a, **k: None)
+    monkeypatch.setattr(study, "relay_checks", lambda *a, **k: [])
     out = io.StringIO()
     clock = _Clock()
     study.run_study(0.6, StepLines("repro", stream=out, clock=clock))
     lines = out.getvalue().splitlines()
-    assert lines[0] == "repro [1/13] Table III: PI and the a_ij sweep (after 0.0 s)"
-    assert [ln.split()[1] for ln in lines] == [f"[{k}/13]" for k in range(1, 14)]
+    assert lines[0] == "repro [1/14] Table III: PI and the a_ij sweep (after 0.0 s)"
+    assert [ln.split()[1] for ln in lines] == [f"[{k}/14]" for k in range(1, 15)]
 
 
 def _argv(monkeypatch: pytest.MonkeyPatch, args: list[str]) -> str:

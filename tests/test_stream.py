@@ -96,6 +96,14 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
     "continuous": ("three_dg", ("simulation.control=continuous",), 0.7),
     "constant_power": ("three_dg", ("buses[0].load.model=constant_power",), 0.7),
     "sparse": ("grid", ("simulation.engine=sparse",), 0.6),
+    "relays": (
+        "three_dg",
+        (
+            "protection.relays=[{kind: overcurrent, line: all, pickup: 0.3, instantaneous: 0.5},"
+            " {kind: voltage_ride_through, dg: all}]",
+        ),
+        0.7,
+    ),
 }
 
 
@@ -171,10 +179,8 @@ def test_streamed_memory_does_not_grow_with_the_horizon(tmp_path: Path) -> None:
     peaks = {}
     for horizon in (1.0, 4.0):
         model = build_model(scenario(horizon))
-        peaks["stream", horizon] = _peak_bytes(
-            lambda m=model: stream_run(m, tmp_path / "s", PROV)  # type: ignore[misc]
-        )
-        peaks["memory", horizon] = _peak_bytes(lambda m=model: simulate(m))  # type: ignore[misc]
+        peaks["stream", horizon] = _peak_bytes(lambda m=model: stream_run(m, tmp_path / "s", PROV))
+        peaks["memory", horizon] = _peak_bytes(lambda m=model: simulate(m))
     grown = {kind: peaks[kind, 4.0] - peaks[kind, 1.0] for kind in ("stream", "memory")}
     samples = 30_000  # added by the longer horizon (T_s = 100 us)
     assert grown["memory"] > 8 * samples * model.size, peaks  # at least the states kept

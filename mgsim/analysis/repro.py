@@ -15,6 +15,7 @@ from pathlib import Path
 
 from mgsim.analysis import experiments as ex
 from mgsim.analysis import figures as fg
+from mgsim.analysis import relays
 from mgsim.analysis import sections as s1
 from mgsim.analysis import sections_beyond as s2
 from mgsim.analysis.cases import Record, run_case
@@ -38,6 +39,7 @@ SECTIONS = (
     s2.per_unit_base,
     s2.variant,
     s2.errata,
+    relays.section,
 )
 """The report's sections in order; each renders Markdown ending in a newline."""
 

@@ -14,6 +14,7 @@ from typing import Any
 from mgsim.analysis import experiments as ex
 from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, build_case
 from mgsim.analysis.eigen import Spectrum, spectrum
+from mgsim.analysis.relays import RelayCheck, relay_checks
 from mgsim.results import Results
 
 VARIANT = ex.VARIANT
@@ -53,6 +54,8 @@ class Study:
         The continuous design's sag for the three_dg load step.
     radius_after
         Largest ``|lambda|`` of the default loop after the step (t = 1 s).
+    relays
+        The relay check of each controller on the load step (:mod:`mgsim.analysis.relays`).
     """
 
     sweeps: dict[str, list[Record]]
@@ -70,6 +73,7 @@ class Study:
     ki: list[tuple[float, float]]
     sag: ex.SagEstimate
     radius_after: float
+    relays: list[RelayCheck]
 
     @property
     def pi(self) -> Record:
@@ -135,6 +139,7 @@ def run_study(
         ("sag", "the voltage sag estimate", ex.sag_estimate),
         ("radius_after", "spectral radius after the step",
          lambda: spectrum(build_case(ex.PROPOSED), 1.0).radius),
+        ("relays", "the relays on the load step", lambda: relay_checks(horizon)),
     ]  # fmt: skip
     values: dict[str, Any] = {}
     for k, (key, what, compute) in enumerate(steps, start=1):

@@ -11,6 +11,7 @@ if TYPE_CHECKING:  # loaded by the functions that need them (start-up: mgsim/cli
     import numpy as np
     from rich.console import Console
 
+    from mgsim.protection import Margin
     from mgsim.results_read import StoredResults
 
 GAP = 2
@@ -139,3 +140,47 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
     for text in metrics_lines(stored, console.width):
         console.print(text, soft_wrap=True)
     console.print(protection_line(stored), soft_wrap=True)
+    for text in relay_lines(stored):
+        console.print(text, soft_wrap=True)
+
+
+def _closest(stored: StoredResults) -> list[str]:
+    """The element of the overcurrent and of the ride-through relays nearest to operating
+    (largest share of its operate integral, then nearest threshold)."""
+    out = []
+    for prefix in ("OC-", "RT-"):
+        margins = [m for m in stored.margins if m.relay.startswith(prefix)]
+        if not margins:
+            continue
+        m = max(margins, key=lambda m: (m.progress, _nearness(m)))
+        out.append(
+            f"{m.relay} {m.element}: {100 * m.progress:.3g} % of its operate time, "
+            f"measured {m.extreme:.4g} pu against {m.threshold:g} pu"
+        )
+    return out
+
+
+def _nearness(m: Margin) -> float:
+    """Measured extreme over threshold, as a fraction (1: at the threshold)."""
+    if m.element.startswith("under"):
+        return m.threshold / m.extreme if m.extreme > 0 else math.inf
+    return m.extreme / m.threshold
+
+
+RELAYS_LISTED = 20
+"""At most this many relay operations are printed (the results file holds every one)."""
+
+
+def relay_lines(stored: StoredResults) -> list[str]:
+    """The trip log of ``protection.relays`` (nothing when the scenario has none)."""
+    if not stored.relays:
+        return []
+    if not stored.trips:
+        return ["relays: none would operate (they watch and report; they do not act)"] + [
+            f"  closest: {text}" for text in _closest(stored)
+        ]
+    head = f"relays: {len(stored.trips)} would operate (they watch and report; they do not act)"
+    lines = [head] + [f"  {t.describe()}" for t in stored.trips[:RELAYS_LISTED]]
+    if len(stored.trips) > RELAYS_LISTED:
+        lines.append(f"  ... {len(stored.trips) - RELAYS_LISTED} more in /protection of the file")
+    return lines

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from difflib import get_close_matches
 from typing import Annotated, Any
 
 from pydantic import (
@@ -64,3 +65,10 @@ Frequency = Annotated[float, *_quantity(Dimension.FREQUENCY)]
 
 Identifier = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_\-]*$")]
 """Component identifier: a letter, then letters, digits, ``_`` or ``-``."""
+
+
+def unknown(kind: str, ident: str, known: set[str]) -> str:
+    """ "unknown bus 'B9'; did you mean 'B1'?" (or the known ids when none is close)."""
+    close = get_close_matches(ident, sorted(known), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
+    return f"unknown {kind} {ident!r}{hint}"

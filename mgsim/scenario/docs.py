@@ -60,6 +60,8 @@ def _default(field: FieldInfo) -> str:
     if isinstance(value, BaseModel):
         return "its fields' defaults"
     if isinstance(value, tuple):
+        if any(isinstance(v, BaseModel) for v in value):
+            return "see the description"
         value = list(value)
     return f"`{json.dumps(value)}`"
 

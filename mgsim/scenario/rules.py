@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from difflib import get_close_matches
 from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
-from mgsim.scenario.base import Loc
+from mgsim.scenario.base import Loc, unknown
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadStep
 from mgsim.scenario.protection import protection_problems
@@ -120,13 +119,6 @@ def _unique_ids(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     for group, items in (("dgs", sc.dgs), ("buses", sc.buses), ("lines", sc.lines)):
         for i, ident in _duplicates([item.id for item in items]):
             yield ((group, i, "id"), f"duplicate id {ident!r}")
-
-
-def unknown(kind: str, ident: str, known: set[str]) -> str:
-    """ "unknown bus 'B9'; did you mean 'B1'?" (or the known ids when none is close)."""
-    close = get_close_matches(ident, sorted(known), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
-    return f"unknown {kind} {ident!r}{hint}"
 
 
 def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[tuple[Loc, str]]:

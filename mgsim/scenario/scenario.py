@@ -10,6 +10,7 @@ from mgsim.scenario.base import StrictModel, Time
 from mgsim.scenario.components import DG, Bus, Communication, Line, PerUnitBase
 from mgsim.scenario.control import ControllerGroup, PrimaryControl, SecondaryControl
 from mgsim.scenario.events import Event
+from mgsim.scenario.protection import Protection
 
 SCHEMA_VERSION = 1
 """The scenario format version this mgsim reads."""
@@ -206,6 +207,9 @@ class Scenario(StrictModel):
     metrics: Annotated[MetricsSettings, Field(description="Settings of the transient metrics.")] = (
         MetricsSettings()
     )
+    protection: Annotated[
+        Protection, Field(description="Relays that report when they would operate.")
+    ] = Protection()
 
     def controller_groups(self) -> tuple[tuple[str, PrimaryControl, tuple[str, ...]], ...]:
         """``(group name, controller, DG ids)`` of every group that has DGs, in DG order of

@@ -9,6 +9,7 @@ after its chunk is done. Each chunk of closed-loop states is turned into
   file (:mod:`mgsim.stream.scratch`), from which the metrics are computed after the run in
   two passes over chunks of samples (:mod:`mgsim.stream.reduce`): the same numbers as a run
   held in memory, bit for bit;
+* the relays' integrals (:mod:`mgsim.protection`);
 * the largest step of every plant state in each window of the last stretch, for the
   divergence check (:mod:`mgsim.stream.growth`).
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import errno
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -151,6 +152,8 @@ def stream_run(
                 sink.finish()
                 peaks = _peaks(model, scratch, every) if model.between_samples else None
                 report, summary = stream_metrics(model, scratch, every, peaks)
+                scan = sink.protection
+                report = dataclasses.replace(report, trips=scan.trips(), margins=scan.margins())
                 verdict = verdict_of(model, *sink.growth.result())
                 write_secondary(w, model)
                 write_metrics(w, model, report)

@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.run import OUTPUT_ROWS, assemble_results
+from mgsim.protection import protection_scan
 from mgsim.results_file import ScaleWriter
 from mgsim.series import metric_series
 from mgsim.stream.growth import GrowthTracker
@@ -23,8 +24,8 @@ class StreamSink:
 
     For each chunk of scaled states it computes, exactly as a run held in memory does, the
     metric signals of every sample (to the scratch file, with the states when the peaks
-    between samples need them), the outputs of the stored samples (to the results file) and the
-    growth of the last stretch; nothing
+    between samples need them), the outputs of the stored samples (to the results file), the
+    relays' integrals (:mod:`mgsim.protection`) and the growth of the last stretch; nothing
     of the chunk is kept.
 
     Parameters
@@ -55,6 +56,7 @@ class StreamSink:
         self.stored = stored
         self.keep_states = keep_states
         self.growth = GrowthTracker(model, stored)
+        self.protection = protection_scan(model.scenario, model.plant.topology, model.T_s)
         self.writer: StoredSeriesWriter | None = None
         self.seconds = 0.0
         self.position = 0  # stored rows written so far
@@ -66,7 +68,9 @@ class StreamSink:
         model = self.model
         X = rows * model.scale
         samples = np.arange(k, k + len(X), dtype=np.int64)
-        signals = series_rows(metric_series(model, samples, X))
+        series = metric_series(model, samples, X)
+        self.protection.advance(series.line_i_mag, series.bus_v_dq)
+        signals = series_rows(series)
         if self.keep_states:
             signals["X"] = X
         self.scratch.append(signals)

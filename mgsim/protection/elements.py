@@ -1,0 +1,125 @@
+"""Relay elements of a scenario, as arrays: what each watches, its threshold, its timing.
+
+Every element of every relay is one column: the signal it reads (a line-current magnitude
+or a DG's bus-voltage magnitude, all at the control samples), the side it trips on, its
+threshold, and how fast it integrates towards operation (``1 / t_op`` at the measured
+value; ``inf``: at once). :func:`build_elements` expands ``line: all`` and ``dg: all``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.model.topology import Topology
+from mgsim.protection.curves import inverse_time
+from mgsim.scenario.protection import OvercurrentRelay, VoltageRideThrough
+from mgsim.scenario.scenario import Scenario
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Element:
+    """One element of one relay.
+
+    Attributes
+    ----------
+    relay, device, label
+        The relay's name (``OC-L12``, ``RT-DG3``), what it protects (``line L12``,
+        ``DG DG3``) and the element in words (``standard_inverse``, ``instantaneous``,
+        ``under 0.45 pu 0.16 s``).
+    signal
+        Column of the measurements (lines first, then DGs).
+    over
+        True: beyond when the value exceeds ``threshold``; False: when below it.
+    threshold
+        Pickup [pu].
+    curve, tms
+        Inverse-time curve (``""``: definite time) and its time multiplier [-].
+    delay
+        Operate time of a definite-time element [s].
+    """
+
+    relay: str
+    device: str
+    label: str
+    signal: int
+    over: bool
+    threshold: float
+    curve: str = ""
+    tms: float = 0.0
+    delay: float = 0.0
+
+    def rate(self, values: Array) -> Array:
+        """``1 / t_op`` [1/s] at the measured ``values`` (``inf``: operates at once)."""
+        if self.curve:
+            t_op = inverse_time(self.curve, values / self.threshold, self.tms)
+        else:
+            t_op = np.full(values.shape, self.delay)
+        with np.errstate(divide="ignore"):
+            out: Array = 1.0 / t_op
+        return out
+
+
+def _overcurrent(relay: OvercurrentRelay, line: str, column: int) -> list[Element]:
+    name, device = f"OC-{line}", f"line {line}"
+    inverse = relay.curve != "definite_time"
+    out = [
+        Element(
+            name,
+            device,
+            relay.curve,
+            column,
+            True,
+            relay.pickup,
+            curve=relay.curve if inverse else "",
+            tms=relay.time_multiplier,
+            delay=relay.delay,
+        )
+    ]
+    if relay.instantaneous is not None:
+        out.append(
+            Element(
+                name,
+                device,
+                "instantaneous",
+                column,
+                True,
+                relay.instantaneous,
+                delay=relay.instantaneous_delay,
+            )
+        )
+    return out
+
+
+def _ride_through(relay: VoltageRideThrough, dg: str, column: int) -> list[Element]:
+    return [
+        Element(
+            f"RT-{dg}",
+            f"DG {dg}",
+            f"{band.side} {band.threshold:g} pu {band.duration:g} s",
+            column,
+            band.side == "over",
+            band.threshold,
+            delay=band.duration,
+        )
+        for band in relay.bands
+    ]
+
+
+def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
+    """Every element of the scenario's relays, columns on ``(lines..., DGs...)``."""
+    lines = {ident: k for k, ident in enumerate(topo.line_ids)}
+    dgs = {ident: len(lines) + k for k, ident in enumerate(topo.dg_ids)}
+    out: list[Element] = []
+    for relay in sc.protection.relays:
+        if isinstance(relay, OvercurrentRelay):
+            for line in topo.line_ids if relay.line == "all" else (relay.line,):
+                out += _overcurrent(relay, line, lines[line])
+        else:
+            for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
+                out += _ride_through(relay, dg, dgs[dg])
+    return tuple(out)
