@@ -4,8 +4,9 @@ control, and below the engine; nothing below imports it."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -17,7 +18,7 @@ from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.engine_choice import uses_sparse_engine
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule import LoadChange, Schedule, Segment, build_schedule
+from mgsim.schedule import LoadChange, Schedule, Segment, StateReset, build_schedule
 
 Array = NDArray[np.float64]
 
@@ -70,6 +71,8 @@ class Model:
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
     between_samples: bool = True
+    networks: dict[frozenset[str], Model] = field(default_factory=dict, compare=False, repr=False)
+    """Variants of this model with lines out (:meth:`in_network`), built once each."""
 
     @property
     def T_s(self) -> float:
@@ -107,6 +110,29 @@ class Model:
         v = np.stack([u.v_ref_dq for u in self.updates])[self.reference_index(k)]
         out: Array = np.concatenate([v[..., 0], v[..., 1]], axis=-1) * self.plant.pu.v_base
         return out
+
+    def in_network(self, open_lines: frozenset[str]) -> Model:
+        """This model with the lines ``open_lines`` out of the network (itself when none):
+        the plant with those lines decoupled (:meth:`mgsim.model.plant.Plant.with_open_lines`);
+        loads, schedule and control law shared (the controllers keep their model of the
+        whole network: nothing tells them of a trip)."""
+        if not open_lines:
+            return self
+        found = self.networks.get(open_lines)
+        if found is None:
+            plant = self.plant.with_open_lines(open_lines)
+            found = self.networks[open_lines] = dataclasses.replace(self, plant=plant)
+        return found
+
+    @property
+    def switches_lines(self) -> bool:
+        """Whether lines trip or reclose during the run (the batched sweep engines, which
+        share one network, run such points one at a time)."""
+        return bool(self.schedule.line_trips())
+
+    def at(self, k: int) -> Model:
+        """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
+        return self.in_network(self.schedule.open_lines(k))
 
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:
@@ -164,6 +190,7 @@ def build_model(
     apply_k = np.array([schedule.sample(u.apply_time) for u in updates], dtype=np.int64)
     order = np.argsort(apply_k, kind="stable")
     layout = control_layout(plant, law)
+    schedule = dataclasses.replace(schedule, resets=line_resets(plant, schedule))
     return Model(
         scenario=sc,
         plant=plant,
@@ -177,6 +204,20 @@ def build_model(
         between_samples=not plant.sparse
         and _between_samples(sc.metrics.between_samples, layout.size),
     )
+
+
+def line_resets(plant: Plant, schedule: Schedule) -> tuple[tuple[int, StateReset], ...]:
+    """The state resets of the line trips: an ideal breaker interrupts the current at once,
+    so a tripped line's ``i_ld, i_lq`` become 0 on its trip sample (one reset per sample)."""
+    by_sample: dict[int, list[str]] = {}
+    for k, line in schedule.line_trips():
+        by_sample.setdefault(k, []).append(line)
+    out = []
+    for k, lines in sorted(by_sample.items()):
+        idx = [plant.layout.index(name, line) for line in lines for name in ("i_ld", "i_lq")]
+        reason = "line " + ", ".join(lines) + " tripped: current interrupted"
+        out.append((k, StateReset(np.array(idx, dtype=np.intp), np.zeros(len(idx)), reason)))
+    return tuple(out)
 
 
 BETWEEN_SAMPLES_AUTO_MAX_STATES = 300

@@ -59,13 +59,18 @@ def stability_note(sc: Scenario, hint: str, time: float = 0.0) -> str:
     )
 
 
-def eig_hint(scenario: Path, sets: tuple[str, ...], controller: Path | None = None) -> str:
-    """The ``mgsim eig`` command for a failed ``mgsim run`` of ``scenario`` with ``sets``.
+def eig_hint(
+    scenario: Path, sets: tuple[str, ...], controller: Path | None = None, time: float = 0.0
+) -> str:
+    """The ``mgsim eig`` command for a failed ``mgsim run`` of ``scenario`` with ``sets``
+    (``--at time`` for an operating point after the start).
 
     ``mgsim eig`` takes no controller preset: with one, the hint says so.
     """
     args = ["mgsim", "eig", str(scenario)]
     for item in sets:
         args += ["--set", item]
+    if time > 0.0:
+        args += ["--at", f"{time:g}"]
     extra = f" with the controller of {controller}" if controller is not None else ""
     return shlex.join(args) + extra

@@ -30,6 +30,37 @@ def _dq(a: Array, n: int) -> Array:
 
 
 @dataclass(frozen=True)
+class Discarded:
+    """Energy a state reset removed from the network (an ideal breaker interrupting a line's
+    current discards its magnetic energy).
+
+    Attributes
+    ----------
+    time
+        The reset's sample [s].
+    what
+        What the reset models.
+    energy
+        Stored energy before the reset less after it [J].
+    """
+
+    time: float
+    what: str
+    energy: float
+
+
+def discarded_energy(model: Model, k: int, X: Array) -> Discarded:
+    """The energy the reset of sample ``k`` removes from the SI state ``X`` (``[x; z]``, the
+    state the run reached at sample ``k``, before the reset)."""
+    reset = dict(model.schedule.resets)[k]
+    x = np.asarray(X[: model.plant.nx], dtype=np.float64)
+    after = x.copy()
+    after[reset.indices] = reset.values
+    energy = float(model.plant.energy(x[None])[0] - model.plant.energy(after[None])[0])
+    return Discarded(float(np.float64(k) * model.T_s), reset.reason, energy)
+
+
+@dataclass(frozen=True)
 class Results:
     """A run's stored samples, in SI, with per-unit views.
 
@@ -62,6 +93,8 @@ class Results:
     series
         The metric signals at every control sample (whatever the stride) and the
         continuous-time peaks between samples; None: the metrics use the stored samples.
+    discarded
+        The energy each state reset removed (a tripped line's, :func:`discarded_energy`).
     """
 
     model: Model
@@ -78,6 +111,7 @@ class Results:
     engine_seconds: float
     engine_path: str = ""
     series: MetricSeries | None = None
+    discarded: tuple[Discarded, ...] = ()
 
     @property
     def time(self) -> Array:

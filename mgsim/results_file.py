@@ -51,7 +51,7 @@ from mgsim import __version__
 from mgsim.atomic import atomic_hdf5
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
-from mgsim.results import Results
+from mgsim.results import Discarded, Results
 from mgsim.scenario.dump import scenario_yaml
 from mgsim.scenario.scenario import Outputs
 
@@ -299,6 +299,15 @@ def _strings(w: ScaleWriter, path: str, values: list[str], dim: str) -> None:
     ds.dims[0].attach_scale(w.f[f"{path.rsplit('/', 1)[0]}/{dim}"])
 
 
+def write_resets(w: ScaleWriter, discarded: tuple[Discarded, ...]) -> None:
+    """``/resets``: each state reset of the run (a tripped line's current interrupted): its
+    ``time`` [s], ``what`` and the stored ``energy`` it discarded [J]."""
+    w.scale("resets", "reset", np.arange(len(discarded), dtype=np.int64))
+    _strings(w, "resets/what", [d.what for d in discarded], "reset")
+    w.data("resets", "time", np.array([d.time for d in discarded]), ("reset",), "s")
+    w.data("resets", "energy", np.array([d.energy for d in discarded]), ("reset",), "J")
+
+
 def write_header(
     f: Any,
     model: Model,
@@ -364,6 +373,7 @@ def write_results(
         _write_series(w, res)
         write_secondary(w, res.model)
         write_metrics(w, res.model, report)
+        write_resets(w, res.discarded)
         for key, value in (attrs or {}).items():
             f.attrs[key] = value
     return target

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.plots import OverviewData, SecondaryData
 from mgsim.protection import Margin, Trip
+from mgsim.results import Discarded
 from mgsim.results_file import CONTINUOUS_METRICS, METRIC_DATASETS
 
 Array = NDArray[np.float64]
@@ -31,11 +32,12 @@ def _names(f: Any, group: str) -> tuple[str, ...]:
 class StoredResults:
     """What ``inspect`` and ``plot`` need from a results file.
 
-        ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
-        ``/scenario_effective``; None where the file has no such dataset (older files).
-        ``trips`` are the relay operations of ``/protection``, ``relays`` the number of relay
-        entries of the scenario (0 in files without ``/protection``), ``margins`` how close each
-    relay element came to operating.
+    ``scenario_as_read`` and ``scenario_effective`` are the texts of ``/scenario`` and
+    ``/scenario_effective``; None where the file has no such dataset (older files).
+    ``trips`` are the relay operations of ``/protection``, ``relays`` the number of relay
+    entries of the scenario (0 in files without ``/protection``), ``margins`` how close each
+    relay element came to operating; ``resets`` the state resets of ``/resets`` (line trips)
+    with the energy each discarded.
     """
 
     path: Path
@@ -50,6 +52,7 @@ class StoredResults:
     trips: tuple[Trip, ...] = ()
     relays: int = 0
     margins: tuple[Margin, ...] = ()
+    resets: tuple[Discarded, ...] = ()
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -136,7 +139,7 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
     trips, relays, margins = _protection(f)
     return StoredResults(
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
-        trips, relays, margins,
+        trips, relays, margins, _resets(f),
     )  # fmt: skip
 
 
@@ -158,6 +161,15 @@ def _protection(f: Any) -> tuple[tuple[Trip, ...], int, tuple[Margin, ...]]:
         int(g.attrs.get("relays", 0)),
         tuple(Margin(*r) for r in margins),
     )
+
+
+def _resets(f: Any) -> tuple[Discarded, ...]:
+    """The state resets of ``/resets`` (none in older files)."""
+    if "resets" not in f:
+        return ()
+    g = f["resets"]
+    rows = zip(g["time"][()].tolist(), g["what"][()], g["energy"][()].tolist(), strict=True)
+    return tuple(Discarded(t, _decode(w), e) for t, w, e in rows)
 
 
 def _decode(value: Any) -> str:

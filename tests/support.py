@@ -120,7 +120,7 @@ def fake_secondary(angles: Sequence[float] = (0.01, -0.02, 0.0)) -> Callable[[Sc
 
         times = [0.0]
         for e in sc.events:
-            times.extend([e.time] if e.kind == "load_step" else [e.start, e.end])
+            times.extend(sorted(set(e.span())))
         return Fake(), sorted(set(times))
 
     return factory

@@ -18,10 +18,18 @@ from mgsim.engine.linear import scaled_map
 from mgsim.engine.run import simulate
 from mgsim.engine.steady import steady_state
 from mgsim.model.layout import StateLayout
-from mgsim.scenario.events import EVENT_KINDS, EventBase, LoadRamp, LoadStep
+from mgsim.scenario.events import EVENT_KINDS, EventBase, LineReclose, LineTrip, LoadRamp, LoadStep
 from mgsim.scenario.loader import InputError, load_scenario
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule import LoadChange, StateReset, build_schedule, compile_event, compiles
+from mgsim.schedule import (
+    Change,
+    LineSwitch,
+    LoadChange,
+    StateReset,
+    build_schedule,
+    compile_event,
+    compiles,
+)
 from mgsim.schedule import compile as compile_module
 
 Array = NDArray[np.float64]
@@ -159,8 +167,10 @@ def test_a_state_reset_takes_effect_on_entry(tmp_path: Path) -> None:
 
 def test_every_event_kind_compiles() -> None:
     """Every class of the Event union is registered and has a compile function."""
-    assert set(EVENT_KINDS) == {LoadStep, LoadRamp}
+    assert set(EVENT_KINDS) == {LoadStep, LoadRamp, LineTrip, LineReclose}
     assert set(EVENT_KINDS) <= set(compile_module._COMPILERS)
+    trip = LineTrip(kind="line_trip", time=0.30004, line="L12")
+    assert compile_event(trip, lambda t: round(t / 1e-4)) == [LineSwitch("L12", 3000, True)]
     step = LoadStep(kind="load_step", time=0.50004, bus="B1", P=0.6)
     assert compile_event(step, lambda t: round(t / 1e-4)) == [
         LoadChange("B1", 5000, 5000, None, 0.6, None)
@@ -180,7 +190,7 @@ def test_a_new_event_kind_is_one_class_and_one_compile_function() -> None:
             return "bus", self.bus
 
     @compiles(Flicker)
-    def _compile(event: Flicker, sample: Any) -> list[LoadChange]:
+    def _compile(event: Flicker, sample: Any) -> list[Change]:
         k = sample(event.at)
         return [LoadChange(event.bus, k, k, None, 0.0)]
 

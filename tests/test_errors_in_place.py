@@ -99,11 +99,16 @@ def test_a_blow_up_of_an_unstable_loop_says_so() -> None:
     assert "Traceback" not in result.output
     message = result.stderr.strip()
     assert message.startswith(f"{SIX_DG}: numerical failure at t = ")
+    when = message.split("numerical failure at t = ")[1].split(" s:")[0]
+    # the loop in effect when the run failed, and the eig command for that time
     assert (
-        "; the sampled closed loop at the operating point (t = 0 s) is unstable (largest "
+        f"; the sampled closed loop at the operating point (t = {when} s) is unstable (largest "
         "|lambda| = 1.12 > 1): see `mgsim eig " in message
     )
-    assert "--set controller.di_ref_dt=backward_difference`; no results written" in message
+    assert (
+        f"--set controller.di_ref_dt=backward_difference --at {when}`; no results written"
+        in message
+    )
 
 
 def test_a_blow_up_of_a_stable_loop_says_so_too(tmp_path: Path) -> None:

@@ -102,7 +102,7 @@ def test_a_feeder_is_a_tree_with_laterals(buses: int, lateral: int) -> None:
     if lateral == 0:  # a chain: two ends, the rest in the middle
         assert degree == [1, 1] + [2] * (buses - 2)
     assert max(degree) <= 3  # a trunk bus: the trunk on both sides and its lateral
-    assert sc.events[0].bus == f"B{buses}"
+    assert sc.events[0].target() == ("bus", f"B{buses}")
 
 
 def test_feeder_laterals_hang_from_the_trunk() -> None:

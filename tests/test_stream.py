@@ -96,6 +96,14 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
     "continuous": ("three_dg", ("simulation.control=continuous",), 0.7),
     "constant_power": ("three_dg", ("buses[0].load.model=constant_power",), 0.7),
     "sparse": ("grid", ("simulation.engine=sparse",), 0.6),
+    "line_trip": (
+        "three_dg_pi",
+        (
+            "events=[{kind: load_step, time: 0.1, bus: B1, P: 0.61}, {kind: line_trip, "
+            "time: 0.2, line: L23}, {kind: line_reclose, time: 0.3, line: L23}]",
+        ),
+        0.4,
+    ),
     "relays": (
         "three_dg",
         (

@@ -70,6 +70,7 @@ def closed_loop_matrix(model: Model, time: float = 0.0) -> Array:
     """The scaled closed-loop matrix at ``time`` [s]: ``Phi`` (sampled) or ``G`` (continuous),
     shape ``(N, N)`` with ``N = nx + nz``."""
     k = int(np.clip(round(time / model.T_s), 0, max(model.n_samples - 1, 0)))
+    model = model.at(k)  # the network in effect then (lines out after a trip)
     if model.scenario.simulation.control == "continuous":
         if model.loads.nonlinear:
             raise ValueError("continuous control is not available with constant-power loads")

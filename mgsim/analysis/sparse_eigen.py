@@ -54,7 +54,7 @@ def sparse_spectrum(
     from scipy.sparse.linalg import ArpackNoConvergence, eigs
 
     k = int(np.clip(round(time / model.T_s), 0, max(model.n_samples - 1, 0)))
-    n, op = _shift_invert(model, k)
+    n, op = _shift_invert(model.at(k), k)
     count = max(1, min(count, n - 2))
     ncv = min(n, max(4 * count, 40))
     # a seeded start vector: the same model gives the same numbers, run after run (ARPACK's

@@ -201,7 +201,9 @@ def run(
                 notes.append(f"figures drawn from every {step}th stored sample (a large run)")
         raise_if_requested()  # an interrupt swallowed on the way still stops the run
     except (SimulationError, SteadyStateError) as exc:
-        note = stability_note(sc, eig_hint(scenario, sets, controller))
+        # the loop in effect when it failed (after a line trip, the network then)
+        when = exc.time if isinstance(exc, SimulationError) else 0.0
+        note = stability_note(sc, eig_hint(scenario, sets, controller, when), when)
         typer.echo(f"{scenario}: {exc}{note}; no results written", err=True)
         raise typer.Exit(EXIT_FAILED) from None
     except KeyboardInterrupt:

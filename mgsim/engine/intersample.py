@@ -89,6 +89,7 @@ def candidate_intervals(series: MetricSeries, starts: tuple[float, ...]) -> NDAr
 def _generator(model: Model, k: int, X_si: Array) -> tuple[Array, str]:
     """Homogeneous generator of ``[x; u; 1]`` (sampled) or ``[X; 1]`` (continuous) on the
     scaled state over interval ``k``, and the method label."""
+    model = model.at(k)  # the network of the interval
     ref = model.references(np.array([k]))[0]
     p, q = model.loads.powers(np.array([k]))
     if model.control == "continuous":
@@ -224,10 +225,21 @@ def _systems(model: Model, ks: NDArray[np.int64], X: Array) -> dict[bytes, list[
     groups: dict[bytes, list[int]] = {}
     for r in range(len(ks)):
         key = p[r].tobytes() + q[r].tobytes() + ref[r].tobytes()
+        key += ",".join(sorted(model.schedule.open_lines(int(ks[r])))).encode()
         if model.loads.nonlinear:  # linearized at this interval's voltages
             key += X[r].tobytes()
         groups.setdefault(key, []).append(r)
     return groups
+
+
+def _after_resets(model: Model, ks: NDArray[np.int64], X: Array) -> Array:
+    """The states ``X`` at the start of intervals ``ks`` with the resets of those samples
+    applied (a trip's line current is zero inside the interval that starts at its sample)."""
+    for k, reset in model.schedule.resets:
+        rows = np.flatnonzero(ks == k)
+        if rows.size:
+            X[np.ix_(rows, reset.indices)] = reset.values
+    return X
 
 
 def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> IntersamplePeaks:
@@ -248,11 +260,12 @@ def intersample_peaks(model: Model, X: Array, series: MetricSeries) -> Intersamp
     vec = np.zeros((len(ks), pl.n))
     mag = np.zeros((len(ks), pl.n))
     method = "exact"
-    W = augmented_states(model, ks, X[ks])
-    for members in _systems(model, ks, X[ks]).values():
+    start = _after_resets(model, ks, np.array(X[ks]))
+    W = augmented_states(model, ks, start)
+    for members in _systems(model, ks, start).values():
         idx = np.array(members, dtype=np.intp)
         k = int(ks[idx[0]])
-        G, method = _generator(model, k, X[k])
+        G, method = _generator(model, k, start[idx[0]])
         signals = _signals(model, series.bus_v_ref_dq[ks[idx]])
         line[idx], vec[idx], mag[idx] = _group_maxima(model, G, W[idx], signals)
     label = (

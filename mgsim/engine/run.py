@@ -18,7 +18,7 @@ from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
 from mgsim.engine.steady import steady_state
-from mgsim.results import Results
+from mgsim.results import Results, discarded_energy
 from mgsim.series import MetricSeries, metric_series
 from mgsim.threads import blas_limited
 
@@ -144,7 +144,9 @@ def full_resolution(
     if model.between_samples:
         series = replace(series, peaks=intersample_peaks(model, X, series))
     stored = stored_samples(model)
-    return assemble_results(model, stored, X[stored], engine_seconds, scenario_text, series)
+    out = assemble_results(model, stored, X[stored], engine_seconds, scenario_text, series)
+    lost = tuple(discarded_energy(model, k, X[k]) for k, _ in model.schedule.resets)
+    return replace(out, discarded=lost)
 
 
 def engine_path(model: Model) -> str:

@@ -74,7 +74,7 @@ def split(segs: list[Segment], size: int | None, per_sample: bool = False) -> li
             continue
         edges = [*range(seg.first, seg.last, size), seg.last]
         out.extend(
-            Segment(a, b, seg.ramp, seg.reset if a == seg.first else None)
+            Segment(a, b, seg.ramp, seg.reset if a == seg.first else None, seg.open_lines)
             for a, b in itertools.pairwise(edges)
         )
     return out
@@ -173,6 +173,32 @@ def apply_reset(model: Model, X: Array, seg: Segment) -> Array:
     return out
 
 
+class _Paths:
+    """The path of each network (lines out or not), built on first use, so chunks and
+    repeated settings share their caches."""
+
+    def __init__(self, segment_map: SegmentMap) -> None:
+        self.segment_map = segment_map
+        self.linear: dict[frozenset[str], LinearPath | SparsePath] = {}
+        self.per_sample: dict[frozenset[str], ScaledPerSample] = {}
+
+    def of(self, model: Model, seg: Segment) -> LinearPath | SparsePath | ScaledPerSample:
+        """The path of ``seg`` on ``model`` (the model of the segment's network)."""
+        key = seg.open_lines
+        if model.per_sample(seg):
+            if key not in self.per_sample:
+                self.per_sample[key] = ScaledPerSample(model)
+            return self.per_sample[key]
+        if key not in self.linear:
+            if model.plant.sparse:
+                from mgsim.engine.sparse import SparsePath  # scipy.sparse on demand
+
+                self.linear[key] = SparsePath(model)
+            else:
+                self.linear[key] = LinearPath(model, self.segment_map)
+        return self.linear[key]
+
+
 def run_segments(
     model: Model,
     X0: Array,
@@ -212,19 +238,11 @@ def run_segments(
     if sink is not None:
         sink(0, out[:1, :-1])
     pos = 1
-    linear: LinearPath | SparsePath = LinearPath(model, segment_map)
-    if model.plant.sparse:
-        from mgsim.engine.sparse import SparsePath  # scipy.sparse on demand
-
-        linear = SparsePath(model)
-    per_sample: ScaledPerSample | None = None
+    paths = _Paths(segment_map)
     for seg in model.schedule.segments():
-        path: LinearPath | SparsePath | ScaledPerSample = linear
-        if model.per_sample(seg):
-            per_sample = per_sample or ScaledPerSample(model)
-            path = per_sample
+        path = paths.of(model.in_network(seg.open_lines), seg)
         X = apply_reset(model, X, seg)
-        step = PER_SAMPLE_CHUNK if path is per_sample else chunk
+        step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample) else chunk
         if step is not None:
             step = chunk_samples(size, step)
         for part in split([seg], step, not isinstance(path, LinearPath)):

@@ -193,6 +193,9 @@ class RLLines:
         Line resistance [ohm] and inductance [H].
     omega
         Frame frequency [rad/s].
+    open
+        Lines out of the network (tripped): each keeps its own ``L di/dt = -r i`` (and the
+        frame rotation), decoupled from its buses, so a current reset to zero stays zero.
     """
 
     ids: tuple[str, ...]
@@ -201,6 +204,7 @@ class RLLines:
     r: Array
     L: Array
     omega: float
+    open: frozenset[str] = frozenset()
     kind: str = "line"
     stamps_first: bool = False
 
@@ -211,15 +215,18 @@ class RLLines:
 
     def stamp(self, eq: Equations) -> None:
         """The line equations and the line currents leaving their end buses."""
-        lay, a, b = eq.layout, self.line_from, self.line_to
+        lay = eq.layout
+        closed = np.array([ident not in self.open for ident in self.ids], dtype=bool)
+        a, b = self.line_from[closed], self.line_to[closed]
         eq.rotate("i_ld", "i_lq", self.omega)
         for own, node in (("i_ld", "v_od"), ("i_lq", "v_oq")):
             rows, nodes = lay.indices(own), lay.indices(node)
             eq.add("A", rows, rows, -(self.r / self.L))
-            eq.add("A", rows, nodes[a], 1.0 / self.L)
-            eq.add("A", rows, nodes[b], -(1.0 / self.L))
-            eq.add("A", nodes[a], rows, -eq.node_gain[a])
-            eq.add("A", nodes[b], rows, eq.node_gain[b])
+            on = rows[closed]
+            eq.add("A", on, nodes[a], 1.0 / self.L[closed])
+            eq.add("A", on, nodes[b], -(1.0 / self.L[closed]))
+            eq.add("A", nodes[a], on, -eq.node_gain[a])
+            eq.add("A", nodes[b], on, eq.node_gain[b])
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L |i_l|^2`` per line, summed [J]."""

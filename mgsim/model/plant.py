@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,17 @@ class Plant:
     def nx(self) -> int:
         """Number of plant states."""
         return self.layout.size
+
+    def with_open_lines(self, open_lines: frozenset[str]) -> Plant:
+        """This plant with the lines ``open_lines`` out of the network (tripped): the same
+        states, the lines' equations decoupled from their buses (:class:`RLLines`)."""
+        components = tuple(
+            dataclasses.replace(c, open=open_lines) if isinstance(c, RLLines) else c
+            for c in self.components
+        )
+        n = len(self.topology.dg_ids)
+        layout, net = assemble(components, n, len(self.topology.bus_ids), Backend(self.sparse))
+        return dataclasses.replace(self, components=components, layout=layout, net=net)
 
     def energy(self, x: Array) -> Array:
         """Energy stored in the network at states ``x`` ``(k, nx)`` [J], shape ``(k,)``."""

@@ -40,7 +40,7 @@ class EventBase(StrictModel):
         return self if self.span()[0] < t_end else None
 
     def target(self) -> tuple[str, str]:
-        """``(component kind, id)`` the event acts on, ``kind`` "bus" or "DG", e.g.
+        """``(component kind, id)`` the event acts on, ``kind`` "bus", "DG" or "line", e.g.
         ``("bus", "B1")``: two events on one target must not overlap in time."""
         raise NotImplementedError
 
@@ -101,7 +101,43 @@ class LoadRamp(EventBase):
         return self.model_copy(update={"end": t_end, "P_to": p_to})
 
 
-Event = Annotated[LoadStep | LoadRamp, Field(discriminator="kind")]
+class LineTrip(EventBase):
+    """A line's breakers open: the line leaves the network (an ideal breaker: its current is
+    interrupted at once and its magnetic energy discarded, reported with the run)."""
+
+    kind: Literal["line_trip"]
+    target_field: ClassVar[str] = "line"
+    time: Annotated[Time, Field(gt=0, description="When the breakers open [s].")]
+    line: Annotated[Identifier, Field(description="The line that trips.")]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
+
+    def target(self) -> tuple[str, str]:
+        """The line that trips."""
+        return "line", self.line
+
+
+class LineReclose(EventBase):
+    """A tripped line's breakers close again: the line rejoins the network, its current
+    starting from zero."""
+
+    kind: Literal["line_reclose"]
+    target_field: ClassVar[str] = "line"
+    time: Annotated[Time, Field(gt=0, description="When the breakers close [s].")]
+    line: Annotated[Identifier, Field(description="The line that recloses.")]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
+
+    def target(self) -> tuple[str, str]:
+        """The line that recloses."""
+        return "line", self.line
+
+
+Event = Annotated[LoadStep | LoadRamp | LineTrip | LineReclose, Field(discriminator="kind")]
 """An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this
 union, and compiled in :mod:`mgsim.schedule.compile`)."""
 

@@ -8,8 +8,9 @@ from typing import TYPE_CHECKING
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc, unknown
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
-from mgsim.scenario.events import EventBase, LoadStep
+from mgsim.scenario.events import EventBase, LoadRamp, LoadStep
 from mgsim.scenario.protection import protection_problems
+from mgsim.scenario.switching import switching_problems
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -26,7 +27,8 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     total load never above total ``P_max``; continuous control only without constant-power
     loads; the stationary-frame hold only with sampled control and without constant-power
     loads, its compensation only with it; the sparse engine only where it runs; relays on
-    existing lines and DGs, one of a kind per device.
+    existing lines and DGs, one of a kind per device; line trips and recloses in a possible
+    order, never splitting the network.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -40,6 +42,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from _feasibility(sc)
     yield from _controller_groups(sc, dg_ids)
     yield from protection_problems(sc)
+    yield from switching_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
@@ -133,7 +136,7 @@ def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[t
         for key, ident in (("from", edge.from_dg), ("to", edge.to)):
             if ident not in dg_ids:
                 yield (("communication", "edges", i, key), unknown("DG", ident, dg_ids))
-    known = {"bus": bus_ids, "DG": dg_ids}
+    known = {"bus": bus_ids, "DG": dg_ids, "line": {ln.id for ln in sc.lines}}
     has_load = {b.id: b.load is not None for b in sc.buses}
     for i, event in enumerate(sc.events):
         kind, ident = event.target()
@@ -237,11 +240,11 @@ def _timing(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             f"period {update.period:g} s is shorter than T_s ({sc.simulation.T_s:g} s)",
         )
     for i, event in enumerate(sc.events):
-        if isinstance(event, LoadStep):
-            if event.time >= horizon:
+        if not isinstance(event, LoadRamp):
+            if event.start_time >= horizon:
                 yield (
                     ("events", i, "time"),
-                    f"time {event.time:g} s is not inside the horizon (0 to {horizon:g} s)",
+                    f"time {event.start_time:g} s is not inside the horizon (0 to {horizon:g} s)",
                 )
         else:
             if event.end <= event.start:
@@ -341,7 +344,7 @@ def load_totals(sc: Scenario) -> Iterator[tuple[float, float, dict[str, float]]]
     for event in sc.events:
         if isinstance(event, LoadStep):
             changes.append((event.time, event.bus, event.P))
-        else:
+        elif isinstance(event, LoadRamp):
             changes.append((event.start, event.bus, event.P_from))
             changes.append((event.end, event.bus, event.P_to))
     for time, bus, power in sorted(changes, key=lambda c: c[0]):

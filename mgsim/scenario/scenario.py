@@ -201,7 +201,8 @@ class Scenario(StrictModel):
         SecondaryControl()
     )
     events: Annotated[
-        tuple[Event, ...], Field(strict=False, description="Load steps and ramps.")
+        tuple[Event, ...],
+        Field(strict=False, description="Load steps and ramps, line trips and recloses."),
     ] = ()
     outputs: Annotated[Outputs, Field(description="Figures and file settings.")] = Outputs()
     metrics: Annotated[MetricsSettings, Field(description="Settings of the transient metrics.")] = (

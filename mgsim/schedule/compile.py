@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from mgsim.scenario.events import EventBase, LoadRamp, LoadStep
+from mgsim.scenario.events import EventBase, LineReclose, LineTrip, LoadRamp, LoadStep
 
 
 def sample_index(t: float, T_s: float) -> int:
@@ -42,7 +42,21 @@ class LoadChange:
         return (self.k0,) if self.k1 == self.k0 else (self.k0, self.k1)
 
 
-Change = LoadChange
+@dataclass(frozen=True)
+class LineSwitch:
+    """A line opens (``opens``) or closes from sample ``k`` on."""
+
+    line: str
+    k: int
+    opens: bool
+
+    @property
+    def breakpoints(self) -> tuple[int, ...]:
+        """The sample where the network changes."""
+        return (self.k,)
+
+
+Change = LoadChange | LineSwitch
 """Every kind of change an event can compile to."""
 
 Sampler = Callable[[float], int]
@@ -90,3 +104,15 @@ def compile_load_ramp(event: LoadRamp, sample: Sampler) -> list[Change]:
     held over ``[t_k, t_k+1)``."""
     k0, k1 = sample(event.start), sample(event.end)
     return [LoadChange(event.bus, k0, k1, event.P_from, event.P_to)]
+
+
+@compiles(LineTrip)
+def compile_line_trip(event: LineTrip, sample: Sampler) -> list[Change]:
+    """The line is out of the network from the sample its time falls on."""
+    return [LineSwitch(event.line, sample(event.time), True)]
+
+
+@compiles(LineReclose)
+def compile_line_reclose(event: LineReclose, sample: Sampler) -> list[Change]:
+    """The line is back in the network from the sample its time falls on."""
+    return [LineSwitch(event.line, sample(event.time), False)]

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule.compile import Change, LoadChange, compile_event, sample_index
+from mgsim.schedule.compile import Change, LineSwitch, LoadChange, compile_event, sample_index
 
 Array = NDArray[np.float64]
 
@@ -59,12 +59,15 @@ class Segment:
         Whether a load varies sample by sample (the linear path's Chebyshev family).
     reset
         State reset applied on entry, or None.
+    open_lines
+        The lines out of the network over the segment (``line_trip`` events).
     """
 
     first: int
     last: int
     ramp: bool = False
     reset: StateReset | None = None
+    open_lines: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,19 @@ class Schedule:
         pts.update(k for k, _ in self.resets if 0 < k < self.n_samples)
         return sorted(pts)
 
+    def open_lines(self, k: int) -> frozenset[str]:
+        """The lines out of the network at sample ``k``."""
+        state: dict[str, bool] = {}
+        for c in sorted((c for c in self.changes if isinstance(c, LineSwitch)), key=_at):
+            if c.k <= k:
+                state[c.line] = c.opens
+        return frozenset(line for line, is_open in state.items() if is_open)
+
+    def line_trips(self) -> list[tuple[int, str]]:
+        """``(sample, line)`` of every trip, in time order."""
+        trips = [c for c in self.changes if isinstance(c, LineSwitch) and c.opens]
+        return [(c.k, c.line) for c in sorted(trips, key=_at)]
+
     def _ramping(self, k0: int, k1: int) -> bool:
         """Whether a load takes more than one value over samples ``k0 .. k1 - 1``."""
         return k1 - k0 > 1 and any(
@@ -135,9 +151,13 @@ class Schedule:
         """The segments between consecutive breakpoints, in order."""
         resets = dict(self.resets)
         return [
-            Segment(k0, k1, self._ramping(k0, k1), resets.get(k0))
+            Segment(k0, k1, self._ramping(k0, k1), resets.get(k0), self.open_lines(k0))
             for k0, k1 in itertools.pairwise(self.breakpoints())
         ]
+
+
+def _at(c: LineSwitch) -> int:
+    return c.k
 
 
 def build_schedule(sc: Scenario) -> Schedule:

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from mgsim.model.topology import Topology, build_topology
 from mgsim.scenario import Scenario
 from mgsim.scenario.control import Periodic
+from mgsim.scenario.switching import open_lines_at, switchings
 from mgsim.secondary.consensus import average_consensus, consensus_weights
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
 
@@ -132,6 +133,8 @@ class SecondaryController:
         self.p_max = np.array([dg.P_max for dg in scenario.dgs], dtype=float)
         self.v_set = np.array([dg.V_set for dg in scenario.dgs], dtype=float)
         self.b = _line_susceptance(scenario, self.topology)
+        self._scenario = scenario
+        self._switching = bool(switchings(scenario))
         self.slack = slack_index(scenario)
         self._tolerance = settings.consensus.tolerance
         self._max_iterations = settings.consensus.max_iterations
@@ -169,11 +172,12 @@ class SecondaryController:
         result = average_consensus(local, self.weights, self._tolerance, self._max_iterations)
         k_u = result.estimates[:, 0] / result.estimates[:, 1]
         p_ref = k_u * self.p_max
+        closed = self._in_service(time)
         delta = dc_power_flow(
             p_ref - load,
-            self.topology.line_from,
-            self.topology.line_to,
-            self.b,
+            self.topology.line_from[closed],
+            self.topology.line_to[closed],
+            self.b[closed],
             self.slack,
             v_mag=self.v_set,
         )
@@ -187,6 +191,12 @@ class SecondaryController:
             delta=delta,
             v_ref_dq=voltage_references(self.v_set, delta),
         )
+
+    def _in_service(self, time: float) -> NDArray[np.bool_]:
+        """Which lines are in service at ``time`` [s]: the power flow runs on the network
+        that is there (tripped lines left out)."""
+        out = open_lines_at(self._scenario, time) if self._switching else frozenset()
+        return np.array([ident not in out for ident in self.topology.line_ids], dtype=bool)
 
 
 def update_times(scenario: Scenario) -> NDArray[np.float64]:

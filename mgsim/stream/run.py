@@ -22,6 +22,7 @@ from mgsim.results_file import (
     Provenance,
     write_header,
     write_metrics,
+    write_resets,
     write_secondary,
     write_series_scales,
 )
@@ -157,6 +158,7 @@ def stream_run(
                 verdict = verdict_of(model, *sink.growth.result())
                 write_secondary(w, model)
                 write_metrics(w, model, report)
+                write_resets(w, tuple(sink.discarded))
                 for key, value in verdict.attrs().items():
                     f.attrs[key] = value
                 f.close()

@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.run import OUTPUT_ROWS, assemble_results
 from mgsim.protection import protection_scan
+from mgsim.results import Discarded, discarded_energy
 from mgsim.results_file import ScaleWriter
 from mgsim.series import metric_series
 from mgsim.stream.growth import GrowthTracker
@@ -57,6 +58,7 @@ class StreamSink:
         self.keep_states = keep_states
         self.growth = GrowthTracker(model, stored)
         self.protection = protection_scan(model.scenario, model.plant.topology, model.T_s)
+        self.discarded: list[Discarded] = []
         self.writer: StoredSeriesWriter | None = None
         self.seconds = 0.0
         self.position = 0  # stored rows written so far
@@ -69,6 +71,9 @@ class StreamSink:
         X = rows * model.scale
         samples = np.arange(k, k + len(X), dtype=np.int64)
         series = metric_series(model, samples, X)
+        for kr, _ in model.schedule.resets:
+            if k <= kr < k + len(X):
+                self.discarded.append(discarded_energy(model, kr, X[kr - k]))
         self.protection.advance(series.line_i_mag, series.bus_v_dq)
         signals = series_rows(series)
         if self.keep_states:

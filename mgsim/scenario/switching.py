@@ -1,0 +1,85 @@
+"""Line switching: which lines are open when, and the rules a trip-and-reclose sequence obeys.
+
+A ``line_trip`` opens a line from the control sample its time falls on, a ``line_reclose``
+closes it again; :func:`open_lines_at` answers which lines are open at a time (the secondary
+control's power flow and the engine ask it through the schedule), :func:`switching_problems`
+refuses sequences that cannot happen (a trip of an open line, a reclose of a closed one,
+two switchings of one line on one sample) and trips that would split the network into
+islands (not supported yet).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+from mgsim.physics.graph import is_connected
+from mgsim.scenario.base import Loc
+from mgsim.scenario.events import LineReclose, LineTrip
+
+if TYPE_CHECKING:
+    from mgsim.scenario.scenario import Scenario
+
+Switching = tuple[int, bool, str, int]
+"""``(sample, opens, line id, event index)``: one line switching on the sample grid."""
+
+
+def switchings(sc: Scenario) -> list[Switching]:
+    """Every line switching of the scenario, in sample order (events order at a tie)."""
+    T_s = sc.simulation.T_s
+    out = [
+        (round(e.time / T_s), isinstance(e, LineTrip), e.line, i)
+        for i, e in enumerate(sc.events)
+        if isinstance(e, LineTrip | LineReclose)
+    ]
+    return sorted(out, key=lambda s: (s[0], s[3]))
+
+
+def open_lines_at(sc: Scenario, time: float) -> frozenset[str]:
+    """The lines open at ``time`` [s] (a switching on the sample ``time`` falls on counts)."""
+    k = round(time / sc.simulation.T_s)
+    state: dict[str, bool] = {}
+    for sample, opens, line, _ in switchings(sc):
+        if sample <= k:
+            state[line] = opens
+    return frozenset(line for line, is_open in state.items() if is_open)
+
+
+def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Trips of open lines, recloses of closed ones, two switchings of a line on one sample,
+    and trips that leave the network in islands."""
+    known = {ln.id for ln in sc.lines}
+    edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
+    buses = {b.id for b in sc.buses}
+    opened: dict[str, int] = {}  # open line -> the event that opened it
+    last: dict[str, tuple[int, int]] = {}  # line -> (sample, event) of its last switching
+    for sample, opens, line, i in switchings(sc):
+        if line not in known:
+            continue  # reported as an unknown line
+        loc: Loc = ("events", i, "line")
+        if line in last and last[line][0] == sample:
+            yield loc, f"line {line!r} already switches on this sample (events[{last[line][1]}])"
+            continue
+        last[line] = (sample, i)
+        if sample == 0:
+            yield (
+                loc,
+                "a line cannot switch on the first sample: the run starts from the "
+                "steady state of the whole network (move it at least one T_s later)",
+            )
+            continue
+        if opens and line in opened:
+            yield loc, f"line {line!r} is already open (tripped by events[{opened[line]}])"
+        elif not opens and line not in opened:
+            yield loc, f"line {line!r} is not open: a line_reclose needs an earlier line_trip"
+        elif opens:
+            opened[line] = i
+            closed = [edges[k] for k in edges if k not in opened]
+            if not is_connected(buses, closed):
+                yield (
+                    loc,
+                    f"tripping line {line!r} splits the network into islands, which mgsim "
+                    "does not run yet (every bus must stay reachable through closed lines)",
+                )
+        else:
+            del opened[line]
