@@ -296,3 +296,34 @@ def test_constant_power_loads_run_through_a_trip() -> None:
     inside = (t > 0.1 + 1e-9) & (t < 0.2 - 1e-9)
     assert np.abs(res.line_i_dq[inside, j]).max() < 1e-9
     assert np.abs(res.line_i_dq[t > 0.21, j]).max() > 1e-3
+
+
+def test_a_load_shed_is_the_step_to_the_share_it_keeps() -> None:
+    """Shedding half of B2's load (0.51 pu, Q 0.1 pu) at 0.6 s runs exactly as a step to
+    0.255 + j0.05 pu there (halving is exact in binary)."""
+    base = ("simulation.horizon=0.8", "buses[1].load.Q=0.1")
+    shed = simulate(build_model(bundled(
+        "three_dg_pi.yaml", *base,
+        "events=[{kind: load_step, time: 0.5, bus: B1, P: 0.61}, "
+        "{kind: load_shed, time: 0.6, bus: B2, fraction: 0.5}]",
+    )))  # fmt: skip
+    step = simulate(build_model(bundled(
+        "three_dg_pi.yaml", *base,
+        "events=[{kind: load_step, time: 0.5, bus: B1, P: 0.61}, "
+        "{kind: load_step, time: 0.6, bus: B2, P: 0.255, Q: 0.05}]",
+    )))  # fmt: skip
+    np.testing.assert_array_equal(shed.x, step.x)
+    np.testing.assert_array_equal(shed.p_set, step.p_set)
+    assert shed.q_set[-1, 1] == 0.05 and shed.p_set[-1, 1] == 0.255
+
+
+def test_shedding_all_of_a_load_and_a_bus_without_load_are_handled() -> None:
+    sc = bundled(
+        "three_dg_pi.yaml",
+        "simulation.horizon=0.4",
+        "events=[{kind: load_shed, time: 0.1, bus: B3, fraction: 1.0}]",
+    )
+    res = simulate(build_model(sc))
+    assert res.p_set[-1, 2] == 0.0
+    with pytest.raises(InputError, match=r"fraction.*less than or equal to 1"):
+        bundled("three_dg_pi.yaml", "events=[{kind: load_shed, time: 0.1, bus: B3, fraction: 2}]")

@@ -197,7 +197,10 @@ def build_loads(sc: Scenario, bus_ids: tuple[str, ...], changes: Sequence[LoadCh
         for c in sorted((c for c in changes if c.bus == bus_id), key=lambda c: c.k0):
             knots.append((c.k0 - 1.0, p, q))
             q = q if c.Q is None else c.Q
-            if c.P0 is None:
+            if c.keep is not None:  # a shed: a share of whatever the load is then
+                p, q = p * c.keep, q * c.keep
+                knots.append((float(c.k0), p, q))
+            elif c.P0 is None:
                 p = c.P1
                 knots.append((float(c.k0), p, q))
             else:

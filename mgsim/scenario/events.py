@@ -101,6 +101,27 @@ class LoadRamp(EventBase):
         return self.model_copy(update={"end": t_end, "P_to": p_to})
 
 
+class LoadShed(EventBase):
+    """A share of a bus load is disconnected at once: its active and reactive power are
+    multiplied by ``1 - fraction`` (whatever they are then)."""
+
+    kind: Literal["load_shed"]
+    changes_load: ClassVar[bool] = True
+    time: Annotated[Time, Field(gt=0, description="When the load is shed [s].")]
+    bus: Annotated[Identifier, Field(description="Bus whose load is shed.")]
+    fraction: Annotated[
+        float, Field(gt=0, le=1, description="Share of the load disconnected [-] (1: all).")
+    ]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
+
+    def target(self) -> tuple[str, str]:
+        """The bus whose load is shed."""
+        return "bus", self.bus
+
+
 class LineTrip(EventBase):
     """A line's breakers open: the line leaves the network (an ideal breaker: its current is
     interrupted at once and its magnetic energy discarded, reported with the run)."""
@@ -137,7 +158,9 @@ class LineReclose(EventBase):
         return "line", self.line
 
 
-Event = Annotated[LoadStep | LoadRamp | LineTrip | LineReclose, Field(discriminator="kind")]
+Event = Annotated[
+    LoadStep | LoadRamp | LoadShed | LineTrip | LineReclose, Field(discriminator="kind")
+]
 """An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this
 union, and compiled in :mod:`mgsim.schedule.compile`)."""
 

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc, unknown
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
-from mgsim.scenario.events import EventBase, LoadRamp, LoadStep
+from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
 from mgsim.scenario.protection import protection_problems
 from mgsim.scenario.switching import switching_problems
 
@@ -342,12 +342,15 @@ def load_totals(sc: Scenario) -> Iterator[tuple[float, float, dict[str, float]]]
     yield 0.0, total, loads
     changes: list[tuple[float, str, float]] = []
     for event in sc.events:
-        if isinstance(event, LoadStep):
+        if isinstance(event, LoadShed):  # a negative power: the share kept, applied below
+            changes.append((event.time, event.bus, event.fraction - 1.0))
+        elif isinstance(event, LoadStep):
             changes.append((event.time, event.bus, event.P))
         elif isinstance(event, LoadRamp):
             changes.append((event.start, event.bus, event.P_from))
             changes.append((event.end, event.bus, event.P_to))
-    for time, bus, power in sorted(changes, key=lambda c: c[0]):
+    for time, bus, setting in sorted(changes, key=lambda c: c[0]):
+        power = -setting * loads.get(bus, 0.0) if setting < 0 else setting
         if bus in loads:
             total += power - loads[bus]
             loads[bus] = power

@@ -202,7 +202,7 @@ class Scenario(StrictModel):
     )
     events: Annotated[
         tuple[Event, ...],
-        Field(strict=False, description="Load steps and ramps, line trips and recloses."),
+        Field(strict=False, description="Load steps, ramps and sheds, line trips and recloses."),
     ] = ()
     outputs: Annotated[Outputs, Field(description="Figures and file settings.")] = Outputs()
     metrics: Annotated[MetricsSettings, Field(description="Settings of the transient metrics.")] = (

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from mgsim.scenario.events import EventBase, LineReclose, LineTrip, LoadRamp, LoadStep
+from mgsim.scenario.events import EventBase, LineReclose, LineTrip, LoadRamp, LoadShed, LoadStep
 
 
 def sample_index(t: float, T_s: float) -> int:
@@ -26,7 +26,8 @@ class LoadChange:
 
     From sample ``k0`` its active power is ``P0`` (None: a step, the value before holds until
     ``k0 - 1``) and reaches ``P1`` at sample ``k1`` linearly (``k1 == k0``: at once); the
-    reactive power becomes ``Q`` at ``k0`` (None: unchanged).
+    reactive power becomes ``Q`` at ``k0`` (None: unchanged). With ``keep`` (a shed), both
+    powers are instead multiplied by ``keep`` at ``k0`` (``P1`` unused).
     """
 
     bus: str
@@ -35,6 +36,7 @@ class LoadChange:
     P0: float | None
     P1: float
     Q: float | None = None
+    keep: float | None = None
 
     @property
     def breakpoints(self) -> tuple[int, ...]:
@@ -104,6 +106,13 @@ def compile_load_ramp(event: LoadRamp, sample: Sampler) -> list[Change]:
     held over ``[t_k, t_k+1)``."""
     k0, k1 = sample(event.start), sample(event.end)
     return [LoadChange(event.bus, k0, k1, event.P_from, event.P_to)]
+
+
+@compiles(LoadShed)
+def compile_load_shed(event: LoadShed, sample: Sampler) -> list[Change]:
+    """The load keeps ``1 - fraction`` of its powers from the sample its time falls on."""
+    k = sample(event.time)
+    return [LoadChange(event.bus, k, k, None, 0.0, None, keep=1.0 - event.fraction)]
 
 
 @compiles(LineTrip)
