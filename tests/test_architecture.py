@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "plot_layout",
         "png_meta",
     ),
-    ("analysis", "divergence", "sweep", "api", "stream"),
+    ("analysis", "divergence", "sweep", "api", "stream", "acting"),
     ("diagnose", "inputs", "commands"),
     ("cli", "__main__"),
 )

@@ -278,3 +278,51 @@ def test_the_reports_claim_a_high_set_below_the_surge_operates_and_above_does_no
         assert bool(hit) is operates, (factor, trips)
         if operates:
             assert hit[0].relay == f"OC-{check.peak_line_id}"
+
+
+def _acting(horizon: float, tms: float = 0.005, breaker: float = 0.05) -> Scenario:
+    sets = (
+        "protection.act=true",
+        f"protection.breaker_time={breaker}",
+        f"protection.relays=[{{kind: overcurrent, line: all, pickup: 0.025, "
+        f"time_multiplier: {tms}}}]",
+    )
+    path = ROOT / "scenarios" / "three_dg_pi.yaml"
+    return with_horizon(load_scenario(path, overrides=tuple(map(parse_override, sets))), horizon)
+
+
+def test_an_acting_relay_opens_its_line_a_breaker_time_after_it_operates() -> None:
+    from mgsim.acting import acted_scenario, relay_trips
+
+    sc = _acting(1.0)
+    first = relay_trips(sc)  # the relays of the run as written
+    acted, actions = acted_scenario(sc)
+    opened = [a for a in actions if a.opens is not None]
+    assert opened and opened[0].relay == first[0].relay
+    assert opened[0].operated == first[0].time  # the replay is the same run up to the trip
+    assert opened[0].opens == pytest.approx(first[0].time + 0.05)
+    trips = [e for e in acted.events if e.kind == "line_trip"]
+    assert [(e.line, e.time) for e in trips] == [(opened[0].line, opened[0].opens)]
+    # the others would island the ring of three: reported, not acted
+    assert all("islands" in a.note for a in actions if a.opens is None)
+    res = simulate(build_model(acted))
+    j = res.model.plant.topology.line_ids.index(opened[0].line)
+    assert opened[0].opens is not None
+    after = res.time > opened[0].opens + 1e-3
+    assert np.abs(res.line_i_dq[after, j]).max() < 1e-12 * res.model.plant.pu.i_base
+
+
+def test_a_breaker_that_would_open_after_the_horizon_is_reported() -> None:
+    from mgsim.acting import acted_scenario
+
+    sc = _acting(0.36, breaker=0.05)  # OC-L12 operates near 0.335 s
+    acted, actions = acted_scenario(sc)
+    assert actions and actions[0].opens is None and "after the horizon" in actions[0].note
+    assert acted == sc
+
+
+def test_relays_that_do_not_act_leave_the_scenario_alone() -> None:
+    from mgsim.acting import acted_scenario
+
+    sc = _three_dg("[{kind: overcurrent, line: all, pickup: 0.025, time_multiplier: 0.005}]")
+    assert acted_scenario(sc) == (sc, ())

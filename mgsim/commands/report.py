@@ -178,15 +178,21 @@ RELAYS_LISTED = 20
 
 
 def relay_lines(stored: StoredResults) -> list[str]:
-    """The trip log of ``protection.relays`` (nothing when the scenario has none)."""
+    """The trip log of ``protection.relays`` (nothing when the scenario has none), and what
+    the acting relays did (``protection.act``)."""
     if not stored.relays:
         return []
+    acts = str(stored.attrs.get("protection_actions", ""))
+    how = "they watch and report; they do not act"
+    if acts:
+        how = "the overcurrent relays act: the line trips they made are in the run's events"
     if not stored.trips:
-        return ["relays: none would operate (they watch and report; they do not act)"] + [
+        return [f"relays: none would operate ({how})"] + [
             f"  closest: {text}" for text in _closest(stored)
         ]
-    head = f"relays: {len(stored.trips)} would operate (they watch and report; they do not act)"
-    lines = [head] + [f"  {t.describe()}" for t in stored.trips[:RELAYS_LISTED]]
+    lines = [f"relays: {len(stored.trips)} would operate ({how})"]
+    lines += [f"  {t.describe()}" for t in stored.trips[:RELAYS_LISTED]]
     if len(stored.trips) > RELAYS_LISTED:
         lines.append(f"  ... {len(stored.trips) - RELAYS_LISTED} more in /protection of the file")
+    lines += [f"  action: {line}" for line in acts.splitlines()]
     return lines

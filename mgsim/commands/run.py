@@ -134,6 +134,7 @@ def run(
     A run whose estimated memory exceeds the machine's is refused (exit code 2; --force runs
     it). A diverging run warns on stderr (exit code 0, or 3 with --strict).
     """
+    from mgsim.acting import acted_scenario
     from mgsim.api import Provenance
     from mgsim.atomic import disk_error
     from mgsim.commands.faults import disk_failure, interrupted
@@ -185,7 +186,11 @@ def run(
     streamed = streams(sc)
     try:
         try:
-            facts, verdict = _simulate_and_write(sc, text, out, provenance, progress, streamed)
+            sc, actions = acted_scenario(sc)  # acting relays: their line trips added
+            acts = {"protection_actions": "\n".join(a.describe() for a in actions)}
+            facts, verdict = _simulate_and_write(
+                sc, text, out, provenance, progress, streamed, acts if actions else {}
+            )
         finally:
             progress.close()
         step = figure_step(facts.path) if streamed else 1
@@ -235,9 +240,10 @@ def _simulate_and_write(
     provenance: Provenance,
     progress: Callable[[float], None],
     streamed: bool,
+    attrs: dict[str, str],
 ) -> tuple[RunFacts, Verdict]:
-    """Run the scenario and write its results file: held in memory then written, or
-    written while it runs (``outputs.stream``)."""
+    """Run the scenario and write its results file (with the extra root ``attrs``): held in
+    memory then written, or written while it runs (``outputs.stream``)."""
     from mgsim.api import build_model, simulate
     from mgsim.divergence import check_run as verdict_of
     from mgsim.results import results_metrics
@@ -248,12 +254,14 @@ def _simulate_and_write(
     if streamed:
         from mgsim.stream.run import stream_run
 
-        run = stream_run(model, out, provenance, scenario_text=text, progress=progress)
+        run = stream_run(model, out, provenance, scenario_text=text, progress=progress, attrs=attrs)
         facts = RunFacts(run.path, run.summary, run.stored, run.engine_seconds, ids, True)
         return facts, run.verdict
     results = simulate(model, scenario_text=text, progress=progress)
     verdict = verdict_of(results)
-    path = write_results(results, results_metrics(results), out, provenance, verdict.attrs())
+    path = write_results(
+        results, results_metrics(results), out, provenance, {**verdict.attrs(), **attrs}
+    )
     summary = results.summary()
     return RunFacts(path, summary, len(results.time), results.engine_seconds, ids, False), verdict
 

@@ -1,9 +1,8 @@
 """Scenario models of the protection: overcurrent relays on lines, voltage ride-through of DGs.
 
 The relays watch the sampled measurements of a run (every control sample) and report when
-they would operate (:mod:`mgsim.protection`); in this version they do not open anything, so
-the run goes on as if each had been blocked. The settings and the curves are in
-``docs/protection.md``.
+they would operate (:mod:`mgsim.protection`); with ``act`` the overcurrent relays open their
+lines (:mod:`mgsim.acting`). The settings and the curves are in ``docs/protection.md``.
 """
 
 from __future__ import annotations
@@ -131,9 +130,28 @@ class Protection(StrictModel):
             strict=False,
             max_length=10_000,
             description="Overcurrent relays on lines and voltage ride-through of DGs; they "
-            "report when they would operate and do not act on the run.",
+            "report when they would operate (and act, with `act`).",
         ),
     ] = ()
+    act: Annotated[
+        bool,
+        Field(
+            description="Overcurrent relays open their line: a line_trip `breaker_time` after "
+            "the relay operates, added to the run (which is run again from the start with "
+            "it, until no relay operates that has not acted). A trip that would leave islands "
+            "is reported, not acted. Ride-through relays report only (DG trips are not "
+            "modelled yet). Default false: the relays watch and report."
+        ),
+    ] = False
+    breaker_time: Annotated[
+        Time,
+        Field(
+            ge=0,
+            le=10,
+            description="From a relay's operation to its breaker opening [s]. Default 0.05 s "
+            "(3 cycles at 60 Hz; NOT from the paper).",
+        ),
+    ] = 0.05
 
 
 def protection_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:

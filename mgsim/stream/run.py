@@ -120,10 +120,11 @@ def stream_run(
     scenario_text: str | None = None,
     progress: Callable[[float], None] | None = None,
     bound_pu: float = BOUND_PU,
+    attrs: dict[str, str] | None = None,
 ) -> StreamedRun:
     """Run ``model`` and write ``folder/<name>.h5`` as it goes, atomically (complete or
-    absent), with the metrics and the divergence verdict; the same file as
-    :func:`mgsim.results_file.write_results` writes for a run held in memory.
+    absent), with the metrics, the divergence verdict and the extra root ``attrs``; the same
+    file as :func:`mgsim.results_file.write_results` writes for a run held in memory.
 
     Raises
     ------
@@ -159,7 +160,7 @@ def stream_run(
                 write_secondary(w, model)
                 write_metrics(w, model, report)
                 write_resets(w, tuple(sink.discarded))
-                for key, value in verdict.attrs().items():
+                for key, value in {**verdict.attrs(), **(attrs or {})}.items():
                     f.attrs[key] = value
                 f.close()
                 scratch.close()
