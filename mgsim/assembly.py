@@ -71,7 +71,9 @@ class Model:
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
     between_samples: bool = True
-    networks: dict[frozenset[str], Model] = field(default_factory=dict, compare=False, repr=False)
+    networks: dict[tuple[frozenset[str], tuple[tuple[str, float, float], ...]], Model] = field(
+        default_factory=dict, compare=False, repr=False
+    )
     """Variants of this model with lines out (:meth:`in_network`), built once each."""
 
     @property
@@ -111,28 +113,32 @@ class Model:
         out: Array = np.concatenate([v[..., 0], v[..., 1]], axis=-1) * self.plant.pu.v_base
         return out
 
-    def in_network(self, open_lines: frozenset[str]) -> Model:
-        """This model with the lines ``open_lines`` out of the network (itself when none):
-        the plant with those lines decoupled (:meth:`mgsim.model.plant.Plant.with_open_lines`);
-        loads, schedule and control law shared (the controllers keep their model of the
-        whole network: nothing tells them of a trip)."""
-        if not open_lines:
+    def in_network(
+        self, open_lines: frozenset[str], faults: tuple[tuple[str, float, float], ...] = ()
+    ) -> Model:
+        """This model with the lines ``open_lines`` out of the network and the faults
+        ``(bus, R, X)`` on (itself when neither): the plant of that network
+        (:meth:`mgsim.model.plant.Plant.with_network`); loads, schedule and control law
+        shared (the controllers keep their model of the whole network: nothing tells them of
+        a trip or a fault)."""
+        if not open_lines and not faults:
             return self
-        found = self.networks.get(open_lines)
+        key = (open_lines, faults)
+        found = self.networks.get(key)
         if found is None:
-            plant = self.plant.with_open_lines(open_lines)
-            found = self.networks[open_lines] = dataclasses.replace(self, plant=plant)
+            plant = self.plant.with_network(open_lines, faults)
+            found = self.networks[key] = dataclasses.replace(self, plant=plant)
         return found
 
     @property
     def switches_lines(self) -> bool:
-        """Whether lines trip or reclose during the run (the batched sweep engines, which
-        share one network, run such points one at a time)."""
-        return bool(self.schedule.line_trips())
+        """Whether the network changes during the run (line trips, faults): the batched
+        sweep engines, which share one network, run such points one at a time."""
+        return bool(self.schedule.line_trips() or self.schedule.faulted_buses())
 
     def at(self, k: int) -> Model:
         """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
-        return self.in_network(self.schedule.open_lines(k))
+        return self.in_network(self.schedule.open_lines(k), self.schedule.faults(k))
 
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:
@@ -207,15 +213,20 @@ def build_model(
 
 
 def line_resets(plant: Plant, schedule: Schedule) -> tuple[tuple[int, StateReset], ...]:
-    """The state resets of the line trips: an ideal breaker interrupts the current at once,
-    so a tripped line's ``i_ld, i_lq`` become 0 on its trip sample (one reset per sample)."""
-    by_sample: dict[int, list[str]] = {}
+    """The state resets of line trips and fault clearings: an ideal breaker interrupts the
+    current at once, so a tripped line's ``i_ld, i_lq`` (a cleared fault's ``i_fd, i_fq``)
+    become 0 on its sample (one reset per sample)."""
+    by_sample: dict[int, list[tuple[str, str, str]]] = {}
     for k, line in schedule.line_trips():
-        by_sample.setdefault(k, []).append(line)
+        by_sample.setdefault(k, []).append((f"line {line} tripped", "i_ld", line))
+    for k, bus in schedule.fault_clearings():
+        by_sample.setdefault(k, []).append((f"fault at {bus} cleared", "i_fd", bus))
     out = []
-    for k, lines in sorted(by_sample.items()):
-        idx = [plant.layout.index(name, line) for line in lines for name in ("i_ld", "i_lq")]
-        reason = "line " + ", ".join(lines) + " tripped: current interrupted"
+    for k, items in sorted(by_sample.items()):
+        idx = [
+            plant.layout.index(d[:-1] + axis, owner) for _, d, owner in items for axis in ("d", "q")
+        ]
+        reason = "; ".join(what for what, _, _ in items) + ": current interrupted"
         out.append((k, StateReset(np.array(idx, dtype=np.intp), np.zeros(len(idx)), reason)))
     return tuple(out)
 

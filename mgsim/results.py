@@ -53,10 +53,11 @@ def discarded_energy(model: Model, k: int, X: Array) -> Discarded:
     """The energy the reset of sample ``k`` removes from the SI state ``X`` (``[x; z]``, the
     state the run reached at sample ``k``, before the reset)."""
     reset = dict(model.schedule.resets)[k]
-    x = np.asarray(X[: model.plant.nx], dtype=np.float64)
+    plant = model.at(k - 1).plant  # the network the state was reached in (a fault's branch)
+    x = np.asarray(X[: plant.nx], dtype=np.float64)
     after = x.copy()
     after[reset.indices] = reset.values
-    energy = float(model.plant.energy(x[None])[0] - model.plant.energy(after[None])[0])
+    energy = float(plant.energy(x[None])[0] - plant.energy(after[None])[0])
     return Discarded(float(np.float64(k) * model.T_s), reset.reason, energy)
 
 
@@ -133,6 +134,15 @@ class Results:
     def bus_v_ref_dq(self) -> Array:
         """Bus-voltage references [pu], ``(time, bus, 2)``."""
         return _dq(self.v_ref, self.model.plant.n) / self.model.plant.pu.v_base
+
+    @property
+    def fault_i_dq(self) -> Array | None:
+        """Fault-branch currents [pu], ``(time, faulted bus, 2)``; None without faults."""
+        if "i_fd" not in self.model.plant.layout:
+            return None
+        i = np.stack([self._blk("i_fd"), self._blk("i_fq")], axis=-1)
+        out: Array = i / self.model.plant.pu.i_base
+        return out
 
     @property
     def line_i_dq(self) -> Array:

@@ -185,6 +185,11 @@ def series_datasets(res: Results) -> list[SeriesData]:
     out += [("load", name, values, load, "pu") for name, values in (
         ("p", res.load_p), ("q", res.load_q), ("p_set", res.p_set), ("q_set", res.q_set)
     )]  # fmt: skip
+    i_f = res.fault_i_dq
+    if i_f is not None:  # bus faults: the current of each fault branch
+        fault = ("time", "fault", "axis")
+        out.append(("fault", "i_dq", i_f, fault, "pu"))
+        out.append(("fault", "i_mag", magnitude(i_f[..., 0], i_f[..., 1]), fault[:2], "pu"))
     return out
 
 
@@ -192,6 +197,8 @@ def write_series_scales(w: ScaleWriter, model: Model, time: Array) -> None:
     """The coordinate scales of the series groups (``time``, component ids, ``axis``)."""
     topo = model.plant.topology
     groups = {"bus": topo.bus_ids, "line": topo.line_ids, "dg": topo.dg_ids, "load": topo.bus_ids}
+    if "i_fd" in model.plant.layout:  # the buses of the fault branches
+        groups["fault"] = tuple(model.plant.layout.block("i_fd").owners)
     for group, ids in groups.items():
         w.scale(group, "time", time, "s")
         w.scale(group, "bus" if group == "load" else group, list(ids))

@@ -20,6 +20,7 @@ from mgsim.engine.steady import steady_state
 from mgsim.model.layout import StateLayout
 from mgsim.scenario.events import (
     EVENT_KINDS,
+    BusFault,
     EventBase,
     LineReclose,
     LineTrip,
@@ -175,7 +176,7 @@ def test_a_state_reset_takes_effect_on_entry(tmp_path: Path) -> None:
 
 def test_every_event_kind_compiles() -> None:
     """Every class of the Event union is registered and has a compile function."""
-    assert set(EVENT_KINDS) == {LoadStep, LoadRamp, LoadShed, LineTrip, LineReclose}
+    assert set(EVENT_KINDS) == {LoadStep, LoadRamp, LoadShed, BusFault, LineTrip, LineReclose}
     assert set(EVENT_KINDS) <= set(compile_module._COMPILERS)
     trip = LineTrip(kind="line_trip", time=0.30004, line="L12")
     assert compile_event(trip, lambda t: round(t / 1e-4)) == [LineSwitch("L12", 3000, True)]

@@ -104,6 +104,11 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
         ),
         0.4,
     ),
+    "bus_fault": (
+        "three_dg_pi",
+        ("events=[{kind: bus_fault, time: 0.1, clear: 0.2, bus: B2, R: 0.5, X: 0.5}]",),
+        0.3,
+    ),
     "relays": (
         "three_dg",
         (

@@ -225,7 +225,8 @@ def _systems(model: Model, ks: NDArray[np.int64], X: Array) -> dict[bytes, list[
     groups: dict[bytes, list[int]] = {}
     for r in range(len(ks)):
         key = p[r].tobytes() + q[r].tobytes() + ref[r].tobytes()
-        key += ",".join(sorted(model.schedule.open_lines(int(ks[r])))).encode()
+        k = int(ks[r])
+        key += repr((sorted(model.schedule.open_lines(k)), model.schedule.faults(k))).encode()
         if model.loads.nonlinear:  # linearized at this interval's voltages
             key += X[r].tobytes()
         groups.setdefault(key, []).append(r)

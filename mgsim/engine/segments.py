@@ -20,6 +20,7 @@ apply to all of them.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -74,7 +75,7 @@ def split(segs: list[Segment], size: int | None, per_sample: bool = False) -> li
             continue
         edges = [*range(seg.first, seg.last, size), seg.last]
         out.extend(
-            Segment(a, b, seg.ramp, seg.reset if a == seg.first else None, seg.open_lines)
+            dataclasses.replace(seg, first=a, last=b, reset=seg.reset if a == seg.first else None)
             for a, b in itertools.pairwise(edges)
         )
     return out
@@ -179,12 +180,12 @@ class _Paths:
 
     def __init__(self, segment_map: SegmentMap) -> None:
         self.segment_map = segment_map
-        self.linear: dict[frozenset[str], LinearPath | SparsePath] = {}
-        self.per_sample: dict[frozenset[str], ScaledPerSample] = {}
+        self.linear: dict[object, LinearPath | SparsePath] = {}
+        self.per_sample: dict[object, ScaledPerSample] = {}
 
     def of(self, model: Model, seg: Segment) -> LinearPath | SparsePath | ScaledPerSample:
         """The path of ``seg`` on ``model`` (the model of the segment's network)."""
-        key = seg.open_lines
+        key = (seg.open_lines, seg.faults)
         if model.per_sample(seg):
             if key not in self.per_sample:
                 self.per_sample[key] = ScaledPerSample(model)
@@ -240,7 +241,7 @@ def run_segments(
     pos = 1
     paths = _Paths(segment_map)
     for seg in model.schedule.segments():
-        path = paths.of(model.in_network(seg.open_lines), seg)
+        path = paths.of(model.in_network(seg.open_lines, seg.faults), seg)
         X = apply_reset(model, X, seg)
         step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample) else chunk
         if step is not None:

@@ -131,7 +131,7 @@ class BusNodes:
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 C |v_o|^2`` per bus, summed [J]."""
-        return _dq_energy(x, layout, "v_od", "v_oq", self.C)
+        return dq_energy(x, layout, "v_od", "v_oq", self.C)
 
 
 @dataclass(frozen=True)
@@ -176,7 +176,7 @@ class FilterInductors:
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L_f |i_a|^2`` per DG, summed [J]."""
-        return _dq_energy(x, layout, "i_ad", "i_aq", self.L)
+        return dq_energy(x, layout, "i_ad", "i_aq", self.L)
 
 
 @dataclass(frozen=True)
@@ -230,10 +230,10 @@ class RLLines:
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L |i_l|^2`` per line, summed [J]."""
-        return _dq_energy(x, layout, "i_ld", "i_lq", self.L)
+        return dq_energy(x, layout, "i_ld", "i_lq", self.L)
 
 
-def _dq_energy(x: Array, layout: StateLayout, d: str, q: str, inertia: Array) -> Array:
+def dq_energy(x: Array, layout: StateLayout, d: str, q: str, inertia: Array) -> Array:
     """``3/4 sum_k c_k (a_d,k^2 + a_q,k^2)``: the 3/2 power factor of the amplitude-invariant
     transform times ``c a^2 / 2``."""
     x = np.atleast_2d(x)

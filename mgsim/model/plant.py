@@ -16,10 +16,12 @@ from mgsim.model.components import (
     RLLines,
     assemble,
 )
+from mgsim.model.faults import FaultBranches
 from mgsim.model.layout import StateLayout
 from mgsim.model.topology import Topology, build_topology
 from mgsim.physics.backend import Backend
 from mgsim.physics.per_unit import PerUnit
+from mgsim.scenario.events import BusFault
 from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -81,13 +83,21 @@ class Plant:
         """Number of plant states."""
         return self.layout.size
 
-    def with_open_lines(self, open_lines: frozenset[str]) -> Plant:
-        """This plant with the lines ``open_lines`` out of the network (tripped): the same
-        states, the lines' equations decoupled from their buses (:class:`RLLines`)."""
-        components = tuple(
-            dataclasses.replace(c, open=open_lines) if isinstance(c, RLLines) else c
-            for c in self.components
-        )
+    def with_network(
+        self, open_lines: frozenset[str], faults: tuple[tuple[str, float, float], ...] = ()
+    ) -> Plant:
+        """This plant with the lines ``open_lines`` out of the network (tripped) and the
+        faults ``(bus, R, X)`` on: the same states, the lines' equations decoupled from their
+        buses (:class:`RLLines`), the fault branches coupled (:class:`FaultBranches`)."""
+
+        def variant(c: Component) -> Component:
+            if isinstance(c, RLLines):
+                return dataclasses.replace(c, open=open_lines)
+            if isinstance(c, FaultBranches):
+                return dataclasses.replace(c, active=faults)
+            return c
+
+        components = tuple(variant(c) for c in self.components)
         n = len(self.topology.dg_ids)
         layout, net = assemble(components, n, len(self.topology.bus_ids), Backend(self.sparse))
         return dataclasses.replace(self, components=components, layout=layout, net=net)
@@ -115,6 +125,10 @@ def build_plant(sc: Scenario, topology: Topology | None = None, sparse: bool = F
         BusNodes(topo.bus_ids, C_f[np.argsort(dg_bus)], w),
         RLLines(topo.line_ids, topo.line_from, topo.line_to, r_l, L_l, w),
     )
+    faulted = sorted({e.bus for e in sc.events if isinstance(e, BusFault)})
+    if faulted:  # one fault branch per faulted bus, off at the start
+        at = np.array([bus_index[b] for b in faulted], dtype=np.intp)
+        components += (FaultBranches(tuple(faulted), at, w),)
     layout, net = assemble(components, len(topo.dg_ids), len(topo.bus_ids), Backend(sparse))
     scale = layout.scale(topo.pu.i_base, topo.pu.v_base)
     return Plant(topo, components, layout, r_f, L_f, C_f, r_l, L_l, net, topo.pu, scale)

@@ -13,7 +13,7 @@ from typing import Annotated, ClassVar, Literal, Self, get_args
 
 from pydantic import Field
 
-from mgsim.scenario.base import Identifier, StrictModel, Time
+from mgsim.scenario.base import Identifier, Resistance, StrictModel, Time
 
 
 class EventBase(StrictModel):
@@ -122,6 +122,37 @@ class LoadShed(EventBase):
         return "bus", self.bus
 
 
+class BusFault(EventBase):
+    """A fault from a bus to ground through ``R + jX`` (at the nominal frequency: an RL
+    branch, ``L = X / omega``) from ``time`` until ``clear``, when the fault current is
+    interrupted."""
+
+    kind: Literal["bus_fault"]
+    time: Annotated[Time, Field(gt=0, description="When the fault starts [s].")]
+    clear: Annotated[Time, Field(gt=0, description="When it is cleared [s].")]
+    bus: Annotated[Identifier, Field(description="The faulted bus.")]
+    R: Annotated[Resistance, Field(ge=0, le=1e6, description="Fault resistance [ohm].")]
+    X: Annotated[
+        Resistance,
+        Field(gt=0, le=1e6, description="Fault reactance at the nominal frequency [ohm]."),
+    ]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, clear)`` [s]."""
+        return self.time, self.clear
+
+    def target(self) -> tuple[str, str]:
+        """``("fault", bus)``: faults on one bus must not overlap; a load step may come
+        during a fault."""
+        return "fault", self.bus
+
+    def truncated(self, t_end: float) -> Self | None:
+        """A fault still on at ``t_end`` is cleared there."""
+        if self.time >= t_end:
+            return None
+        return self if self.clear <= t_end else self.model_copy(update={"clear": t_end})
+
+
 class LineTrip(EventBase):
     """A line's breakers open: the line leaves the network (an ideal breaker: its current is
     interrupted at once and its magnetic energy discarded, reported with the run)."""
@@ -159,7 +190,8 @@ class LineReclose(EventBase):
 
 
 Event = Annotated[
-    LoadStep | LoadRamp | LoadShed | LineTrip | LineReclose, Field(discriminator="kind")
+    LoadStep | LoadRamp | LoadShed | BusFault | LineTrip | LineReclose,
+    Field(discriminator="kind"),
 ]
 """An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this
 union, and compiled in :mod:`mgsim.schedule.compile`)."""

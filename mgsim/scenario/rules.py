@@ -136,13 +136,15 @@ def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[t
         for key, ident in (("from", edge.from_dg), ("to", edge.to)):
             if ident not in dg_ids:
                 yield (("communication", "edges", i, key), unknown("DG", ident, dg_ids))
-    known = {"bus": bus_ids, "DG": dg_ids, "line": {ln.id for ln in sc.lines}}
+    lines = {ln.id for ln in sc.lines}
+    known = {"bus": bus_ids, "DG": dg_ids, "line": lines, "fault": bus_ids}
     has_load = {b.id: b.load is not None for b in sc.buses}
     for i, event in enumerate(sc.events):
         kind, ident = event.target()
         field = event.target_field
         if ident not in known[kind]:
-            yield (("events", i, field), unknown(kind, ident, known[kind]))
+            label = "bus" if kind == "fault" else kind
+            yield (("events", i, field), unknown(label, ident, known[kind]))
         elif event.changes_load and not has_load[ident]:
             yield (("events", i, field), f"bus {ident!r} has no load to change")
     slack = sc.secondary.slack
@@ -285,11 +287,10 @@ def _overlaps(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             j, k = sorted((i, reach[2])) if reach is not None else (i, i)
             if overlap and k not in reported:
                 reported.add(k)
-                yield (
-                    ("events", k),
-                    f"overlaps event {j} on {kind} {ident!r}: one load cannot step and ramp "
-                    "at the same time",
-                )
+                on, why = kind, "one load cannot step and ramp at the same time"
+                if kind == "fault":
+                    on, why = "bus", "two faults on one bus cannot overlap"
+                yield (("events", k), f"overlaps event {j} on {on} {ident!r}: {why}")
             # Furthest end first; at a tie a ramp (which overlaps a step there) wins.
             if reach is None or (t1, t0 < t1) > (reach[0], not reach[1]):
                 reach = (t1, t0 == t1, i)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
-from mgsim.scenario.events import LineReclose, LineTrip
+from mgsim.scenario.events import BusFault, LineReclose, LineTrip
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -45,9 +45,34 @@ def open_lines_at(sc: Scenario, time: float) -> frozenset[str]:
     return frozenset(line for line, is_open in state.items() if is_open)
 
 
+def fault_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Faults that clear before they start (on the sample grid), clear past the horizon, or
+    start on the first sample."""
+    T_s, horizon = sc.simulation.T_s, sc.simulation.horizon
+    for i, e in enumerate(sc.events):
+        if not isinstance(e, BusFault):
+            continue
+        if round(e.clear / T_s) <= round(e.time / T_s):
+            yield (
+                ("events", i, "clear"),
+                f"the fault clears at {e.clear:g} s, not at least one T_s after it starts "
+                f"({e.time:g} s)",
+            )
+        elif e.clear > horizon:
+            yield ("events", i, "clear"), f"clear {e.clear:g} s is past the horizon ({horizon:g} s)"
+        if round(e.time / T_s) == 0:
+            yield (
+                ("events", i, "time"),
+                "a fault cannot start on the first sample: the run starts from the steady "
+                "state without it (move it at least one T_s later)",
+            )
+
+
 def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Trips of open lines, recloses of closed ones, two switchings of a line on one sample,
-    and trips that leave the network in islands."""
+    trips that leave the network in islands, and faults out of order
+    (:func:`fault_problems`)."""
+    yield from fault_problems(sc)
     known = {ln.id for ln in sc.lines}
     edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
     buses = {b.id for b in sc.buses}

@@ -12,7 +12,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from mgsim.scenario.events import EventBase, LineReclose, LineTrip, LoadRamp, LoadShed, LoadStep
+from mgsim.scenario.events import (
+    BusFault,
+    EventBase,
+    LineReclose,
+    LineTrip,
+    LoadRamp,
+    LoadShed,
+    LoadStep,
+)
 
 
 def sample_index(t: float, T_s: float) -> int:
@@ -58,7 +66,23 @@ class LineSwitch:
         return (self.k,)
 
 
-Change = LoadChange | LineSwitch
+@dataclass(frozen=True)
+class FaultSwitch:
+    """A fault ``R + jX`` [ohm] at ``bus`` comes on (``on``) or clears from sample ``k``."""
+
+    bus: str
+    k: int
+    on: bool
+    R: float
+    X: float
+
+    @property
+    def breakpoints(self) -> tuple[int, ...]:
+        """The sample where the network changes."""
+        return (self.k,)
+
+
+Change = LoadChange | LineSwitch | FaultSwitch
 """Every kind of change an event can compile to."""
 
 Sampler = Callable[[float], int]
@@ -113,6 +137,16 @@ def compile_load_shed(event: LoadShed, sample: Sampler) -> list[Change]:
     """The load keeps ``1 - fraction`` of its powers from the sample its time falls on."""
     k = sample(event.time)
     return [LoadChange(event.bus, k, k, None, 0.0, None, keep=1.0 - event.fraction)]
+
+
+@compiles(BusFault)
+def compile_bus_fault(event: BusFault, sample: Sampler) -> list[Change]:
+    """The fault branch is on from the sample ``time`` falls on to the one ``clear`` does."""
+    on, off = sample(event.time), sample(event.clear)
+    return [
+        FaultSwitch(event.bus, on, True, event.R, event.X),
+        FaultSwitch(event.bus, off, False, event.R, event.X),
+    ]
 
 
 @compiles(LineTrip)

@@ -18,7 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule.compile import Change, LineSwitch, LoadChange, compile_event, sample_index
+from mgsim.schedule.compile import (
+    Change,
+    FaultSwitch,
+    LineSwitch,
+    LoadChange,
+    compile_event,
+    sample_index,
+)
 
 Array = NDArray[np.float64]
 
@@ -61,6 +68,8 @@ class Segment:
         State reset applied on entry, or None.
     open_lines
         The lines out of the network over the segment (``line_trip`` events).
+    faults
+        ``(bus, R [ohm], X [ohm])`` of the faults on over the segment (``bus_fault``).
     """
 
     first: int
@@ -68,6 +77,7 @@ class Segment:
     ramp: bool = False
     reset: StateReset | None = None
     open_lines: frozenset[str] = frozenset()
+    faults: tuple[tuple[str, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -135,6 +145,23 @@ class Schedule:
                 state[c.line] = c.opens
         return frozenset(line for line, is_open in state.items() if is_open)
 
+    def faults(self, k: int) -> tuple[tuple[str, float, float], ...]:
+        """``(bus, R, X)`` of the faults on at sample ``k``, by bus."""
+        on: dict[str, tuple[float, float] | None] = {}
+        for c in sorted((c for c in self.changes if isinstance(c, FaultSwitch)), key=_at):
+            if c.k <= k:
+                on[c.bus] = (c.R, c.X) if c.on else None
+        return tuple((b, *v) for b, v in sorted(on.items()) if v is not None)
+
+    def fault_clearings(self) -> list[tuple[int, str]]:
+        """``(sample, bus)`` of every fault clearing, in time order."""
+        off = [c for c in self.changes if isinstance(c, FaultSwitch) and not c.on]
+        return [(c.k, c.bus) for c in sorted(off, key=_at)]
+
+    def faulted_buses(self) -> tuple[str, ...]:
+        """The buses any fault is on, sorted (one fault branch each)."""
+        return tuple(sorted({c.bus for c in self.changes if isinstance(c, FaultSwitch)}))
+
     def line_trips(self) -> list[tuple[int, str]]:
         """``(sample, line)`` of every trip, in time order."""
         trips = [c for c in self.changes if isinstance(c, LineSwitch) and c.opens]
@@ -151,12 +178,14 @@ class Schedule:
         """The segments between consecutive breakpoints, in order."""
         resets = dict(self.resets)
         return [
-            Segment(k0, k1, self._ramping(k0, k1), resets.get(k0), self.open_lines(k0))
+            Segment(
+                k0, k1, self._ramping(k0, k1), resets.get(k0), self.open_lines(k0), self.faults(k0)
+            )
             for k0, k1 in itertools.pairwise(self.breakpoints())
         ]
 
 
-def _at(c: LineSwitch) -> int:
+def _at(c: LineSwitch | FaultSwitch) -> int:
     return c.k
 
 
