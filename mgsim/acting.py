@@ -42,6 +42,8 @@ class Action:
         When its breaker opened the line [s]; None when it did not.
     note
         Why it did not (empty when it did).
+    closes
+        When the auto-recloser closed the line again [s] (None: it did not).
     """
 
     relay: str
@@ -49,14 +51,16 @@ class Action:
     operated: float
     opens: float | None
     note: str = ""
+    closes: float | None = None
 
     def describe(self) -> str:
         """One line of the printed log."""
         if self.opens is None:
             return f"{self.relay} operated at {self.operated:.4f} s; not acted: {self.note}"
+        again = "" if self.closes is None else f", reclosed at {self.closes:.4f} s"
         return (
             f"{self.relay} operated at {self.operated:.4f} s and opened line {self.line} at "
-            f"{self.opens:.4f} s"
+            f"{self.opens:.4f} s{again}"
         )
 
 
@@ -87,9 +91,12 @@ def relay_trips(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Trip, ...]:
     return sink.scan.trips()
 
 
-def _with_trip(sc: Scenario, line: str, time: float) -> Scenario:
+def _with_trip(sc: Scenario, line: str, time: float, closes: float | None) -> Scenario:
     data = sc.model_dump(by_alias=True)
-    data["events"] = [*data["events"], {"kind": "line_trip", "time": time, "line": line}]
+    added = [{"kind": "line_trip", "time": time, "line": line}]
+    if closes is not None:
+        added.append({"kind": "line_reclose", "time": closes, "line": line})
+    data["events"] = [*data["events"], *added]
     return Scenario.model_validate(data, context={"defer_cross_checks": True})
 
 
@@ -115,11 +122,13 @@ def acted_scenario(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Scenario, 
         if opens >= horizon:
             actions.append(Action(trip.relay, line, trip.time, None, "it opens after the horizon"))
             continue
-        candidate = _with_trip(sc, line, opens)
+        again = sc.protection.reclose_after
+        closes = opens + again if again is not None and opens + again < horizon else None
+        candidate = _with_trip(sc, line, opens, closes)
         problems = [message for _, message in switching_problems(candidate)]
         if problems:
             actions.append(Action(trip.relay, line, trip.time, None, problems[0]))
             continue
         sc = candidate
-        actions.append(Action(trip.relay, line, trip.time, opens))
+        actions.append(Action(trip.relay, line, trip.time, opens, closes=closes))
     return sc, tuple(actions)

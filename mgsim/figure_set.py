@@ -14,7 +14,7 @@ from mgsim.plots import overview_figure, save_figure, secondary_figure
 from mgsim.png_meta import png_metadata
 from mgsim.results_read import StoredResults
 
-FIGURE_KINDS = ("overview", "secondary", "frequency")
+FIGURE_KINDS = ("overview", "secondary", "frequency", "protection")
 
 
 class FigureSet(dict[str, Figure]):
@@ -39,6 +39,10 @@ def draw_figures(stored: StoredResults, kinds: Sequence[str]) -> tuple[FigureSet
             figures[f"{name}_overview"] = overview_figure(stored.overview)
         elif kind == "secondary":
             figures[f"{name}_secondary"] = secondary_figure(stored.secondary)
+        elif kind == "protection":
+            from mgsim.protection_plot import protection_figure
+
+            figures[f"{name}_protection"] = protection_figure(stored)
         elif kind == "frequency":
             notes.append(
                 "figure 'frequency' skipped: the averaged model runs in a fixed-frequency dq "

@@ -37,7 +37,8 @@ class StoredResults:
     ``trips`` are the relay operations of ``/protection``, ``relays`` the number of relay
     entries of the scenario (0 in files without ``/protection``), ``margins`` how close each
     relay element came to operating; ``resets`` the state resets of ``/resets`` (line trips)
-    with the energy each discarded.
+    with the energy each discarded; ``fault_i_mag`` the fault-branch currents ``(time, fault)``
+    [pu] of the buses ``fault_names`` (None without faults).
     """
 
     path: Path
@@ -53,6 +54,8 @@ class StoredResults:
     relays: int = 0
     margins: tuple[Margin, ...] = ()
     resets: tuple[Discarded, ...] = ()
+    fault_i_mag: Array | None = None
+    fault_names: tuple[str, ...] = ()
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -139,7 +142,7 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
     trips, relays, margins = _protection(f)
     return StoredResults(
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
-        trips, relays, margins, _resets(f),
+        trips, relays, margins, _resets(f), *_faults(f, every),
     )  # fmt: skip
 
 
@@ -161,6 +164,14 @@ def _protection(f: Any) -> tuple[tuple[Trip, ...], int, tuple[Margin, ...]]:
         int(g.attrs.get("relays", 0)),
         tuple(Margin(*r) for r in margins),
     )
+
+
+def _faults(f: Any, every: slice) -> tuple[Array | None, tuple[str, ...]]:
+    """The fault-branch current magnitudes and their buses (none without faults)."""
+    if "fault" not in f:
+        return None, ()
+    names = tuple(_decode(v) for v in f["fault/fault"][()])
+    return f["fault/i_mag"][every], names
 
 
 def _resets(f: Any) -> tuple[Discarded, ...]:

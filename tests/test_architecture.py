@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "plot_rules",
         "plot_layout",
         "png_meta",
+        "protection_plot",
     ),
     ("analysis", "divergence", "sweep", "api", "stream", "acting"),
     ("diagnose", "inputs", "commands"),

@@ -22,7 +22,14 @@ from mgsim.cli import app
 
 runner = CliRunner()
 
-SHIPPED = ["six_dg", "three_dg", "three_dg_mixed", "three_dg_pi", "three_dg_variant"]
+SHIPPED = [
+    "six_dg",
+    "three_dg",
+    "three_dg_fault",
+    "three_dg_mixed",
+    "three_dg_pi",
+    "three_dg_variant",
+]
 
 
 @pytest.fixture

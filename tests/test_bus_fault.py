@@ -181,3 +181,24 @@ def test_mgsim_run_writes_the_fault_current(tmp_path: Path) -> None:
         t = f["time"][()]
         assert f["fault/fault"][()].tolist() == [b"B2"]
         assert i[(t > 0.11) & (t < 0.149), 0].min() > 1.0 and i[t > 0.16, 0].max() < 1e-12
+
+
+def test_the_shipped_fault_scenario_runs_its_story(tmp_path: Path) -> None:
+    """scenarios/three_dg_fault.yaml: the fault, an acting relay opening L23 a breaker time
+    after it operates, the reclose 0.3 s later; the trips that would island reported."""
+    from mgsim.acting import acted_scenario
+
+    sc = bundled("three_dg_fault.yaml", "simulation.horizon=1.0")
+    acted, actions = acted_scenario(sc)
+    opened = [a for a in actions if a.opens is not None]
+    assert len(opened) == 1 and opened[0].line == "L23"
+    assert opened[0].opens == pytest.approx(opened[0].operated + 0.05)
+    assert opened[0].closes == pytest.approx(opened[0].opens + 0.3)
+    assert all("islands" in a.note for a in actions if a.opens is None)
+    kinds = [e.kind for e in acted.events]
+    assert kinds.count("line_trip") == 1 and kinds.count("line_reclose") == 1
+    args = ["run", str(ROOT / "scenarios" / "three_dg_fault.yaml"), "-o", str(tmp_path)]
+    out = CliRunner().invoke(app, [*args, "--t-end", "1.0"])
+    assert out.exit_code == 0, out.output
+    assert (tmp_path / "three_dg_fault_protection.png").stat().st_size > 10_000
+    assert "opened line L23" in out.output and "reclosed at" in out.output

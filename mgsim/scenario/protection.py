@@ -152,6 +152,15 @@ class Protection(StrictModel):
             "(3 cycles at 60 Hz; NOT from the paper).",
         ),
     ] = 0.05
+    reclose_after: Annotated[
+        Time | None,
+        Field(
+            gt=0,
+            le=3600,
+            description="With `act`: an auto-recloser closes each line an acting relay opened "
+            "this long after it opened (one shot) [s]; none if omitted.",
+        ),
+    ] = None
 
 
 def protection_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:

@@ -96,11 +96,12 @@ class Outputs(StrictModel):
     """What a run writes besides the results file."""
 
     figures: Annotated[
-        tuple[Literal["overview", "secondary", "frequency"], ...],
+        tuple[Literal["overview", "secondary", "frequency", "protection"], ...],
         Field(
             strict=False,
             description="Figures to draw: 'overview' (like Figs 4 and 5), 'secondary' "
-            "(like Fig 8), 'frequency' (like Fig 9).",
+            "(like Fig 8), 'frequency' (like Fig 9), 'protection' (fault and line currents, "
+            "relay operations and breaker actions).",
         ),
     ] = ("overview",)
     compression: Annotated[
