@@ -71,7 +71,7 @@ class Model:
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
     between_samples: bool = True
-    networks: dict[tuple[frozenset[str], tuple[tuple[str, float, float], ...]], Model] = field(
+    networks: dict[tuple[object, ...], Model] = field(
         default_factory=dict, compare=False, repr=False
     )
     """Variants of this model with lines out (:meth:`in_network`), built once each."""
@@ -114,31 +114,39 @@ class Model:
         return out
 
     def in_network(
-        self, open_lines: frozenset[str], faults: tuple[tuple[str, float, float], ...] = ()
+        self,
+        open_lines: frozenset[str],
+        faults: tuple[tuple[str, float, float], ...] = (),
+        failed_links: frozenset[str] = frozenset(),
     ) -> Model:
-        """This model with the lines ``open_lines`` out of the network and the faults
-        ``(bus, R, X)`` on (itself when neither): the plant of that network
-        (:meth:`mgsim.model.plant.Plant.with_network`); loads, schedule and control law
-        shared (the controllers keep their model of the whole network: nothing tells them of
-        a trip or a fault)."""
-        if not open_lines and not faults:
+        """This (whole-network) model with the lines ``open_lines`` out, the faults
+        ``(bus, R, X)`` on and the communication links ``failed_links`` down (itself when
+        none): the plant of that network (:meth:`mgsim.model.plant.Plant.with_network`), the
+        primary law without the failed links' consensus terms; loads and schedule shared.
+        The controllers keep their model of the whole electrical network: nothing tells them
+        of a trip or a fault."""
+        if not open_lines and not faults and not failed_links:
             return self
-        key = (open_lines, faults)
+        key = (open_lines, faults, failed_links)
         found = self.networks.get(key)
         if found is None:
             plant = self.plant.with_network(open_lines, faults)
-            found = self.networks[key] = dataclasses.replace(self, plant=plant)
+            law = _law_without(self, failed_links) if failed_links else self.law
+            found = dataclasses.replace(self, plant=plant, law=law)
+            self.networks[key] = found
         return found
 
     @property
-    def switches_lines(self) -> bool:
-        """Whether the network changes during the run (line trips, faults): the batched
-        sweep engines, which share one network, run such points one at a time."""
-        return bool(self.schedule.line_trips() or self.schedule.faulted_buses())
+    def changes_network(self) -> bool:
+        """Whether the network or the communication graph changes during the run (line
+        trips, faults, link failures): the batched sweep engines, which share one system per
+        group, run such points one at a time."""
+        return self.schedule.changes_network()
 
     def at(self, k: int) -> Model:
         """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
-        return self.in_network(self.schedule.open_lines(k), self.schedule.faults(k))
+        s = self.schedule
+        return self.in_network(s.open_lines(k), s.faults(k), s.failed_links(k))
 
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:
@@ -210,6 +218,21 @@ def build_model(
         between_samples=not plant.sparse
         and _between_samples(sc.metrics.between_samples, layout.size),
     )
+
+
+def _law_without(model: Model, links: frozenset[str]) -> ControlLaw:
+    """The primary law of ``model`` with the consensus terms of ``links`` (``"A-B"``) gone:
+    the same law, built on a topology whose communication graph lacks them."""
+    topo = model.plant.topology
+    index = {d: k for k, d in enumerate(topo.dg_ids)}
+    a_ij, adjacency = topo.a_ij.copy(), topo.comm_adjacency.copy()
+    for link in links:
+        i, j = (index[d] for d in link.split("-"))
+        a_ij[i, j] = a_ij[j, i] = adjacency[i, j] = adjacency[j, i] = 0.0
+    cut = dataclasses.replace(topo, a_ij=a_ij, comm_adjacency=adjacency)
+    plant = dataclasses.replace(model.plant, topology=cut)
+    sc = model.scenario
+    return build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
 
 
 def line_resets(plant: Plant, schedule: Schedule) -> tuple[tuple[int, StateReset], ...]:

@@ -24,6 +24,8 @@ from mgsim.scenario.events import (
     EventBase,
     LineReclose,
     LineTrip,
+    LinkFail,
+    LinkRestore,
     LoadRamp,
     LoadShed,
     LoadStep,
@@ -176,7 +178,8 @@ def test_a_state_reset_takes_effect_on_entry(tmp_path: Path) -> None:
 
 def test_every_event_kind_compiles() -> None:
     """Every class of the Event union is registered and has a compile function."""
-    assert set(EVENT_KINDS) == {LoadStep, LoadRamp, LoadShed, BusFault, LineTrip, LineReclose}
+    kinds = {LoadStep, LoadRamp, LoadShed, BusFault, LineTrip, LineReclose, LinkFail, LinkRestore}
+    assert set(EVENT_KINDS) == kinds
     assert set(EVENT_KINDS) <= set(compile_module._COMPILERS)
     trip = LineTrip(kind="line_trip", time=0.30004, line="L12")
     assert compile_event(trip, lambda t: round(t / 1e-4)) == [LineSwitch("L12", 3000, True)]

@@ -109,6 +109,14 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
         ("events=[{kind: bus_fault, time: 0.1, clear: 0.2, bus: B2, R: 0.5, X: 0.5}]",),
         0.3,
     ),
+    "link_fail": (
+        "three_dg",
+        (
+            "events=[{kind: link_fail, time: 0.1, from: DG1, to: DG2}, {kind: load_step, "
+            "time: 0.2, bus: B1, P: 0.61}, {kind: link_restore, time: 0.3, from: DG1, to: DG2}]",
+        ),
+        0.4,
+    ),
     "relays": (
         "three_dg",
         (

@@ -226,7 +226,8 @@ def _systems(model: Model, ks: NDArray[np.int64], X: Array) -> dict[bytes, list[
     for r in range(len(ks)):
         key = p[r].tobytes() + q[r].tobytes() + ref[r].tobytes()
         k = int(ks[r])
-        key += repr((sorted(model.schedule.open_lines(k)), model.schedule.faults(k))).encode()
+        s = model.schedule
+        key += repr((sorted(s.open_lines(k)), s.faults(k), sorted(s.failed_links(k)))).encode()
         if model.loads.nonlinear:  # linearized at this interval's voltages
             key += X[r].tobytes()
         groups.setdefault(key, []).append(r)

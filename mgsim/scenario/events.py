@@ -153,6 +153,41 @@ class BusFault(EventBase):
         return self if self.clear <= t_end else self.model_copy(update={"clear": t_end})
 
 
+class _LinkEvent(EventBase):
+    """A communication link between two DGs changes (both control layers use it)."""
+
+    target_field: ClassVar[str] = "from"
+    time: Annotated[Time, Field(gt=0, description="When it happens [s].")]
+    from_dg: Annotated[Identifier, Field(alias="from", description="One end (a DG id).")]
+    to: Annotated[Identifier, Field(description="The other end (a DG id).")]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
+
+    def target(self) -> tuple[str, str]:
+        """``("link", "A-B")`` with the two DG ids in sorted order."""
+        return "link", link_name(self.from_dg, self.to)
+
+
+def link_name(a: str, b: str) -> str:
+    """The name of the undirected link between DGs ``a`` and ``b``: ``"A-B"``, sorted."""
+    return "-".join(sorted((a, b)))
+
+
+class LinkFail(_LinkEvent):
+    """A communication link fails: from ``time`` its two DGs no longer exchange their
+    consensus values (the primary consensus term and the secondary consensus lose it)."""
+
+    kind: Literal["link_fail"]
+
+
+class LinkRestore(_LinkEvent):
+    """A failed communication link works again from ``time``."""
+
+    kind: Literal["link_restore"]
+
+
 class LineTrip(EventBase):
     """A line's breakers open: the line leaves the network (an ideal breaker: its current is
     interrupted at once and its magnetic energy discarded, reported with the run)."""
@@ -190,7 +225,7 @@ class LineReclose(EventBase):
 
 
 Event = Annotated[
-    LoadStep | LoadRamp | LoadShed | BusFault | LineTrip | LineReclose,
+    LoadStep | LoadRamp | LoadShed | BusFault | LineTrip | LineReclose | LinkFail | LinkRestore,
     Field(discriminator="kind"),
 ]
 """An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this

@@ -10,7 +10,7 @@ from mgsim.scenario.base import Loc, unknown
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
 from mgsim.scenario.protection import protection_problems
-from mgsim.scenario.switching import switching_problems
+from mgsim.scenario.switching import communication_links, switching_problems
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -137,7 +137,8 @@ def _references(sc: Scenario, bus_ids: set[str], dg_ids: set[str]) -> Iterator[t
             if ident not in dg_ids:
                 yield (("communication", "edges", i, key), unknown("DG", ident, dg_ids))
     lines = {ln.id for ln in sc.lines}
-    known = {"bus": bus_ids, "DG": dg_ids, "line": lines, "fault": bus_ids}
+    links = communication_links(sc)
+    known = {"bus": bus_ids, "DG": dg_ids, "line": lines, "fault": bus_ids, "link": links}
     has_load = {b.id: b.load is not None for b in sc.buses}
     for i, event in enumerate(sc.events):
         kind, ident = event.target()

@@ -15,7 +15,14 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
-from mgsim.scenario.events import BusFault, LineReclose, LineTrip
+from mgsim.scenario.events import (
+    BusFault,
+    LineReclose,
+    LineTrip,
+    LinkFail,
+    LinkRestore,
+    link_name,
+)
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -45,6 +52,71 @@ def open_lines_at(sc: Scenario, time: float) -> frozenset[str]:
     return frozenset(line for line, is_open in state.items() if is_open)
 
 
+def communication_links(sc: Scenario) -> set[str]:
+    """The names of the communication links (:func:`mgsim.scenario.events.link_name`): the
+    listed edges, or the graph of the lines when none are listed."""
+    if sc.communication.edges is not None:
+        return {link_name(e.from_dg, e.to) for e in sc.communication.edges}
+    dg_at = {dg.bus: dg.id for dg in sc.dgs}
+    return {
+        link_name(dg_at[ln.from_bus], dg_at[ln.to])
+        for ln in sc.lines
+        if ln.from_bus in dg_at and ln.to in dg_at
+    }
+
+
+def link_switchings(sc: Scenario) -> list[Switching]:
+    """Every link failure (``opens``) and restoration, in sample order."""
+    T_s = sc.simulation.T_s
+    out = [
+        (round(e.time / T_s), isinstance(e, LinkFail), link_name(e.from_dg, e.to), i)
+        for i, e in enumerate(sc.events)
+        if isinstance(e, LinkFail | LinkRestore)
+    ]
+    return sorted(out, key=lambda s: (s[0], s[3]))
+
+
+def link_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Failures of failed links, restorations of working ones, two changes of a link on one
+    sample, changes on the first sample."""
+    known = communication_links(sc)
+    failed: dict[str, int] = {}
+    last: dict[str, int] = {}
+    for sample, fails, link, i in link_switchings(sc):
+        if link not in known:
+            continue  # reported as an unknown link
+        loc: Loc = ("events", i, "from")
+        if last.get(link) == sample or sample == 0:
+            yield (
+                loc,
+                (
+                    f"link {link!r} already changes on this sample"
+                    if sample
+                    else "a link cannot change on the first sample (move it at least one T_s later)"
+                ),
+            )
+            continue
+        last[link] = sample
+        if fails and link in failed:
+            yield loc, f"link {link!r} has already failed (events[{failed[link]}])"
+        elif not fails and link not in failed:
+            yield loc, f"link {link!r} has not failed: a link_restore needs an earlier link_fail"
+        elif fails:
+            failed[link] = i
+        else:
+            del failed[link]
+
+
+def failed_links_at(sc: Scenario, time: float) -> frozenset[str]:
+    """The communication links failed at ``time`` [s] (a change on its sample counts)."""
+    k = round(time / sc.simulation.T_s)
+    state: dict[str, bool] = {}
+    for sample, fails, link, _ in link_switchings(sc):
+        if sample <= k:
+            state[link] = fails
+    return frozenset(link for link, down in state.items() if down)
+
+
 def fault_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Faults that clear before they start (on the sample grid), clear past the horizon, or
     start on the first sample."""
@@ -71,8 +143,9 @@ def fault_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Trips of open lines, recloses of closed ones, two switchings of a line on one sample,
     trips that leave the network in islands, and faults out of order
-    (:func:`fault_problems`)."""
+    (:func:`fault_problems`), and link changes out of order (:func:`link_problems`)."""
     yield from fault_problems(sc)
+    yield from link_problems(sc)
     known = {ln.id for ln in sc.lines}
     edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
     buses = {b.id for b in sc.buses}

@@ -17,9 +17,12 @@ from mgsim.scenario.events import (
     EventBase,
     LineReclose,
     LineTrip,
+    LinkFail,
+    LinkRestore,
     LoadRamp,
     LoadShed,
     LoadStep,
+    link_name,
 )
 
 
@@ -82,7 +85,21 @@ class FaultSwitch:
         return (self.k,)
 
 
-Change = LoadChange | LineSwitch | FaultSwitch
+@dataclass(frozen=True)
+class LinkSwitch:
+    """A communication link (``"A-B"``) fails (``fails``) or works again from sample ``k``."""
+
+    link: str
+    k: int
+    fails: bool
+
+    @property
+    def breakpoints(self) -> tuple[int, ...]:
+        """The sample where the control laws change."""
+        return (self.k,)
+
+
+Change = LoadChange | LineSwitch | FaultSwitch | LinkSwitch
 """Every kind of change an event can compile to."""
 
 Sampler = Callable[[float], int]
@@ -147,6 +164,18 @@ def compile_bus_fault(event: BusFault, sample: Sampler) -> list[Change]:
         FaultSwitch(event.bus, on, True, event.R, event.X),
         FaultSwitch(event.bus, off, False, event.R, event.X),
     ]
+
+
+@compiles(LinkFail)
+def compile_link_fail(event: LinkFail, sample: Sampler) -> list[Change]:
+    """The link is down from the sample its time falls on."""
+    return [LinkSwitch(link_name(event.from_dg, event.to), sample(event.time), True)]
+
+
+@compiles(LinkRestore)
+def compile_link_restore(event: LinkRestore, sample: Sampler) -> list[Change]:
+    """The link is up again from the sample its time falls on."""
+    return [LinkSwitch(link_name(event.from_dg, event.to), sample(event.time), False)]
 
 
 @compiles(LineTrip)

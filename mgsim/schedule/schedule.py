@@ -22,6 +22,7 @@ from mgsim.schedule.compile import (
     Change,
     FaultSwitch,
     LineSwitch,
+    LinkSwitch,
     LoadChange,
     compile_event,
     sample_index,
@@ -70,6 +71,8 @@ class Segment:
         The lines out of the network over the segment (``line_trip`` events).
     faults
         ``(bus, R [ohm], X [ohm])`` of the faults on over the segment (``bus_fault``).
+    failed_links
+        The communication links down over the segment (``link_fail``).
     """
 
     first: int
@@ -78,6 +81,7 @@ class Segment:
     reset: StateReset | None = None
     open_lines: frozenset[str] = frozenset()
     faults: tuple[tuple[str, float, float], ...] = ()
+    failed_links: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -153,6 +157,14 @@ class Schedule:
                 on[c.bus] = (c.R, c.X) if c.on else None
         return tuple((b, *v) for b, v in sorted(on.items()) if v is not None)
 
+    def failed_links(self, k: int) -> frozenset[str]:
+        """The communication links down at sample ``k``."""
+        state: dict[str, bool] = {}
+        for c in sorted((c for c in self.changes if isinstance(c, LinkSwitch)), key=_at):
+            if c.k <= k:
+                state[c.link] = c.fails
+        return frozenset(link for link, down in state.items() if down)
+
     def fault_clearings(self) -> list[tuple[int, str]]:
         """``(sample, bus)`` of every fault clearing, in time order."""
         off = [c for c in self.changes if isinstance(c, FaultSwitch) and not c.on]
@@ -161,6 +173,10 @@ class Schedule:
     def faulted_buses(self) -> tuple[str, ...]:
         """The buses any fault is on, sorted (one fault branch each)."""
         return tuple(sorted({c.bus for c in self.changes if isinstance(c, FaultSwitch)}))
+
+    def changes_network(self) -> bool:
+        """Whether lines, faults or communication links switch during the run."""
+        return any(isinstance(c, LineSwitch | FaultSwitch | LinkSwitch) for c in self.changes)
 
     def line_trips(self) -> list[tuple[int, str]]:
         """``(sample, line)`` of every trip, in time order."""
@@ -179,13 +195,19 @@ class Schedule:
         resets = dict(self.resets)
         return [
             Segment(
-                k0, k1, self._ramping(k0, k1), resets.get(k0), self.open_lines(k0), self.faults(k0)
+                k0,
+                k1,
+                self._ramping(k0, k1),
+                resets.get(k0),
+                self.open_lines(k0),
+                self.faults(k0),
+                self.failed_links(k0),
             )
             for k0, k1 in itertools.pairwise(self.breakpoints())
         ]
 
 
-def _at(c: LineSwitch | FaultSwitch) -> int:
+def _at(c: LineSwitch | FaultSwitch | LinkSwitch) -> int:
     return c.k
 
 

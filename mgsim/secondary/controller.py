@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from mgsim.model.topology import Topology, build_topology
 from mgsim.scenario import Scenario
 from mgsim.scenario.control import Periodic
-from mgsim.scenario.switching import open_lines_at, switchings
+from mgsim.scenario.switching import failed_links_at, link_switchings, open_lines_at, switchings
 from mgsim.secondary.consensus import average_consensus, consensus_weights
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
 
@@ -135,6 +135,8 @@ class SecondaryController:
         self.b = _line_susceptance(scenario, self.topology)
         self._scenario = scenario
         self._switching = bool(switchings(scenario))
+        self._links = bool(link_switchings(scenario))
+        self._rule = settings.consensus.weights
         self.slack = slack_index(scenario)
         self._tolerance = settings.consensus.tolerance
         self._max_iterations = settings.consensus.max_iterations
@@ -169,7 +171,8 @@ class SecondaryController:
         if not np.all(np.isfinite(load)):
             raise ValueError("p_load must be finite")
         local = np.column_stack((load + self._loss_estimate / n, self.p_max))
-        result = average_consensus(local, self.weights, self._tolerance, self._max_iterations)
+        weights = self._weights_at(time)
+        result = average_consensus(local, weights, self._tolerance, self._max_iterations)
         k_u = result.estimates[:, 0] / result.estimates[:, 1]
         p_ref = k_u * self.p_max
         closed = self._in_service(time)
@@ -191,6 +194,18 @@ class SecondaryController:
             delta=delta,
             v_ref_dq=voltage_references(self.v_set, delta),
         )
+
+    def _weights_at(self, time: float) -> NDArray[np.float64]:
+        """The consensus weights of the communication graph at ``time`` [s]: the failed links
+        left out (a graph split in parts reaches consensus in each part)."""
+        if not self._links:
+            return self.weights
+        adjacency = self.topology.comm_adjacency.copy()
+        index = {d: k for k, d in enumerate(self.topology.dg_ids)}
+        for link in failed_links_at(self._scenario, time):
+            i, j = (index[d] for d in link.split("-"))
+            adjacency[i, j] = adjacency[j, i] = 0.0
+        return consensus_weights(adjacency, self._rule)
 
     def _in_service(self, time: float) -> NDArray[np.bool_]:
         """Which lines are in service at ``time`` [s]: the power flow runs on the network
