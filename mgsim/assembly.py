@@ -246,6 +246,8 @@ def line_resets(plant: Plant, schedule: Schedule) -> tuple[tuple[int, StateReset
         by_sample.setdefault(k, []).append((f"fault at {bus} cleared", "i_fd", bus))
     out = []
     for k, items in sorted(by_sample.items()):
+        if k >= schedule.n_samples:  # at the end of the run (a fault cut by --t-end): none
+            continue
         idx = [
             plant.layout.index(d[:-1] + axis, owner) for _, d, owner in items for axis in ("d", "q")
         ]

@@ -203,3 +203,14 @@ def test_the_shipped_fault_scenario_runs_its_story(tmp_path: Path) -> None:
     assert out.exit_code == 0, out.output
     assert (tmp_path / "three_dg_fault_protection.png").stat().st_size > 10_000
     assert "opened line L23" in out.output and "reclosed at" in out.output
+
+
+def test_a_fault_cut_by_the_end_of_the_run_is_still_on_there() -> None:
+    from mgsim.schedule.truncate import with_horizon
+
+    events = "events=[{kind: bus_fault, time: 0.1, clear: 0.3, bus: B2, R: 0.5, X: 0.5}]"
+    sc = with_horizon(bundled("three_dg_pi.yaml", events), 0.15)
+    res = simulate(build_model(sc))
+    assert res.discarded == ()  # no clearing inside the run
+    i_f = res.fault_i_dq
+    assert i_f is not None and np.hypot(*i_f[-1, 0]) > 1.0
