@@ -18,7 +18,14 @@ from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.engine_choice import uses_sparse_engine
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule import LoadChange, Schedule, Segment, StateReset, build_schedule
+from mgsim.schedule import (
+    LoadChange,
+    NetworkState,
+    Schedule,
+    Segment,
+    StateReset,
+    build_schedule,
+)
 
 Array = NDArray[np.float64]
 
@@ -71,9 +78,7 @@ class Model:
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
     between_samples: bool = True
-    networks: dict[tuple[object, ...], Model] = field(
-        default_factory=dict, compare=False, repr=False
-    )
+    networks: dict[NetworkState, Model] = field(default_factory=dict, compare=False, repr=False)
     """Variants of this model with lines out (:meth:`in_network`), built once each."""
 
     @property
@@ -113,27 +118,20 @@ class Model:
         out: Array = np.concatenate([v[..., 0], v[..., 1]], axis=-1) * self.plant.pu.v_base
         return out
 
-    def in_network(
-        self,
-        open_lines: frozenset[str],
-        faults: tuple[tuple[str, float, float], ...] = (),
-        failed_links: frozenset[str] = frozenset(),
-    ) -> Model:
-        """This (whole-network) model with the lines ``open_lines`` out, the faults
-        ``(bus, R, X)`` on and the communication links ``failed_links`` down (itself when
-        none): the plant of that network (:meth:`mgsim.model.plant.Plant.with_network`), the
-        primary law without the failed links' consensus terms; loads and schedule shared.
-        The controllers keep their model of the whole electrical network: nothing tells them
-        of a trip or a fault."""
-        if not open_lines and not faults and not failed_links:
+    def in_network(self, state: NetworkState) -> Model:
+        """This (as built) model in the switched state ``state`` (itself when intact): the
+        plant with its lines out and faults on (:meth:`mgsim.model.plant.Plant.with_network`),
+        the primary law without the failed links' consensus terms; loads and schedule
+        shared. The controllers keep their model of the whole electrical network: nothing
+        tells them of a trip or a fault."""
+        if state.intact:
             return self
-        key = (open_lines, faults, failed_links)
-        found = self.networks.get(key)
+        found = self.networks.get(state)
         if found is None:
-            plant = self.plant.with_network(open_lines, faults)
-            law = _law_without(self, failed_links) if failed_links else self.law
-            found = dataclasses.replace(self, plant=plant, law=law)
-            self.networks[key] = found
+            plant = self.plant.with_network(state.open_lines, state.faults)
+            links = state.failed_links
+            law = _law_without(self, links) if links else self.law
+            found = self.networks[state] = dataclasses.replace(self, plant=plant, law=law)
         return found
 
     @property
@@ -145,8 +143,7 @@ class Model:
 
     def at(self, k: int) -> Model:
         """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
-        s = self.schedule
-        return self.in_network(s.open_lines(k), s.faults(k), s.failed_links(k))
+        return self.in_network(self.schedule.network(k))
 
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:

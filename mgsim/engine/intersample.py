@@ -225,9 +225,7 @@ def _systems(model: Model, ks: NDArray[np.int64], X: Array) -> dict[bytes, list[
     groups: dict[bytes, list[int]] = {}
     for r in range(len(ks)):
         key = p[r].tobytes() + q[r].tobytes() + ref[r].tobytes()
-        k = int(ks[r])
-        s = model.schedule
-        key += repr((sorted(s.open_lines(k)), s.faults(k), sorted(s.failed_links(k)))).encode()
+        key += repr(model.schedule.network(int(ks[r]))).encode()
         if model.loads.nonlinear:  # linearized at this interval's voltages
             key += X[r].tobytes()
         groups.setdefault(key, []).append(r)

@@ -185,7 +185,7 @@ class _Paths:
 
     def of(self, model: Model, seg: Segment) -> LinearPath | SparsePath | ScaledPerSample:
         """The path of ``seg`` on ``model`` (the model of the segment's network)."""
-        key = (seg.open_lines, seg.faults, seg.failed_links)
+        key = seg.network
         if model.per_sample(seg):
             if key not in self.per_sample:
                 self.per_sample[key] = ScaledPerSample(model)
@@ -241,7 +241,7 @@ def run_segments(
     pos = 1
     paths = _Paths(segment_map)
     for seg in model.schedule.segments():
-        path = paths.of(model.in_network(seg.open_lines, seg.faults, seg.failed_links), seg)
+        path = paths.of(model.in_network(seg.network), seg)
         X = apply_reset(model, X, seg)
         step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample) else chunk
         if step is not None:

@@ -24,6 +24,7 @@ from mgsim.scenario.events import (
     LoadStep,
     link_name,
 )
+from mgsim.schedule.network import FaultSwitch, LineSwitch, LinkSwitch, Switch
 
 
 def sample_index(t: float, T_s: float) -> int:
@@ -55,51 +56,7 @@ class LoadChange:
         return (self.k0,) if self.k1 == self.k0 else (self.k0, self.k1)
 
 
-@dataclass(frozen=True)
-class LineSwitch:
-    """A line opens (``opens``) or closes from sample ``k`` on."""
-
-    line: str
-    k: int
-    opens: bool
-
-    @property
-    def breakpoints(self) -> tuple[int, ...]:
-        """The sample where the network changes."""
-        return (self.k,)
-
-
-@dataclass(frozen=True)
-class FaultSwitch:
-    """A fault ``R + jX`` [ohm] at ``bus`` comes on (``on``) or clears from sample ``k``."""
-
-    bus: str
-    k: int
-    on: bool
-    R: float
-    X: float
-
-    @property
-    def breakpoints(self) -> tuple[int, ...]:
-        """The sample where the network changes."""
-        return (self.k,)
-
-
-@dataclass(frozen=True)
-class LinkSwitch:
-    """A communication link (``"A-B"``) fails (``fails``) or works again from sample ``k``."""
-
-    link: str
-    k: int
-    fails: bool
-
-    @property
-    def breakpoints(self) -> tuple[int, ...]:
-        """The sample where the control laws change."""
-        return (self.k,)
-
-
-Change = LoadChange | LineSwitch | FaultSwitch | LinkSwitch
+Change = LoadChange | Switch
 """Every kind of change an event can compile to."""
 
 Sampler = Callable[[float], int]

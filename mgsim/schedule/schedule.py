@@ -18,15 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.scenario.scenario import Scenario
-from mgsim.schedule.compile import (
-    Change,
-    FaultSwitch,
-    LineSwitch,
-    LinkSwitch,
-    LoadChange,
-    compile_event,
-    sample_index,
-)
+from mgsim.schedule.compile import Change, LoadChange, compile_event, sample_index
+from mgsim.schedule.network import SWITCHES, FaultSwitch, LineSwitch, NetworkState, Switch
 
 Array = NDArray[np.float64]
 
@@ -67,21 +60,15 @@ class Segment:
         Whether a load varies sample by sample (the linear path's Chebyshev family).
     reset
         State reset applied on entry, or None.
-    open_lines
-        The lines out of the network over the segment (``line_trip`` events).
-    faults
-        ``(bus, R [ohm], X [ohm])`` of the faults on over the segment (``bus_fault``).
-    failed_links
-        The communication links down over the segment (``link_fail``).
+    network
+        The switched parts in effect over the segment: lines out, faults on, links down.
     """
 
     first: int
     last: int
     ramp: bool = False
     reset: StateReset | None = None
-    open_lines: frozenset[str] = frozenset()
-    faults: tuple[tuple[str, float, float], ...] = ()
-    failed_links: frozenset[str] = frozenset()
+    network: NetworkState = field(default_factory=NetworkState)
 
 
 @dataclass(frozen=True)
@@ -141,29 +128,17 @@ class Schedule:
         pts.update(k for k, _ in self.resets if 0 < k < self.n_samples)
         return sorted(pts)
 
-    def open_lines(self, k: int) -> frozenset[str]:
-        """The lines out of the network at sample ``k``."""
-        state: dict[str, bool] = {}
-        for c in sorted((c for c in self.changes if isinstance(c, LineSwitch)), key=_at):
+    def network(self, k: int) -> NetworkState:
+        """The switched parts in effect at sample ``k`` (every switch up to it applied)."""
+        state = NetworkState()
+        for c in sorted((c for c in self.changes if isinstance(c, SWITCHES)), key=_at):
             if c.k <= k:
-                state[c.line] = c.opens
-        return frozenset(line for line, is_open in state.items() if is_open)
+                state = c.apply(state)
+        return state
 
-    def faults(self, k: int) -> tuple[tuple[str, float, float], ...]:
-        """``(bus, R, X)`` of the faults on at sample ``k``, by bus."""
-        on: dict[str, tuple[float, float] | None] = {}
-        for c in sorted((c for c in self.changes if isinstance(c, FaultSwitch)), key=_at):
-            if c.k <= k:
-                on[c.bus] = (c.R, c.X) if c.on else None
-        return tuple((b, *v) for b, v in sorted(on.items()) if v is not None)
-
-    def failed_links(self, k: int) -> frozenset[str]:
-        """The communication links down at sample ``k``."""
-        state: dict[str, bool] = {}
-        for c in sorted((c for c in self.changes if isinstance(c, LinkSwitch)), key=_at):
-            if c.k <= k:
-                state[c.link] = c.fails
-        return frozenset(link for link, down in state.items() if down)
+    def changes_network(self) -> bool:
+        """Whether lines, faults or communication links switch during the run."""
+        return any(isinstance(c, SWITCHES) for c in self.changes)
 
     def fault_clearings(self) -> list[tuple[int, str]]:
         """``(sample, bus)`` of every fault clearing, in time order."""
@@ -173,10 +148,6 @@ class Schedule:
     def faulted_buses(self) -> tuple[str, ...]:
         """The buses any fault is on, sorted (one fault branch each)."""
         return tuple(sorted({c.bus for c in self.changes if isinstance(c, FaultSwitch)}))
-
-    def changes_network(self) -> bool:
-        """Whether lines, faults or communication links switch during the run."""
-        return any(isinstance(c, LineSwitch | FaultSwitch | LinkSwitch) for c in self.changes)
 
     def line_trips(self) -> list[tuple[int, str]]:
         """``(sample, line)`` of every trip, in time order."""
@@ -194,20 +165,12 @@ class Schedule:
         """The segments between consecutive breakpoints, in order."""
         resets = dict(self.resets)
         return [
-            Segment(
-                k0,
-                k1,
-                self._ramping(k0, k1),
-                resets.get(k0),
-                self.open_lines(k0),
-                self.faults(k0),
-                self.failed_links(k0),
-            )
+            Segment(k0, k1, self._ramping(k0, k1), resets.get(k0), self.network(k0))
             for k0, k1 in itertools.pairwise(self.breakpoints())
         ]
 
 
-def _at(c: LineSwitch | FaultSwitch | LinkSwitch) -> int:
+def _at(c: Switch) -> int:
     return c.k
 
 
