@@ -128,8 +128,8 @@ class Model:
             return self
         found = self.networks.get(state)
         if found is None:
-            plant = self.plant.with_network(state.open_lines, state.faults)
-            links = state.failed_links
+            plant = self.plant.with_network(state)
+            links = state.failed_links | _links_of(self, state.left_dgs)
             law = _law_without(self, links) if links else self.law
             found = self.networks[state] = dataclasses.replace(self, plant=plant, law=law)
         return found
@@ -201,7 +201,7 @@ def build_model(
     apply_k = np.array([schedule.sample(u.apply_time) for u in updates], dtype=np.int64)
     order = np.argsort(apply_k, kind="stable")
     layout = control_layout(plant, law)
-    schedule = dataclasses.replace(schedule, resets=line_resets(plant, schedule))
+    schedule = dataclasses.replace(schedule, resets=line_resets(plant, schedule, layout))
     return Model(
         scenario=sc,
         plant=plant,
@@ -214,6 +214,18 @@ def build_model(
         control=sc.simulation.control,
         between_samples=not plant.sparse
         and _between_samples(sc.metrics.between_samples, layout.size),
+    )
+
+
+def _links_of(model: Model, dgs: frozenset[str]) -> frozenset[str]:
+    """The communication links (``"A-B"``) of the agents ``dgs``."""
+    topo = model.plant.topology
+    adjacency, ids = topo.comm_adjacency, topo.dg_ids
+    return frozenset(
+        "-".join(sorted((ids[i], ids[j])))
+        for i in range(len(ids))
+        for j in range(i + 1, len(ids))
+        if adjacency[i, j] and (ids[i] in dgs or ids[j] in dgs)
     )
 
 
@@ -232,25 +244,36 @@ def _law_without(model: Model, links: frozenset[str]) -> ControlLaw:
     return build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
 
 
-def line_resets(plant: Plant, schedule: Schedule) -> tuple[tuple[int, StateReset], ...]:
-    """The state resets of line trips and fault clearings: an ideal breaker interrupts the
-    current at once, so a tripped line's ``i_ld, i_lq`` (a cleared fault's ``i_fd, i_fq``)
-    become 0 on its sample (one reset per sample)."""
+def line_resets(
+    plant: Plant, schedule: Schedule, layout: StateLayout
+) -> tuple[tuple[int, StateReset], ...]:
+    """The state resets of the switches (one per sample). An ideal breaker interrupts the
+    current at once: a tripped line's ``i_ld, i_lq``, a cleared fault's ``i_fd, i_fq``, a
+    tripped DG's ``i_ad, i_aq`` become 0 on their sample; a reconnected DG's controller
+    states are re-initialized to zero (its integrators do not carry what they wound up while
+    it was out)."""
     by_sample: dict[int, list[tuple[str, str, str]]] = {}
     for k, line in schedule.line_trips():
         by_sample.setdefault(k, []).append((f"line {line} tripped", "i_ld", line))
     for k, bus in schedule.fault_clearings():
         by_sample.setdefault(k, []).append((f"fault at {bus} cleared", "i_fd", bus))
-    out = []
-    for k, items in sorted(by_sample.items()):
-        if k >= schedule.n_samples:  # at the end of the run (a fault cut by --t-end): none
-            continue
-        idx = [
-            plant.layout.index(d[:-1] + axis, owner) for _, d, owner in items for axis in ("d", "q")
-        ]
-        reason = "; ".join(what for what, _, _ in items) + ": current interrupted"
-        out.append((k, StateReset(np.array(idx, dtype=np.intp), np.zeros(len(idx)), reason)))
-    return tuple(out)
+    for k, dg in schedule.dg_trips():
+        by_sample.setdefault(k, []).append((f"DG {dg} tripped", "i_ad", dg))
+    resets: dict[int, tuple[list[int], str]] = {}
+    for k, items in by_sample.items():
+        idx = [plant.layout.index(d[:-1] + ax, who) for _, d, who in items for ax in "dq"]
+        resets[k] = (idx, "; ".join(what for what, _, _ in items) + ": current interrupted")
+    controller = layout.blocks[len(plant.layout.blocks) :]
+    for k, dg in schedule.dg_reconnections():
+        idx = [layout.index(b.name, dg) for b in controller if dg in b.owners]
+        old, why = resets.get(k, ([], ""))
+        what = f"DG {dg} reconnected: its controller states re-initialized to zero"
+        resets[k] = (old + idx, f"{why}; {what}" if why else what)
+    return tuple(
+        (k, StateReset(np.array(idx, dtype=np.intp), np.zeros(len(idx)), reason))
+        for k, (idx, reason) in sorted(resets.items())
+        if k < schedule.n_samples  # at the end of the run (a fault cut by --t-end): none
+    )
 
 
 BETWEEN_SAMPLES_AUTO_MAX_STATES = 300

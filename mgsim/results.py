@@ -56,7 +56,8 @@ def discarded_energy(model: Model, k: int, X: Array) -> Discarded:
     plant = model.at(k - 1).plant  # the network the state was reached in (a fault's branch)
     x = np.asarray(X[: plant.nx], dtype=np.float64)
     after = x.copy()
-    after[reset.indices] = reset.values
+    plant_part = reset.indices < plant.nx  # controller states carry no stored energy
+    after[reset.indices[plant_part]] = reset.values[plant_part]
     energy = float(plant.energy(x[None])[0] - plant.energy(after[None])[0])
     return Discarded(float(np.float64(k) * model.T_s), reset.reason, energy)
 

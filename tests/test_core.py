@@ -21,6 +21,10 @@ from mgsim.model.layout import StateLayout
 from mgsim.scenario.events import (
     EVENT_KINDS,
     BusFault,
+    DgJoin,
+    DgLeave,
+    DgReconnect,
+    DgTrip,
     EventBase,
     LineReclose,
     LineTrip,
@@ -179,6 +183,7 @@ def test_a_state_reset_takes_effect_on_entry(tmp_path: Path) -> None:
 def test_every_event_kind_compiles() -> None:
     """Every class of the Event union is registered and has a compile function."""
     kinds = {LoadStep, LoadRamp, LoadShed, BusFault, LineTrip, LineReclose, LinkFail, LinkRestore}
+    kinds |= {DgTrip, DgReconnect, DgLeave, DgJoin}
     assert set(EVENT_KINDS) == kinds
     assert set(EVENT_KINDS) <= set(compile_module._COMPILERS)
     trip = LineTrip(kind="line_trip", time=0.30004, line="L12")

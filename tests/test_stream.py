@@ -117,6 +117,14 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
         ),
         0.4,
     ),
+    "dg_trip": (
+        "three_dg_pi",
+        (
+            "events=[{kind: dg_trip, time: 0.1, dg: DG2}, {kind: dg_reconnect, time: 0.2, "
+            "dg: DG2}, {kind: dg_leave, time: 0.25, dg: DG1}, {kind: dg_join, time: 0.3, dg: DG1}]",
+        ),
+        0.4,
+    ),
     "relays": (
         "three_dg",
         (

@@ -143,11 +143,8 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
     for text in relay_lines(stored):
         console.print(text, soft_wrap=True)
     for d in stored.resets:
-        console.print(
-            f"at {d.time:.4f} s: {d.what}; {d.energy:.4g} J of stored energy discarded "
-            "by the ideal breaker",
-            soft_wrap=True,
-        )
+        lost = f"; {d.energy:.4g} J of stored energy discarded by the ideal breaker"
+        console.print(f"at {d.time:.4f} s: {d.what}{lost if d.energy else ''}", soft_wrap=True)
 
 
 def _closest(stored: StoredResults) -> list[str]:

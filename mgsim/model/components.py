@@ -148,6 +148,10 @@ class FilterInductors:
         Filter resistance [ohm] and inductance [H] per DG.
     omega
         Frame frequency [rad/s].
+    open
+        DGs whose breaker is open (tripped): the inductor keeps its own ``L di/dt = -r i``
+        (and the rotation), decoupled from its bus and its inverter voltage, so a current
+        reset to zero stays zero.
     """
 
     ids: tuple[str, ...]
@@ -155,6 +159,7 @@ class FilterInductors:
     r: Array
     L: Array
     omega: float
+    open: frozenset[str] = frozenset()
     kind: str = "DG"
     stamps_first: bool = False
 
@@ -166,13 +171,14 @@ class FilterInductors:
     def stamp(self, eq: Equations) -> None:
         """The inductor equations, the inverter-voltage inputs and the injection at the bus."""
         lay, n = eq.layout, len(self.ids)
+        on = np.array([ident not in self.open for ident in self.ids], dtype=bool)
         eq.rotate("i_ad", "i_aq", self.omega)
         for axis, (own, node) in enumerate((("i_ad", "v_od"), ("i_aq", "v_oq"))):
             rows, nodes = lay.indices(own), lay.indices(node)[self.bus]
             eq.add("A", rows, rows, -(self.r / self.L))
-            eq.add("A", rows, nodes, -(1.0 / self.L))
-            eq.add("B_u", rows, axis * n + np.arange(n), 1.0 / self.L)
-            eq.add("A", nodes, rows, eq.node_gain[self.bus])
+            eq.add("A", rows[on], nodes[on], -(1.0 / self.L[on]))
+            eq.add("B_u", rows[on], axis * n + np.arange(n)[on], 1.0 / self.L[on])
+            eq.add("A", nodes[on], rows[on], eq.node_gain[self.bus[on]])
 
     def energy(self, x: Array, layout: StateLayout) -> Array:
         """``3/4 L_f |i_a|^2`` per DG, summed [J]."""

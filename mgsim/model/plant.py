@@ -23,6 +23,7 @@ from mgsim.physics.backend import Backend
 from mgsim.physics.per_unit import PerUnit
 from mgsim.scenario.events import BusFault
 from mgsim.scenario.scenario import Scenario
+from mgsim.schedule.network import NetworkState
 
 Array = NDArray[np.float64]
 
@@ -83,18 +84,18 @@ class Plant:
         """Number of plant states."""
         return self.layout.size
 
-    def with_network(
-        self, open_lines: frozenset[str], faults: tuple[tuple[str, float, float], ...] = ()
-    ) -> Plant:
-        """This plant with the lines ``open_lines`` out of the network (tripped) and the
-        faults ``(bus, R, X)`` on: the same states, the lines' equations decoupled from their
-        buses (:class:`RLLines`), the fault branches coupled (:class:`FaultBranches`)."""
+    def with_network(self, state: NetworkState) -> Plant:
+        """This plant in the switched ``state``: the same states; tripped lines and DGs
+        decoupled from their buses (:class:`RLLines`, :class:`FilterInductors`), the fault
+        branches of the faults on coupled (:class:`FaultBranches`)."""
 
         def variant(c: Component) -> Component:
             if isinstance(c, RLLines):
-                return dataclasses.replace(c, open=open_lines)
+                return dataclasses.replace(c, open=state.open_lines)
+            if isinstance(c, FilterInductors):
+                return dataclasses.replace(c, open=state.tripped_dgs)
             if isinstance(c, FaultBranches):
-                return dataclasses.replace(c, active=faults)
+                return dataclasses.replace(c, active=state.faults)
             return c
 
         components = tuple(variant(c) for c in self.components)

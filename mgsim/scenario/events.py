@@ -188,6 +188,50 @@ class LinkRestore(_LinkEvent):
     kind: Literal["link_restore"]
 
 
+class _DgEvent(EventBase):
+    """A DG's breaker (and, for leave/join, its agent) switches."""
+
+    target_field: ClassVar[str] = "dg"
+    time: Annotated[Time, Field(gt=0, description="When it happens [s].")]
+    dg: Annotated[Identifier, Field(description="The DG.")]
+
+    def span(self) -> tuple[float, float]:
+        """``(time, time)`` [s]."""
+        return self.time, self.time
+
+    def target(self) -> tuple[str, str]:
+        """The DG."""
+        return "DG", self.dg
+
+
+class DgTrip(_DgEvent):
+    """The DG's breaker opens: its inverter leaves the network (its filter current
+    interrupted); its agent stays in the communication graph, with no capacity."""
+
+    kind: Literal["dg_trip"]
+
+
+class DgReconnect(_DgEvent):
+    """A tripped DG's breaker closes: its filter current starts from zero and its
+    controller states are re-initialized (to zero)."""
+
+    kind: Literal["dg_reconnect"]
+
+
+class DgLeave(_DgEvent):
+    """Plug-and-play: the DG leaves the network and the communication graph (as a trip,
+    and every link of its agent down)."""
+
+    kind: Literal["dg_leave"]
+
+
+class DgJoin(_DgEvent):
+    """Plug-and-play: a DG that left joins the network and the communication graph again
+    (as a reconnection, its links back)."""
+
+    kind: Literal["dg_join"]
+
+
 class LineTrip(EventBase):
     """A line's breakers open: the line leaves the network (an ideal breaker: its current is
     interrupted at once and its magnetic energy discarded, reported with the run)."""
@@ -225,7 +269,18 @@ class LineReclose(EventBase):
 
 
 Event = Annotated[
-    LoadStep | LoadRamp | LoadShed | BusFault | LineTrip | LineReclose | LinkFail | LinkRestore,
+    LoadStep
+    | LoadRamp
+    | LoadShed
+    | BusFault
+    | LineTrip
+    | LineReclose
+    | LinkFail
+    | LinkRestore
+    | DgTrip
+    | DgReconnect
+    | DgLeave
+    | DgJoin,
     Field(discriminator="kind"),
 ]
 """An event, chosen by ``kind``: the registry of event kinds (a new kind is added to this

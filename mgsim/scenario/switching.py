@@ -17,6 +17,10 @@ from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
 from mgsim.scenario.events import (
     BusFault,
+    DgJoin,
+    DgLeave,
+    DgReconnect,
+    DgTrip,
     LineReclose,
     LineTrip,
     LinkFail,
@@ -117,6 +121,78 @@ def failed_links_at(sc: Scenario, time: float) -> frozenset[str]:
     return frozenset(link for link, down in state.items() if down)
 
 
+DgSwitching = tuple[int, bool, bool, str, int]
+"""``(sample, out, agent, DG id, event index)``: a DG trips / leaves or comes back."""
+
+
+def dg_switchings(sc: Scenario) -> list[DgSwitching]:
+    """Every DG trip, reconnection, leave and join, in sample order."""
+    T_s = sc.simulation.T_s
+    out = [
+        (
+            round(e.time / T_s),
+            isinstance(e, DgTrip | DgLeave),
+            isinstance(e, DgLeave | DgJoin),
+            e.dg,
+            i,
+        )
+        for i, e in enumerate(sc.events)
+        if isinstance(e, DgTrip | DgReconnect | DgLeave | DgJoin)
+    ]
+    return sorted(out, key=lambda s: (s[0], s[4]))
+
+
+def dgs_out_at(sc: Scenario, time: float) -> tuple[frozenset[str], frozenset[str]]:
+    """``(out of the network, out of the communication graph too)`` at ``time`` [s]."""
+    k = round(time / sc.simulation.T_s)
+    state: dict[str, tuple[bool, bool]] = {}
+    for sample, out, agent, dg, _ in dg_switchings(sc):
+        if sample <= k:
+            state[dg] = (out, agent and out)
+    return (
+        frozenset(d for d, (out, _) in state.items() if out),
+        frozenset(d for d, (_, left) in state.items() if left),
+    )
+
+
+def dg_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """A trip of a DG that is out, a return of one that is in (or by the other kind: a
+    reconnect after a leave), two changes of a DG on one sample, a change on the first
+    sample, and every DG out at once (no source left)."""
+    known = {d.id for d in sc.dgs}
+    out: dict[str, tuple[bool, int]] = {}  # DG -> (left the graph too, event index)
+    last: dict[str, int] = {}
+    for sample, leaving, agent, dg, i in dg_switchings(sc):
+        if dg not in known:
+            continue  # reported as an unknown DG
+        loc: Loc = ("events", i, "dg")
+        if sample == 0 or last.get(dg) == sample:
+            yield (
+                loc,
+                (
+                    f"DG {dg!r} already changes on this sample"
+                    if sample
+                    else "a DG cannot switch on the first sample (move it at least one T_s later)"
+                ),
+            )
+            continue
+        last[dg] = sample
+        kind = "dg_leave" if agent else "dg_trip"
+        if leaving and dg in out:
+            yield loc, f"DG {dg!r} is already out (events[{out[dg][1]}])"
+        elif not leaving and dg not in out:
+            yield loc, f"DG {dg!r} is not out: a {sc.events[i].kind} needs an earlier {kind}"
+        elif not leaving and out[dg][0] != agent:
+            how, back = ("dg_leave", "dg_join") if out[dg][0] else ("dg_trip", "dg_reconnect")
+            yield loc, f"DG {dg!r} went out by {how}: use {back}"
+        elif leaving:
+            out[dg] = (agent, i)
+            if len(out) == len(known):
+                yield loc, "every DG would be out of the network: no source is left"
+        else:
+            del out[dg]
+
+
 def fault_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Faults that clear before they start (on the sample grid), clear past the horizon, or
     start on the first sample."""
@@ -146,6 +222,7 @@ def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     (:func:`fault_problems`), and link changes out of order (:func:`link_problems`)."""
     yield from fault_problems(sc)
     yield from link_problems(sc)
+    yield from dg_problems(sc)
     known = {ln.id for ln in sc.lines}
     edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
     buses = {b.id for b in sc.buses}

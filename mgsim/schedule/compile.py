@@ -14,6 +14,10 @@ from typing import Any, TypeVar
 
 from mgsim.scenario.events import (
     BusFault,
+    DgJoin,
+    DgLeave,
+    DgReconnect,
+    DgTrip,
     EventBase,
     LineReclose,
     LineTrip,
@@ -24,7 +28,7 @@ from mgsim.scenario.events import (
     LoadStep,
     link_name,
 )
-from mgsim.schedule.network import FaultSwitch, LineSwitch, LinkSwitch, Switch
+from mgsim.schedule.network import DgSwitch, FaultSwitch, LineSwitch, LinkSwitch, Switch
 
 
 def sample_index(t: float, T_s: float) -> int:
@@ -133,6 +137,19 @@ def compile_link_fail(event: LinkFail, sample: Sampler) -> list[Change]:
 def compile_link_restore(event: LinkRestore, sample: Sampler) -> list[Change]:
     """The link is up again from the sample its time falls on."""
     return [LinkSwitch(link_name(event.from_dg, event.to), sample(event.time), False)]
+
+
+def _dg_switch(event: DgTrip | DgReconnect | DgLeave | DgJoin, sample: Sampler) -> list[Change]:
+    """The DG out (trip, leave) or back (reconnect, join) from the sample its time falls on."""
+    trips = isinstance(event, DgTrip | DgLeave)
+    agent = isinstance(event, DgLeave | DgJoin)
+    return [DgSwitch(event.dg, sample(event.time), trips, agent)]
+
+
+compiles(DgTrip)(_dg_switch)
+compiles(DgReconnect)(_dg_switch)
+compiles(DgLeave)(_dg_switch)
+compiles(DgJoin)(_dg_switch)
 
 
 @compiles(LineTrip)

@@ -29,16 +29,22 @@ class NetworkState:
         Faults on, by bus (``bus_fault``).
     failed_links
         Communication links down, ``"A-B"`` (``link_fail``).
+    tripped_dgs
+        DGs out of the network (``dg_trip``, ``dg_leave``).
+    left_dgs
+        DGs whose agent left the communication graph too (``dg_leave``).
     """
 
     open_lines: frozenset[str] = frozenset()
     faults: tuple[Fault, ...] = ()
     failed_links: frozenset[str] = frozenset()
+    tripped_dgs: frozenset[str] = frozenset()
+    left_dgs: frozenset[str] = frozenset()
 
     @property
     def intact(self) -> bool:
         """Whether nothing is switched (the model as built)."""
-        return not (self.open_lines or self.faults or self.failed_links)
+        return not (self.open_lines or self.faults or self.failed_links or self.tripped_dgs)
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,35 @@ class LinkSwitch:
         return dataclasses.replace(state, failed_links=frozenset(links))
 
 
-Switch = LineSwitch | FaultSwitch | LinkSwitch
+@dataclass(frozen=True)
+class DgSwitch:
+    """A DG trips (``trips``) or reconnects from sample ``k``; ``agent``: its agent leaves
+    (or joins) the communication graph with it."""
+
+    dg: str
+    k: int
+    trips: bool
+    agent: bool = False
+
+    @property
+    def breakpoints(self) -> tuple[int, ...]:
+        """The sample where the network changes."""
+        return (self.k,)
+
+    def apply(self, state: NetworkState) -> NetworkState:
+        """The state with this DG out (or back)."""
+        tripped, left = set(state.tripped_dgs), set(state.left_dgs)
+        if self.trips:
+            tripped.add(self.dg)
+            if self.agent:
+                left.add(self.dg)
+        else:
+            tripped.discard(self.dg)
+            left.discard(self.dg)
+        return dataclasses.replace(state, tripped_dgs=frozenset(tripped), left_dgs=frozenset(left))
+
+
+Switch = LineSwitch | FaultSwitch | LinkSwitch | DgSwitch
 """Every change of the switched parts."""
-SWITCHES = (LineSwitch, FaultSwitch, LinkSwitch)
+SWITCHES = (LineSwitch, FaultSwitch, LinkSwitch, DgSwitch)
 """The switch classes (for ``isinstance``)."""

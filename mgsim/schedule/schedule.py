@@ -19,7 +19,14 @@ from numpy.typing import NDArray
 
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule.compile import Change, LoadChange, compile_event, sample_index
-from mgsim.schedule.network import SWITCHES, FaultSwitch, LineSwitch, NetworkState, Switch
+from mgsim.schedule.network import (
+    SWITCHES,
+    DgSwitch,
+    FaultSwitch,
+    LineSwitch,
+    NetworkState,
+    Switch,
+)
 
 Array = NDArray[np.float64]
 
@@ -139,6 +146,16 @@ class Schedule:
     def changes_network(self) -> bool:
         """Whether lines, faults or communication links switch during the run."""
         return any(isinstance(c, SWITCHES) for c in self.changes)
+
+    def dg_trips(self) -> list[tuple[int, str]]:
+        """``(sample, DG)`` of every DG trip (or leave), in time order."""
+        out = [c for c in self.changes if isinstance(c, DgSwitch) and c.trips]
+        return [(c.k, c.dg) for c in sorted(out, key=_at)]
+
+    def dg_reconnections(self) -> list[tuple[int, str]]:
+        """``(sample, DG)`` of every DG reconnection (or join), in time order."""
+        out = [c for c in self.changes if isinstance(c, DgSwitch) and not c.trips]
+        return [(c.k, c.dg) for c in sorted(out, key=_at)]
 
     def fault_clearings(self) -> list[tuple[int, str]]:
         """``(sample, bus)`` of every fault clearing, in time order."""

@@ -28,7 +28,14 @@ from numpy.typing import NDArray
 from mgsim.model.topology import Topology, build_topology
 from mgsim.scenario import Scenario
 from mgsim.scenario.control import Periodic
-from mgsim.scenario.switching import failed_links_at, link_switchings, open_lines_at, switchings
+from mgsim.scenario.switching import (
+    dg_switchings,
+    dgs_out_at,
+    failed_links_at,
+    link_switchings,
+    open_lines_at,
+    switchings,
+)
 from mgsim.secondary.consensus import average_consensus, consensus_weights
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
 
@@ -136,6 +143,7 @@ class SecondaryController:
         self._scenario = scenario
         self._switching = bool(switchings(scenario))
         self._links = bool(link_switchings(scenario))
+        self._dgs = bool(dg_switchings(scenario))
         self._rule = settings.consensus.weights
         self.slack = slack_index(scenario)
         self._tolerance = settings.consensus.tolerance
@@ -170,18 +178,29 @@ class SecondaryController:
             raise ValueError(f"p_load must have shape ({n},), got {load.shape}")
         if not np.all(np.isfinite(load)):
             raise ValueError("p_load must be finite")
-        local = np.column_stack((load + self._loss_estimate / n, self.p_max))
-        weights = self._weights_at(time)
+        nobody: frozenset[str] = frozenset()
+        tripped, left = dgs_out_at(self._scenario, time) if self._dgs else (nobody, nobody)
+        out = np.array([d in tripped for d in self.topology.dg_ids], dtype=bool)
+        p_max = np.where(out, 0.0, self.p_max)
+        local = np.column_stack((load + self._loss_estimate / n, p_max))
+        if left:  # an agent that left takes its load and capacity with it
+            gone = np.array([d in left for d in self.topology.dg_ids])
+            local[gone] = 0.0
+        weights = self._weights_at(time, left)
         result = average_consensus(local, weights, self._tolerance, self._max_iterations)
-        k_u = result.estimates[:, 0] / result.estimates[:, 1]
-        p_ref = k_u * self.p_max
+        est = result.estimates
+        k_u = np.divide(est[:, 0], est[:, 1], out=np.zeros(n), where=est[:, 1] > 0)
+        p_ref = k_u * p_max
+        slack = self.slack
+        if self.topology.dg_ids[slack] in tripped:  # the slack moves to the largest one in
+            slack = int(np.argmax(p_max))
         closed = self._in_service(time)
         delta = dc_power_flow(
             p_ref - load,
             self.topology.line_from[closed],
             self.topology.line_to[closed],
             self.b[closed],
-            self.slack,
+            slack,
             v_mag=self.v_set,
         )
         return SecondaryUpdate(
@@ -195,16 +214,20 @@ class SecondaryController:
             v_ref_dq=voltage_references(self.v_set, delta),
         )
 
-    def _weights_at(self, time: float) -> NDArray[np.float64]:
+    def _weights_at(self, time: float, left: frozenset[str] = frozenset()) -> NDArray[np.float64]:
         """The consensus weights of the communication graph at ``time`` [s]: the failed links
-        left out (a graph split in parts reaches consensus in each part)."""
-        if not self._links:
+        and the links of the agents that ``left`` left out (a graph split in parts reaches
+        consensus in each part)."""
+        if not self._links and not left:
             return self.weights
         adjacency = self.topology.comm_adjacency.copy()
         index = {d: k for k, d in enumerate(self.topology.dg_ids)}
-        for link in failed_links_at(self._scenario, time):
+        failed = failed_links_at(self._scenario, time) if self._links else frozenset()
+        for link in failed:
             i, j = (index[d] for d in link.split("-"))
             adjacency[i, j] = adjacency[j, i] = 0.0
+        for dg in left:
+            adjacency[index[dg], :] = adjacency[:, index[dg]] = 0.0
         return consensus_weights(adjacency, self._rule)
 
     def _in_service(self, time: float) -> NDArray[np.bool_]:

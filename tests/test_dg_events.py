@@ -1,0 +1,156 @@
+"""DG trips, reconnections, leaves and joins: restarted Radau on the plant written out per
+component with the tripped inverter left out, the secondary's redistribution and slack
+against their closed forms, the law of a DG that left against a graph without its links,
+and the rules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from support import PI, addresses, bundled, fake_secondary, load_current, pi_step, scenario
+
+from mgsim.api import build_model, simulate
+from mgsim.engine.linear import scaled_map
+from mgsim.scenario.errors import InputError
+from mgsim.scenario.scenario import Scenario
+
+Array = NDArray[np.float64]
+TRIP = "[{kind: dg_trip, time: 3 ms, dg: DG2}, {kind: dg_reconnect, time: 6 ms, dg: DG2}]"
+
+
+def _plant(sc: Scenario, x: Array, va: Array, iL: Array, out: set[int]) -> Array:
+    """Eqs (1)-(6) per component with the inverters ``out`` disconnected (no current)."""
+    n, w = len(sc.dgs), 2 * np.pi * sc.base.f_nominal
+    at = addresses(sc)
+    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+    dx = np.zeros_like(x)
+    vd, vq = x[at["v_od"]], x[at["v_oq"]]
+    flow_d, flow_q = np.zeros(n), np.zeros(n)
+    for j, ln in enumerate(sc.lines):
+        ild, ilq = x[at["i_ld"][j]], x[at["i_lq"][j]]
+        a, b = bus[ln.from_bus], bus[ln.to]
+        flow_d[a] += ild
+        flow_q[a] += ilq
+        flow_d[b] -= ild
+        flow_q[b] -= ilq
+        dx[at["i_ld"][j]] = (-ln.r * ild + vd[a] - vd[b]) / ln.L + w * ilq
+        dx[at["i_lq"][j]] = (-ln.r * ilq + vq[a] - vq[b]) / ln.L - w * ild
+    for k, dg in enumerate(sc.dgs):
+        r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
+        iad, iaq = (0.0, 0.0) if k in out else (x[at["i_ad"][k]], x[at["i_aq"][k]])
+        if k not in out:
+            dx[at["i_ad"][k]] = (-r * iad - vd[k] + va[k]) / L + w * iaq
+            dx[at["i_aq"][k]] = (-r * iaq - vq[k] + va[n + k]) / L - w * iad
+        dx[at["v_od"][k]] = (iad - flow_d[k] - iL[k]) / C + w * vq[k]
+        dx[at["v_oq"][k]] = (iaq - flow_q[k] - iL[n + k]) / C - w * vd[k]
+    return dx
+
+
+@pytest.mark.slow
+def test_a_trip_and_reconnection_match_restarted_radau() -> None:
+    sc = scenario(controller=PI, events=TRIP, horizon=0.009)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    pl, lay = model.plant, model.layout
+    nx = pl.nx
+    at = addresses(sc)
+    x = res.x[0].copy()
+    zv_i = lay.indices("pi_v_int_d", "pi_v_int_q") - nx
+    zi_i = lay.indices("pi_i_int_d", "pi_i_int_q") - nx
+    zv, zi = res.z[0, zv_i].copy(), res.z[0, zi_i].copy()
+    worst = 0.0
+    for k in range(model.n_samples):
+        out = {1} if 30 <= k < 60 else set()
+        if k == 30:  # the breaker interrupts DG2's filter current
+            x[at["i_ad"][1]] = x[at["i_aq"][1]] = 0.0
+        if k == 60:  # reconnected: DG2's integrators start afresh
+            zv[[1, 4]] = zi[[1, 4]] = 0.0
+        p = np.array([0.51, 0.51, 0.6])
+        ref = model.references(np.array([k]))[0]
+        iL = load_current(sc, x, p, np.zeros(3))
+        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
+
+        def f(t: float, y: Array, va: Array = va, out: set[int] = out, p: Array = p) -> Array:
+            return _plant(sc, y, va, load_current(sc, y, p, np.zeros(3)), out)
+
+        sol = solve_ivp(f, (0.0, model.T_s), x, method="Radau", rtol=1e-11,
+                        atol=1e-11 * pl.scale)  # fmt: skip
+        x = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+        if 31 <= k + 1 < 60:
+            assert res.x[k + 1, at["i_ad"][1]] == pytest.approx(0.0, abs=1e-12 * pl.scale[0])
+    assert worst < 1e-7, worst
+
+
+def test_a_trip_moves_its_share_to_the_others_and_the_slack_if_needed() -> None:
+    """DG3 (the slack, largest P_max) trips: K_u = total load / (P_max1 + P_max2), P*_3 = 0,
+    and the power flow's slack angle is DG1's (the largest left)."""
+    sc = bundled("three_dg_pi.yaml", "events=[{kind: dg_trip, time: 0.2, dg: DG3}]",
+                 "simulation.horizon=0.4")  # fmt: skip
+    upd = build_model(sc).updates[-1]
+    load = 0.51 + 0.51 + 0.6
+    k_u = load / (0.9 + 0.8)
+    assert upd.K_u == pytest.approx([k_u] * 3, rel=1e-9)
+    assert upd.P_ref == pytest.approx([k_u * 0.9, k_u * 0.8, 0.0], rel=1e-9)
+    assert upd.delta[0] == 0.0 and upd.delta[2] != 0.0
+
+
+def test_a_dg_that_leaves_takes_its_links_and_its_share_of_the_consensus() -> None:
+    leave = "events=[{kind: dg_leave, time: 0.2, dg: DG1}]"
+    left = build_model(bundled("three_dg.yaml", leave, "simulation.horizon=0.4"))
+    # the same graph with DG1's links weighted zero: no consensus term to or from DG1
+    edges = (
+        "communication.edges=[{from: DG2, to: DG3}, {from: DG1, to: DG2, a_ij: 0}, "
+        "{from: DG1, to: DG3, a_ij: 0}]"
+    )
+    without = build_model(bundled("three_dg.yaml", edges, "events=[]", "simulation.horizon=0.4"))
+    k = 3000
+    np.testing.assert_array_equal(left.at(k).law.D, without.law.D)
+    upd = left.updates[-1]
+    # DG2 and DG3 agree on their own loads and capacity; DG1 takes its load away with it
+    both = (0.51 + 0.6) / (0.8 + 1.0)
+    assert upd.K_u[1:] == pytest.approx([both, both], rel=1e-8)
+    assert upd.P_ref[0] == 0.0
+    ref = left.references(np.array([k]))[0]
+    assert np.isfinite(scaled_map(left.at(k), k, ref)).all()
+
+
+@pytest.mark.parametrize(
+    ("events", "message"),
+    [
+        ("[{kind: dg_trip, time: 0.1, dg: DG9}]", r"unknown DG 'DG9'"),
+        ("[{kind: dg_reconnect, time: 0.1, dg: DG1}]", r"is not out"),
+        (
+            "[{kind: dg_trip, time: 0.1, dg: DG1}, {kind: dg_trip, time: 0.2, dg: DG1}]",
+            r"already out",
+        ),
+        (
+            "[{kind: dg_trip, time: 0.1, dg: DG1}, {kind: dg_join, time: 0.2, dg: DG1}]",
+            r"went out by dg_trip: use dg_reconnect",
+        ),
+        (
+            "[{kind: dg_trip, time: 0.1, dg: DG1}, {kind: dg_trip, time: 0.1, dg: DG2}, "
+            "{kind: dg_leave, time: 0.2, dg: DG3}]",
+            r"every DG would be out",
+        ),
+        ("[{kind: dg_trip, time: 0.00001, dg: DG1}]", r"first sample"),
+    ],
+)
+def test_impossible_dg_changes_are_located(events: str, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        bundled("three_dg_pi.yaml", f"events={events}")
+
+
+def test_a_run_reports_the_trip_and_the_reconnection() -> None:
+    events = (
+        "events=[{kind: dg_trip, time: 0.2, dg: DG2}, {kind: dg_reconnect, time: 0.4, dg: DG2}]"
+    )
+    res = simulate(build_model(bundled("three_dg_pi.yaml", events, "simulation.horizon=0.6")))
+    trip, back = res.discarded
+    assert "DG DG2 tripped" in trip.what and trip.energy > 0
+    assert "re-initialized" in back.what and back.energy == 0.0
+    t = res.time
+    assert np.abs(res.dg_i_a_dq[(t > 0.201) & (t < 0.399), 1]).max() == 0.0
+    assert np.abs(res.dg_i_a_dq[t > 0.45, 1]).max() > 0.01
