@@ -1,12 +1,13 @@
-"""Relays that act (``protection.act``): each operating overcurrent relay opens its line.
+"""Relays that act (``protection.act``): an operating overcurrent relay opens its line, an
+operating ride-through relay trips its DG.
 
 A relay's operation depends on the run, and the run after it on the open line. The run is
-therefore replayed: run (scanning the relays only, nothing stored), take the first operating
-overcurrent relay that has not acted yet, add its ``line_trip`` at the operation time plus
+therefore replayed: run (scanning the relays only, nothing stored), take the first operating relay
+that has not acted yet, add its ``line_trip`` (``dg_trip``) at the operation time plus
 ``protection.breaker_time``, run again from the start; until no relay operates that has not
 acted. Up to the added trip a replay is the same run (the same events before it), so each
 pass moves the first unexplained operation later, and there are at most as many passes as
-lines. A trip that cannot happen (it would leave islands, or opens after the horizon) is
+relays. A trip that cannot happen (it would leave islands, or opens after the horizon) is
 reported and not acted on. The scenario that comes out, with the added trips among its
 events, is the one that runs and is stored.
 """
@@ -30,12 +31,12 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Action:
-    """What one operating overcurrent relay did.
+    """What one operating relay did.
 
     Attributes
     ----------
-    relay, line
-        The relay and its line.
+    relay, device
+        The relay and what it protects (``line L12``, ``DG DG3``).
     operated
         When the relay operated [s].
     opens
@@ -47,7 +48,7 @@ class Action:
     """
 
     relay: str
-    line: str
+    device: str
     operated: float
     opens: float | None
     note: str = ""
@@ -58,8 +59,9 @@ class Action:
         if self.opens is None:
             return f"{self.relay} operated at {self.operated:.4f} s; not acted: {self.note}"
         again = "" if self.closes is None else f", reclosed at {self.closes:.4f} s"
+        verb = "opened" if self.device.startswith("line") else "tripped"
         return (
-            f"{self.relay} operated at {self.operated:.4f} s and opened line {self.line} at "
+            f"{self.relay} operated at {self.operated:.4f} s and {verb} {self.device} at "
             f"{self.opens:.4f} s{again}"
         )
 
@@ -91,44 +93,49 @@ def relay_trips(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Trip, ...]:
     return sink.scan.trips()
 
 
-def _with_trip(sc: Scenario, line: str, time: float, closes: float | None) -> Scenario:
+def _with_trip(sc: Scenario, device: str, time: float, closes: float | None) -> Scenario:
+    """``sc`` with the trip of ``device`` (``line L12`` or ``DG DG3``) at ``time`` [s] added,
+    and the line's reclose at ``closes`` [s] (None: none)."""
     data = sc.model_dump(by_alias=True)
-    added = [{"kind": "line_trip", "time": time, "line": line}]
-    if closes is not None:
-        added.append({"kind": "line_reclose", "time": closes, "line": line})
+    kind, name = device.split(" ", 1)
+    if kind == "DG":
+        added = [{"kind": "dg_trip", "time": time, "dg": name}]
+    else:
+        added = [{"kind": "line_trip", "time": time, "line": name}]
+        if closes is not None:
+            added.append({"kind": "line_reclose", "time": closes, "line": name})
     data["events"] = [*data["events"], *added]
     return Scenario.model_validate(data, context={"defer_cross_checks": True})
 
 
 def acted_scenario(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Scenario, tuple[Action, ...]]:
-    """``sc`` with the line trips its acting relays make, and what each relay did (no change
-    unless ``protection.act``)."""
+    """``sc`` with the line and DG trips its acting relays make, and what each relay did (no
+    change unless ``protection.act``)."""
     if not sc.protection.act:
         return sc, ()
     horizon, delay = sc.simulation.horizon, sc.protection.breaker_time
     actions: list[Action] = []
     done: set[str] = set()
-    for _ in range(len(sc.lines) + 1):
-        pending = [
-            t
-            for t in relay_trips(sc, bound_pu)
-            if t.relay.startswith("OC-") and t.relay not in done
-        ]
+    for _ in range(len(sc.lines) + len(sc.dgs) + 1):
+        pending = [t for t in relay_trips(sc, bound_pu) if t.relay not in done]
         if not pending:
             break
         trip = pending[0]
         done.add(trip.relay)
-        line, opens = trip.device.removeprefix("line "), trip.time + delay
+        device, opens = trip.device, trip.time + delay
         if opens >= horizon:
-            actions.append(Action(trip.relay, line, trip.time, None, "it opens after the horizon"))
+            actions.append(
+                Action(trip.relay, device, trip.time, None, "it opens after the horizon")
+            )
             continue
         again = sc.protection.reclose_after
-        closes = opens + again if again is not None and opens + again < horizon else None
-        candidate = _with_trip(sc, line, opens, closes)
+        line = device.startswith("line")
+        closes = opens + again if line and again is not None and opens + again < horizon else None
+        candidate = _with_trip(sc, device, opens, closes)
         problems = [message for _, message in switching_problems(candidate)]
         if problems:
-            actions.append(Action(trip.relay, line, trip.time, None, problems[0]))
+            actions.append(Action(trip.relay, device, trip.time, None, problems[0]))
             continue
         sc = candidate
-        actions.append(Action(trip.relay, line, trip.time, opens, closes=closes))
+        actions.append(Action(trip.relay, device, trip.time, opens, closes=closes))
     return sc, tuple(actions)

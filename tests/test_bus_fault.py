@@ -191,7 +191,7 @@ def test_the_shipped_fault_scenario_runs_its_story(tmp_path: Path) -> None:
     sc = bundled("three_dg_fault.yaml", "simulation.horizon=1.0")
     acted, actions = acted_scenario(sc)
     opened = [a for a in actions if a.opens is not None]
-    assert len(opened) == 1 and opened[0].line == "L23"
+    assert len(opened) == 1 and opened[0].device == "line L23"
     assert opened[0].opens == pytest.approx(opened[0].operated + 0.05)
     assert opened[0].opens is not None
     assert opened[0].closes == pytest.approx(opened[0].opens + 0.3)

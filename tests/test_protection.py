@@ -302,11 +302,12 @@ def test_an_acting_relay_opens_its_line_a_breaker_time_after_it_operates() -> No
     assert opened[0].operated == first[0].time  # the replay is the same run up to the trip
     assert opened[0].opens == pytest.approx(first[0].time + 0.05)
     trips = [e for e in acted.events if e.kind == "line_trip"]
-    assert [(e.line, e.time) for e in trips] == [(opened[0].line, opened[0].opens)]
+    line = opened[0].device.removeprefix("line ")
+    assert [(e.line, e.time) for e in trips] == [(line, opened[0].opens)]
     # the others would island the ring of three: reported, not acted
     assert all("islands" in a.note for a in actions if a.opens is None)
     res = simulate(build_model(acted))
-    j = res.model.plant.topology.line_ids.index(opened[0].line)
+    j = res.model.plant.topology.line_ids.index(line)
     assert opened[0].opens is not None
     after = res.time > opened[0].opens + 1e-3
     assert np.abs(res.line_i_dq[after, j]).max() < 1e-12 * res.model.plant.pu.i_base
@@ -326,3 +327,26 @@ def test_relays_that_do_not_act_leave_the_scenario_alone() -> None:
 
     sc = _three_dg("[{kind: overcurrent, line: all, pickup: 0.025, time_multiplier: 0.005}]")
     assert acted_scenario(sc) == (sc, ())
+
+
+def test_an_acting_ride_through_relay_trips_its_dg() -> None:
+    from mgsim.acting import acted_scenario, relay_trips
+
+    sets = (
+        "protection.act=true",
+        "protection.relays=[{kind: voltage_ride_through, dg: all}]",
+        "events=[{kind: bus_fault, time: 0.1, clear: 0.5, bus: B2, R: 0.5, X: 0.5}]",
+    )
+    path = ROOT / "scenarios" / "three_dg_pi.yaml"
+    sc = with_horizon(load_scenario(path, overrides=tuple(map(parse_override, sets))), 0.8)
+    acted, actions = acted_scenario(sc)
+    (act,) = [a for a in actions if a.opens is not None]
+    # UV2 (0.45 pu for 0.16 s) at DG2's faulted bus: 0.16 s after the dip, within a sample
+    (first,) = [t for t in relay_trips(sc) if t.relay == "RT-DG2"]
+    assert act.relay == "RT-DG2" and first.element.startswith("under 0.45")
+    assert first.pickup_time + 0.16 <= act.operated + 1e-9 < first.pickup_time + 0.16 + 1e-4
+    trips = [e for e in acted.events if e.kind == "dg_trip"]
+    assert [(e.dg, e.time) for e in trips] == [("DG2", pytest.approx(act.operated + 0.05))]
+    res = simulate(build_model(acted))
+    t = res.time
+    assert np.abs(res.dg_i_a_dq[t > act.operated + 0.051, 1]).max() == 0.0

@@ -136,11 +136,11 @@ class Protection(StrictModel):
     act: Annotated[
         bool,
         Field(
-            description="Overcurrent relays open their line: a line_trip `breaker_time` after "
-            "the relay operates, added to the run (which is run again from the start with "
-            "it, until no relay operates that has not acted). A trip that would leave islands "
-            "is reported, not acted. Ride-through relays report only (DG trips are not "
-            "modelled yet). Default false: the relays watch and report."
+            description="Relays act: an overcurrent relay opens its line (a line_trip), a "
+            "ride-through relay trips its DG (a dg_trip), `breaker_time` after it operates, "
+            "added to the run (run again from the start with it, until no relay operates "
+            "that has not acted). A trip that would leave islands, or no DG in, is reported, "
+            "not acted. Default false: the relays watch and report."
         ),
     ] = False
     breaker_time: Annotated[
