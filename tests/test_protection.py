@@ -346,7 +346,8 @@ def test_an_acting_ride_through_relay_trips_its_dg() -> None:
     assert act.relay == "RT-DG2" and first.element.startswith("under 0.45")
     assert first.pickup_time + 0.16 <= act.operated + 1e-9 < first.pickup_time + 0.16 + 1e-4
     trips = [e for e in acted.events if e.kind == "dg_trip"]
-    assert [(e.dg, e.time) for e in trips] == [("DG2", pytest.approx(act.operated + 0.05))]
+    assert [e.dg for e in trips] == ["DG2"]
+    assert trips[0].time == pytest.approx(act.operated + 0.05)
     res = simulate(build_model(acted))
     t = res.time
     assert np.abs(res.dg_i_a_dq[t > act.operated + 0.051, 1]).max() == 0.0
