@@ -24,6 +24,7 @@ runner = CliRunner()
 
 SHIPPED = [
     "six_dg",
+    "six_dg_comm",
     "three_dg",
     "three_dg_fault",
     "three_dg_mixed",

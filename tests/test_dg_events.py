@@ -154,3 +154,17 @@ def test_a_run_reports_the_trip_and_the_reconnection() -> None:
     t = res.time
     assert np.abs(res.dg_i_a_dq[(t > 0.201) & (t < 0.399), 1]).max() == 0.0
     assert np.abs(res.dg_i_a_dq[t > 0.45, 1]).max() > 0.01
+
+
+def test_the_shipped_communication_scenario_runs_its_story() -> None:
+    """scenarios/six_dg_comm.yaml: while DG4 is out (1.2 s to 1.8 s) it has no share and no
+    capacity in the consensus; before and after, every DG agrees on one utilization."""
+    model = build_model(bundled("six_dg_comm.yaml"))
+    j = model.plant.topology.dg_ids.index("DG4")
+    for u in model.updates:
+        if 1.2 <= u.time < 1.8:
+            assert u.K_u[j] == 0.0 and u.P_ref[j] == 0.0
+        elif u.time < 0.8 or u.time >= 2.2:
+            assert np.ptp(u.K_u) < 1e-6, u.time
+    res = simulate(model)
+    assert np.isfinite(res.x).all()
