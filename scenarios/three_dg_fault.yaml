@@ -1,8 +1,9 @@
 # yaml-language-server: $schema=../docs/scenario.schema.json
 #
 # A temporary bus fault on the 3-DG microgrid of Duan et al. (three_dg_pi.yaml's plant and
-# PI control), cleared with the help of acting overcurrent relays and an auto-recloser: the
-# fault, the relay operations, the breaker opening and the reclosing, in one run. None of
+# PI control), with acting overcurrent relays and an auto-recloser: the fault, the relay
+# operations, the breakers opening (islanding B2, then every bus), the fault clearing and
+# the reclosing, in one run. None of
 # the event or protection data is from the paper (the paper has no faults); see
 # docs/protection.md and docs/events.md. The PI baseline is used because the proposed
 # controller's analytic d i*/dt is unstable once a line is out (docs/events.md).

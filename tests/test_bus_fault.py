@@ -184,20 +184,20 @@ def test_mgsim_run_writes_the_fault_current(tmp_path: Path) -> None:
 
 
 def test_the_shipped_fault_scenario_runs_its_story(tmp_path: Path) -> None:
-    """scenarios/three_dg_fault.yaml: the fault, an acting relay opening L23 a breaker time
-    after it operates, the reclose 0.3 s later; the trips that would island reported."""
+    """scenarios/three_dg_fault.yaml: the fault, the acting relays opening the three lines
+    a breaker time after they operate (B2 islanded first, then every bus), the recloses 0.3 s
+    later."""
     from mgsim.acting import acted_scenario
 
     sc = bundled("three_dg_fault.yaml", "simulation.horizon=1.0")
     acted, actions = acted_scenario(sc)
     opened = [a for a in actions if a.opens is not None]
-    assert len(opened) == 1 and opened[0].device == "line L23"
-    assert opened[0].opens == pytest.approx(opened[0].operated + 0.05)
-    assert opened[0].opens is not None
-    assert opened[0].closes == pytest.approx(opened[0].opens + 0.3)
-    assert all("islands" in a.note for a in actions if a.opens is None)
+    assert [a.device for a in opened] == ["line L23", "line L12", "line L31"]
+    for a in opened:  # each opens a breaker time after its relay, recloses 0.3 s later
+        assert a.opens is not None and a.opens == pytest.approx(a.operated + 0.05)
+        assert a.closes == pytest.approx(a.opens + 0.3)
     kinds = [e.kind for e in acted.events]
-    assert kinds.count("line_trip") == 1 and kinds.count("line_reclose") == 1
+    assert kinds.count("line_trip") == 3 and kinds.count("line_reclose") == 3
     args = ["run", str(ROOT / "scenarios" / "three_dg_fault.yaml"), "-o", str(tmp_path)]
     out = CliRunner().invoke(app, [*args, "--t-end", "1.0"])
     assert out.exit_code == 0, out.output

@@ -133,7 +133,7 @@ def test_a_dg_that_leaves_takes_its_links_and_its_share_of_the_consensus() -> No
         (
             "[{kind: dg_trip, time: 0.1, dg: DG1}, {kind: dg_trip, time: 0.1, dg: DG2}, "
             "{kind: dg_leave, time: 0.2, dg: DG3}]",
-            r"every DG would be out",
+            r"island B1, B2, B3 has no DG in service",
         ),
         ("[{kind: dg_trip, time: 0.00001, dg: DG1}]", r"first sample"),
     ],

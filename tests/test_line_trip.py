@@ -177,8 +177,9 @@ def test_the_breaker_discards_the_lines_magnetic_energy(tmp_path: Path) -> None:
             r"events\[1\]\.line.*already open \(tripped by events\[0\]\)",
         ),
         (
-            "[{kind: line_trip, time: 0.1, line: L23}, {kind: line_trip, time: 0.2, line: L12}]",
-            r"events\[1\]\.line.*splits the network into islands",
+            "[{kind: dg_trip, time: 0.05, dg: DG2}, {kind: line_trip, time: 0.1, line: L23}, "
+            "{kind: line_trip, time: 0.2, line: L12}]",
+            r"events\[2\]\.line.*island B2 has no DG in service",
         ),
         ("[{kind: line_trip, time: 0.00001, line: L23}]", r"cannot switch on the first sample"),
         ("[{kind: line_trip, time: 9, line: L23}]", r"events\[0\]\.time.*not inside the horizon"),
@@ -327,3 +328,28 @@ def test_shedding_all_of_a_load_and_a_bus_without_load_are_handled() -> None:
     assert res.p_set[-1, 2] == 0.0
     with pytest.raises(InputError, match=r"fraction.*less than or equal to 1"):
         bundled("three_dg_pi.yaml", "events=[{kind: load_shed, time: 0.1, bus: B3, fraction: 2}]")
+
+
+def test_islands_run_each_with_its_own_secondary_control() -> None:
+    """L12 and L23 out: B2 is an island with DG2. Each island shares its own load over its
+    own capacity, with its own slack (angle 0): the closed forms of the DC power flow per
+    island and of the consensus on each island's agents."""
+    events = (
+        "events=[{kind: line_trip, time: 0.1, line: L12}, {kind: line_trip, time: 0.1, "
+        "line: L23}, {kind: load_step, time: 0.2, bus: B1, P: 0.61}]"
+    )
+    sc = bundled("three_dg_pi.yaml", events, "simulation.horizon=0.4")
+    model = build_model(sc)
+    upd = model.updates[-1]
+    p_max = np.array([0.9, 0.8, 1.0])
+    load = np.array([0.61, 0.51, 0.6])
+    main = (load[0] + load[2]) / (p_max[0] + p_max[2])
+    assert upd.K_u == pytest.approx([main, load[1] / p_max[1], main], rel=1e-8)
+    assert upd.delta[1] == 0.0  # DG2, alone, is its island's slack
+    # the other island: the slack DG3 at 0, B1's angle from the one line L31 between them
+    assert upd.delta[2] == 0.0 and upd.delta[0] != 0.0
+    res = simulate(model)
+    assert np.isfinite(res.x).all()
+    # island B2 holds its own balance: DG2 carries B2's load (lines to it carry nothing)
+    p_dg2 = res.summary()["final_p_pu"][1]
+    assert p_dg2 == pytest.approx(res.load_p[-1, 1], rel=1e-3)

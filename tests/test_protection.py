@@ -301,11 +301,10 @@ def test_an_acting_relay_opens_its_line_a_breaker_time_after_it_operates() -> No
     assert opened and opened[0].relay == first[0].relay
     assert opened[0].operated == first[0].time  # the replay is the same run up to the trip
     assert opened[0].opens == pytest.approx(first[0].time + 0.05)
-    trips = [e for e in acted.events if e.kind == "line_trip"]
+    trips = sorted((e.line, e.time) for e in acted.events if e.kind == "line_trip")
+    done = sorted((a.device.removeprefix("line "), a.opens) for a in opened)
+    assert trips == done  # every acting relay's trip is in the run, and nothing else
     line = opened[0].device.removeprefix("line ")
-    assert [(e.line, e.time) for e in trips] == [(line, opened[0].opens)]
-    # the others would island the ring of three: reported, not acted
-    assert all("islands" in a.note for a in actions if a.opens is None)
     res = simulate(build_model(acted))
     j = res.model.plant.topology.line_ids.index(line)
     assert opened[0].opens is not None

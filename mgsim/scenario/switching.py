@@ -1,11 +1,12 @@
-"""Line switching: which lines are open when, and the rules a trip-and-reclose sequence obeys.
+"""What switches during a run, and the rules a switching sequence obeys.
 
-A ``line_trip`` opens a line from the control sample its time falls on, a ``line_reclose``
-closes it again; :func:`open_lines_at` answers which lines are open at a time (the secondary
-control's power flow and the engine ask it through the schedule), :func:`switching_problems`
-refuses sequences that cannot happen (a trip of an open line, a reclose of a closed one,
-two switchings of one line on one sample) and trips that would split the network into
-islands (not supported yet).
+Line trips and recloses, bus faults, communication link failures, DG trips and returns:
+:func:`open_lines_at`, :func:`failed_links_at` and :func:`dgs_out_at` answer what is out at
+a time (the secondary control asks them; the engine asks the schedule), and
+:func:`switching_problems` refuses sequences that cannot happen (a trip of an open line, a
+reclose of a closed one, two switchings of one device on one sample, a fault that clears
+before it starts) and islands left without a DG in service (:func:`source_problems`); an
+island with a DG runs, with its own secondary control.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from __future__ import annotations
 from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
-from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc
 from mgsim.scenario.events import (
     BusFault,
@@ -187,8 +187,6 @@ def dg_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             yield loc, f"DG {dg!r} went out by {how}: use {back}"
         elif leaving:
             out[dg] = (agent, i)
-            if len(out) == len(known):
-                yield loc, "every DG would be out of the network: no source is left"
         else:
             del out[dg]
 
@@ -224,8 +222,6 @@ def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from link_problems(sc)
     yield from dg_problems(sc)
     known = {ln.id for ln in sc.lines}
-    edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
-    buses = {b.id for b in sc.buses}
     opened: dict[str, int] = {}  # open line -> the event that opened it
     last: dict[str, tuple[int, int]] = {}  # line -> (sample, event) of its last switching
     for sample, opens, line, i in switchings(sc):
@@ -249,12 +245,58 @@ def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             yield loc, f"line {line!r} is not open: a line_reclose needs an earlier line_trip"
         elif opens:
             opened[line] = i
-            closed = [edges[k] for k in edges if k not in opened]
-            if not is_connected(buses, closed):
-                yield (
-                    loc,
-                    f"tripping line {line!r} splits the network into islands, which mgsim "
-                    "does not run yet (every bus must stay reachable through closed lines)",
-                )
         else:
             del opened[line]
+    yield from source_problems(sc)
+
+
+def source_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Islands left without a DG in service: after every line or DG switching, each part of
+    the network that the closed lines join needs a DG that is in (mgsim runs every island,
+    but an island with no source has no voltage to hold)."""
+    T_s = sc.simulation.T_s
+    dg_at = {dg.bus: dg.id for dg in sc.dgs}
+    edges = {ln.id: (ln.from_bus, ln.to) for ln in sc.lines}
+    steps = [(s, i, ("line", line, opens)) for s, opens, line, i in switchings(sc)]
+    steps += [(s, i, ("dg", dg, out)) for s, out, _, dg, i in dg_switchings(sc)]
+    open_lines: set[str] = set()
+    out_dgs: set[str] = set()
+    for _, i, (kind, name, off) in sorted(steps, key=lambda s: (s[0], s[1])):
+        group = open_lines if kind == "line" else out_dgs
+        if off:
+            group.add(name)
+        else:
+            group.discard(name)
+        closed = [edges[k] for k in edges if k not in open_lines]
+        for part in _parts({b.id for b in sc.buses}, closed):
+            if all(dg_at.get(b) in out_dgs or b not in dg_at for b in part):
+                where = ", ".join(sorted(part))
+                field = "line" if kind == "line" else "dg"
+                t = round(sc.events[i].start_time / T_s) * T_s
+                yield (
+                    ("events", i, field),
+                    f"after t = {t:g} s the island {where} has no DG in service: mgsim cannot "
+                    "run an island without a source",
+                )
+                return
+
+
+def _parts(nodes: set[str], edges: list[tuple[str, str]]) -> list[set[str]]:
+    """The connected parts of a graph."""
+    neighbours: dict[str, set[str]] = {n: set() for n in nodes}
+    for a, b in edges:
+        neighbours[a].add(b)
+        neighbours[b].add(a)
+    parts, seen = [], set()
+    for start in sorted(nodes):
+        if start in seen:
+            continue
+        part, todo = set(), [start]
+        while todo:
+            n = todo.pop()
+            if n not in part:
+                part.add(n)
+                todo.extend(neighbours[n] - part)
+        seen |= part
+        parts.append(part)
+    return parts

@@ -186,23 +186,14 @@ class SecondaryController:
         if left:  # an agent that left takes its load and capacity with it
             gone = np.array([d in left for d in self.topology.dg_ids])
             local[gone] = 0.0
-        weights = self._weights_at(time, left)
+        closed = self._in_service(time)
+        island = islands(n, self.topology.line_from[closed], self.topology.line_to[closed])
+        weights = self._weights_at(time, left, island)
         result = average_consensus(local, weights, self._tolerance, self._max_iterations)
         est = result.estimates
         k_u = np.divide(est[:, 0], est[:, 1], out=np.zeros(n), where=est[:, 1] > 0)
         p_ref = k_u * p_max
-        slack = self.slack
-        if self.topology.dg_ids[slack] in tripped:  # the slack moves to the largest one in
-            slack = int(np.argmax(p_max))
-        closed = self._in_service(time)
-        delta = dc_power_flow(
-            p_ref - load,
-            self.topology.line_from[closed],
-            self.topology.line_to[closed],
-            self.b[closed],
-            slack,
-            v_mag=self.v_set,
-        )
+        delta = self._angles(p_ref - load, closed, island, p_max)
         return SecondaryUpdate(
             time=float(time),
             apply_time=float(time) + self._delay,
@@ -214,11 +205,47 @@ class SecondaryController:
             v_ref_dq=voltage_references(self.v_set, delta),
         )
 
-    def _weights_at(self, time: float, left: frozenset[str] = frozenset()) -> NDArray[np.float64]:
-        """The consensus weights of the communication graph at ``time`` [s]: the failed links
-        and the links of the agents that ``left`` left out (a graph split in parts reaches
-        consensus in each part)."""
-        if not self._links and not left:
+    def _angles(
+        self,
+        injection: NDArray[np.float64],
+        closed: NDArray[np.bool_],
+        island: NDArray[np.intp],
+        p_max: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The DC power flow of each island on its lines in service, each with its own slack:
+        the scenario's when it is in the island and in service, else the island's largest DG
+        in service."""
+        delta = np.zeros(len(injection))
+        f, t = self.topology.line_from[closed], self.topology.line_to[closed]
+        b = self.b[closed]
+        for part in np.unique(island):
+            buses = np.flatnonzero(island == part)
+            local = {int(k): i for i, k in enumerate(buses)}
+            inside = np.isin(f, buses)
+            slack = self.slack if self.slack in local and p_max[self.slack] > 0 else None
+            if slack is None:
+                slack = int(buses[np.argmax(p_max[buses])])
+            delta[buses] = dc_power_flow(
+                injection[buses],
+                np.array([local[int(k)] for k in f[inside]], dtype=np.intp),
+                np.array([local[int(k)] for k in t[inside]], dtype=np.intp),
+                b[inside],
+                local[slack],
+                v_mag=self.v_set[buses],
+            )
+        return delta
+
+    def _weights_at(
+        self,
+        time: float,
+        left: frozenset[str] = frozenset(),
+        island: NDArray[np.intp] | None = None,
+    ) -> NDArray[np.float64]:
+        """The consensus weights of the communication graph at ``time`` [s]: the failed links,
+        the links of the agents that ``left`` and the links between islands (``island``: the
+        island of each DG) left out; a graph split in parts reaches consensus in each part."""
+        split = island is not None and len(np.unique(island)) > 1
+        if not self._links and not left and not split:
             return self.weights
         adjacency = self.topology.comm_adjacency.copy()
         index = {d: k for k, d in enumerate(self.topology.dg_ids)}
@@ -228,6 +255,8 @@ class SecondaryController:
             adjacency[i, j] = adjacency[j, i] = 0.0
         for dg in left:
             adjacency[index[dg], :] = adjacency[:, index[dg]] = 0.0
+        if split and island is not None:  # each island's agents agree among themselves
+            adjacency *= island[:, None] == island[None, :]
         return consensus_weights(adjacency, self._rule)
 
     def _in_service(self, time: float) -> NDArray[np.bool_]:
@@ -235,6 +264,24 @@ class SecondaryController:
         that is there (tripped lines left out)."""
         out = open_lines_at(self._scenario, time) if self._switching else frozenset()
         return np.array([ident not in out for ident in self.topology.line_ids], dtype=bool)
+
+
+def islands(n: int, line_from: NDArray[np.intp], line_to: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The island of each of ``n`` buses joined by the lines ``line_from -> line_to``: the
+    smallest bus index of its connected part."""
+    part = np.arange(n)
+
+    def root(k: int) -> int:
+        while part[k] != k:
+            part[k] = part[part[k]]
+            k = int(part[k])
+        return k
+
+    for a, b in zip(line_from.tolist(), line_to.tolist(), strict=True):
+        ra, rb = root(a), root(b)
+        part[max(ra, rb)] = min(ra, rb)
+    out: NDArray[np.intp] = np.array([root(k) for k in range(n)], dtype=np.intp)
+    return out
 
 
 def update_times(scenario: Scenario) -> NDArray[np.float64]:
