@@ -12,6 +12,7 @@ island with a DG runs, with its own secondary control.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from mgsim.scenario.base import Loc
@@ -46,14 +47,77 @@ def switchings(sc: Scenario) -> list[Switching]:
     return sorted(out, key=lambda s: (s[0], s[3]))
 
 
+def _off_at(steps: list[Switching], k: int) -> frozenset[str]:
+    """What the switchings ``steps`` leave off (open, failed) at sample ``k``."""
+    state: dict[str, bool] = {}
+    for sample, off, name, _ in steps:
+        if sample <= k:
+            state[name] = off
+    return frozenset(name for name, is_off in state.items() if is_off)
+
+
 def open_lines_at(sc: Scenario, time: float) -> frozenset[str]:
     """The lines open at ``time`` [s] (a switching on the sample ``time`` falls on counts)."""
-    k = round(time / sc.simulation.T_s)
-    state: dict[str, bool] = {}
-    for sample, opens, line, _ in switchings(sc):
-        if sample <= k:
-            state[line] = opens
-    return frozenset(line for line, is_open in state.items() if is_open)
+    return _off_at(switchings(sc), round(time / sc.simulation.T_s))
+
+
+@dataclass(frozen=True)
+class _Words:
+    """How the sequence rules of one kind of switching speak."""
+
+    field: str
+    noun: str
+    verb: str
+    first: str
+    again: str
+    not_off: str
+
+
+LINE_WORDS = _Words(
+    "line",
+    "line",
+    "switches",
+    "a line cannot switch on the first sample: the run starts from the steady state of the "
+    "whole network (move it at least one T_s later)",
+    "is already open (tripped by events[{j}])",
+    "is not open: a line_reclose needs an earlier line_trip",
+)
+LINK_WORDS = _Words(
+    "from",
+    "link",
+    "changes",
+    "a link cannot change on the first sample (move it at least one T_s later)",
+    "has already failed (events[{j}])",
+    "has not failed: a link_restore needs an earlier link_fail",
+)
+
+
+def _sequence_problems(
+    steps: list[Switching], known: set[str], words: _Words
+) -> Iterator[tuple[Loc, str]]:
+    """Switchings that cannot happen: on the first sample, twice on one sample, off when off
+    already, on when not off."""
+    off: dict[str, int] = {}  # what is off -> the event that switched it off
+    last: dict[str, tuple[int, int]] = {}  # name -> (sample, event) of its last switching
+    for sample, turns_off, name, i in steps:
+        if name not in known:
+            continue  # reported as unknown
+        loc: Loc = ("events", i, words.field)
+        if name in last and last[name][0] == sample:
+            j = last[name][1]
+            yield loc, f"{words.noun} {name!r} already {words.verb} on this sample (events[{j}])"
+            continue
+        last[name] = (sample, i)
+        if sample == 0:
+            yield loc, words.first
+        elif turns_off and name in off:
+            yield loc, f"{words.noun} {name!r} " + words.again.format(j=off[name])
+        elif not turns_off and name not in off:
+            yield loc, f"{words.noun} {name!r} {words.not_off}"
+        elif turns_off:
+            off[name] = i
+        else:
+            del off[name]
 
 
 def communication_links(sc: Scenario) -> set[str]:
@@ -83,42 +147,12 @@ def link_switchings(sc: Scenario) -> list[Switching]:
 def link_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Failures of failed links, restorations of working ones, two changes of a link on one
     sample, changes on the first sample."""
-    known = communication_links(sc)
-    failed: dict[str, int] = {}
-    last: dict[str, int] = {}
-    for sample, fails, link, i in link_switchings(sc):
-        if link not in known:
-            continue  # reported as an unknown link
-        loc: Loc = ("events", i, "from")
-        if last.get(link) == sample or sample == 0:
-            yield (
-                loc,
-                (
-                    f"link {link!r} already changes on this sample"
-                    if sample
-                    else "a link cannot change on the first sample (move it at least one T_s later)"
-                ),
-            )
-            continue
-        last[link] = sample
-        if fails and link in failed:
-            yield loc, f"link {link!r} has already failed (events[{failed[link]}])"
-        elif not fails and link not in failed:
-            yield loc, f"link {link!r} has not failed: a link_restore needs an earlier link_fail"
-        elif fails:
-            failed[link] = i
-        else:
-            del failed[link]
+    yield from _sequence_problems(link_switchings(sc), communication_links(sc), LINK_WORDS)
 
 
 def failed_links_at(sc: Scenario, time: float) -> frozenset[str]:
     """The communication links failed at ``time`` [s] (a change on its sample counts)."""
-    k = round(time / sc.simulation.T_s)
-    state: dict[str, bool] = {}
-    for sample, fails, link, _ in link_switchings(sc):
-        if sample <= k:
-            state[link] = fails
-    return frozenset(link for link, down in state.items() if down)
+    return _off_at(link_switchings(sc), round(time / sc.simulation.T_s))
 
 
 DgSwitching = tuple[int, bool, bool, str, int]
@@ -215,38 +249,14 @@ def fault_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 
 
 def switching_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
-    """Trips of open lines, recloses of closed ones, two switchings of a line on one sample,
-    trips that leave the network in islands, and faults out of order
-    (:func:`fault_problems`), and link changes out of order (:func:`link_problems`)."""
+    """Switchings out of order: faults (:func:`fault_problems`), links
+    (:func:`link_problems`), DGs (:func:`dg_problems`) and lines (a trip of an open line, a
+    reclose of a closed one, two switchings of a line on one sample, one on the first
+    sample), then islands left without a source (:func:`source_problems`)."""
     yield from fault_problems(sc)
     yield from link_problems(sc)
     yield from dg_problems(sc)
-    known = {ln.id for ln in sc.lines}
-    opened: dict[str, int] = {}  # open line -> the event that opened it
-    last: dict[str, tuple[int, int]] = {}  # line -> (sample, event) of its last switching
-    for sample, opens, line, i in switchings(sc):
-        if line not in known:
-            continue  # reported as an unknown line
-        loc: Loc = ("events", i, "line")
-        if line in last and last[line][0] == sample:
-            yield loc, f"line {line!r} already switches on this sample (events[{last[line][1]}])"
-            continue
-        last[line] = (sample, i)
-        if sample == 0:
-            yield (
-                loc,
-                "a line cannot switch on the first sample: the run starts from the "
-                "steady state of the whole network (move it at least one T_s later)",
-            )
-            continue
-        if opens and line in opened:
-            yield loc, f"line {line!r} is already open (tripped by events[{opened[line]}])"
-        elif not opens and line not in opened:
-            yield loc, f"line {line!r} is not open: a line_reclose needs an earlier line_trip"
-        elif opens:
-            opened[line] = i
-        else:
-            del opened[line]
+    yield from _sequence_problems(switchings(sc), {ln.id for ln in sc.lines}, LINE_WORDS)
     yield from source_problems(sc)
 
 
