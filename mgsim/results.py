@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
 from mgsim.protection import ProtectionScan, protection_scan
-from mgsim.series import MetricSeries
+from mgsim.series import IntersamplePeaks, MetricSeries
 
 if TYPE_CHECKING:
     from mgsim.assembly import Model
@@ -252,22 +252,31 @@ class Results:
         }
 
 
-def results_metrics(res: Results) -> MetricsReport:
-    """Every metric of a run (see :mod:`mgsim.metrics`), with the scenario's settings."""
-    settings = res.model.scenario.metrics
-    s = res.metric_series()
-    report = compute_metrics(
+def series_metrics(
+    model: Model, s: MetricSeries, peaks: IntersamplePeaks | None = None
+) -> MetricsReport:
+    """The metrics of the signals ``s`` (:func:`mgsim.metrics.compute_metrics`) with the
+    scenario's settings and the peaks between samples ``peaks``; no relays."""
+    settings = model.scenario.metrics
+    return compute_metrics(
         s.time,
         s.line_i_mag,
         s.bus_v_dq,
         s.bus_v_ref_dq,
         s.dg_p,
         s.dg_p_ref,
-        list(res.model.schedule.event_starts),
+        list(model.schedule.event_starts),
         pickup=settings.overcurrent_pickup,
         band=settings.settling_band,
-        peaks=s.peaks,
+        peaks=peaks,
     )
+
+
+def results_metrics(res: Results) -> MetricsReport:
+    """Every metric of a run (see :mod:`mgsim.metrics`), with the scenario's settings, and
+    the relays' trips and margins."""
+    s = res.metric_series()
+    report = series_metrics(res.model, s, s.peaks)
     scan = series_protection(res.model, s)
     return dataclasses.replace(report, trips=scan.trips(), margins=scan.margins())
 

@@ -14,8 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.metrics import MetricsReport, compute_metrics
+from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
+from mgsim.results import series_metrics
 from mgsim.series import IntersamplePeaks, MetricSeries
 from mgsim.stream.scratch import SeriesScratch
 
@@ -34,22 +35,6 @@ def series_block(scratch: SeriesScratch, time: Array, sel: dict[str, slice]) -> 
     )
 
 
-def _metrics(model: Model, s: MetricSeries, peaks: IntersamplePeaks | None) -> MetricsReport:
-    settings = model.scenario.metrics
-    return compute_metrics(
-        s.time,
-        s.line_i_mag,
-        s.bus_v_dq,
-        s.bus_v_ref_dq,
-        s.dg_p,
-        s.dg_p_ref,
-        list(model.schedule.event_starts),
-        pickup=settings.overcurrent_pickup,
-        band=settings.settling_band,
-        peaks=peaks,
-    )
-
-
 def stream_metrics(
     model: Model, scratch: SeriesScratch, time: Array, peaks: IntersamplePeaks | None = None
 ) -> tuple[MetricsReport, dict[str, Any]]:
@@ -62,7 +47,7 @@ def stream_metrics(
         return streamed_metrics(model, scratch, time)
     sel = {k: slice(None) for k in ("line", "bus", "dg")}
     s = series_block(scratch, time, sel)
-    return _metrics(model, s, peaks), _combine(model, [_block_summary(model, s, sel)])
+    return series_metrics(model, s, peaks), _combine(model, [_block_summary(model, s, sel)])
 
 
 def _block_summary(model: Model, s: MetricSeries, sel: dict[str, slice]) -> dict[str, Any]:
