@@ -5,7 +5,7 @@ bundled scenarios loaded with ``--set`` overrides."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -137,19 +137,26 @@ def addresses(sc: Scenario) -> dict[str, NDArray[np.intp]]:
     return {name: lay.indices(name) for name in STATE_NAMES}
 
 
-def plant_rhs(sc: Scenario) -> Callable[[Array, Array, Array], Array]:
+def plant_rhs(
+    sc: Scenario, open_lines: Iterable[str] = (), out_dgs: Iterable[int] = ()
+) -> Callable[[Array, Array, Array], Array]:
     """``f(x, v_a, i_L)`` of eqs (1)-(6) written per component (independent of
-    ``mgsim.model.components``), states addressed through the plant layout, SI."""
+    ``mgsim.model.components``), states addressed through the plant layout, SI. The lines
+    ``open_lines`` and the inverters of the DGs ``out_dgs`` (by index) are out: they carry
+    no current and their states do not move."""
     n = len(sc.dgs)
     w = 2 * np.pi * sc.base.f_nominal
     bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
     at = addresses(sc)
+    gone, out = set(open_lines), set(out_dgs)
 
     def f(x: Array, va: Array, iL: Array) -> Array:
         dx = np.zeros_like(x)
         iad, iaq, vod, voq, ild, ilq = (x[at[name]] for name in STATE_NAMES)
         out_d, out_q = np.zeros(n), np.zeros(n)
         for j, ln in enumerate(sc.lines):
+            if ln.id in gone:
+                continue  # the breaker is open: i = 0 stays 0
             a, b = bus[ln.from_bus], bus[ln.to]
             out_d[a] += ild[j]
             out_q[a] += ilq[j]
@@ -159,10 +166,12 @@ def plant_rhs(sc: Scenario) -> Callable[[Array, Array, Array], Array]:
             dx[at["i_lq"][j]] = (-ln.r * ilq[j] + voq[a] - voq[b]) / ln.L - w * ild[j]
         for k, dg in enumerate(sc.dgs):
             r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
-            dx[at["i_ad"][k]] = (-r * iad[k] - vod[k] + va[k]) / L + w * iaq[k]
-            dx[at["i_aq"][k]] = (-r * iaq[k] - voq[k] + va[n + k]) / L - w * iad[k]
-            dx[at["v_od"][k]] = (iad[k] - out_d[k] - iL[k]) / C + w * voq[k]
-            dx[at["v_oq"][k]] = (iaq[k] - out_q[k] - iL[n + k]) / C - w * vod[k]
+            i_d, i_q = (0.0, 0.0) if k in out else (iad[k], iaq[k])
+            if k not in out:
+                dx[at["i_ad"][k]] = (-r * i_d - vod[k] + va[k]) / L + w * i_q
+                dx[at["i_aq"][k]] = (-r * i_q - voq[k] + va[n + k]) / L - w * i_d
+            dx[at["v_od"][k]] = (i_d - out_d[k] - iL[k]) / C + w * voq[k]
+            dx[at["v_oq"][k]] = (i_q - out_q[k] - iL[n + k]) / C - w * vod[k]
         return dx
 
     return f
@@ -368,3 +377,44 @@ def radau_interval_max(res: Results, k: int, held: Callable[[Array, float], Arra
         )
         best[c] = max(best[c], -opt.fun)
     return best
+
+
+Rhs = Callable[[Array, Array, Array], Array]
+"""``f(x, v_a, i_L)`` of a plant [SI]."""
+
+
+def restarted_pi_error(
+    model: Model,
+    res: Results,
+    p_at: Callable[[int], Array],
+    rhs_at: Callable[[int], Rhs],
+    reset: Callable[[int, Array, Array, Array], None] = lambda k, x, zv, zi: None,
+) -> float:
+    """Worst state error [pu] of a PI run against Radau (rtol 1e-11) restarted at every
+    sample: the PI law per DG (:func:`pi_step`) on the held references, the load settings
+    ``p_at(k)`` [pu] and the plant ``rhs_at(k)`` over interval ``k``; ``reset(k, x, zv,
+    zi)`` changes the plant and integrator states in place before sample ``k`` (a breaker,
+    a restart)."""
+    from scipy.integrate import solve_ivp
+
+    sc, pl, lay = model.scenario, model.plant, model.layout
+    nx = pl.nx
+    x = res.x[0].copy()
+    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
+    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
+    q = np.zeros(len(sc.buses))
+    worst = 0.0
+    for k in range(model.n_samples):
+        reset(k, x, zv, zi)
+        p = p_at(k)
+        ref = model.references(np.array([k]))[0]
+        va, zv, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, model.T_s)
+        f = rhs_at(k)
+
+        def g(t: float, y: Array, f: Rhs = f, va: Array = va, p: Array = p) -> Array:
+            return f(y, va, load_current(sc, y, p, q))
+
+        sol = solve_ivp(g, (0.0, model.T_s), x, method="Radau", rtol=1e-11, atol=1e-11 * pl.scale)
+        x = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    return worst

@@ -10,8 +10,16 @@ import h5py
 import numpy as np
 import pytest
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
-from support import PI, addresses, bundled, fake_secondary, load_current, pi_step, scenario
+from support import (
+    PI,
+    addresses,
+    bundled,
+    fake_secondary,
+    load_current,
+    plant_rhs,
+    restarted_pi_error,
+    scenario,
+)
 from typer.testing import CliRunner
 
 from mgsim.api import build_model, simulate
@@ -19,7 +27,6 @@ from mgsim.cli import app
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.segments import with_fixed_point
 from mgsim.scenario.errors import InputError
-from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
 ROOT = Path(__file__).resolve().parent.parent
@@ -32,70 +39,37 @@ def test_a_fault_and_its_clearing_match_restarted_radau() -> None:
     sc = scenario(controller=PI, events=FAULT, horizon=0.009)
     model = build_model(sc, secondary=fake_secondary())
     res = simulate(model)
-    pl, lay = model.plant, model.layout
-    nx, n = pl.nx, 3
+    lay = model.layout
     w = 2 * np.pi * sc.base.f_nominal
     at = addresses(sc)
     fd, fq = lay.index("i_fd", "B2"), lay.index("i_fq", "B2")
-    b2 = 1  # bus index of B2
-    x = res.x[0].copy()
-    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
-    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    L_f = X_F / w
-    worst = 0.0
-    for k in range(model.n_samples):
-        on = 30 <= k < 60
+    b2, L_f = 1, X_F / w  # bus index of B2; the branch inductance
+    C = sc.dgs[b2].filter.C
+    plant = plant_rhs(sc)  # the fault branch's states do not move in it
+
+    def faulted(x: Array, va: Array, iL: Array) -> Array:
+        """The plant with the branch from B2 to ground, written out here."""
+        dx = plant(x, va, iL)
+        vd, vq = x[at["v_od"][b2]], x[at["v_oq"][b2]]
+        dx[fd] = (vd - R_F * x[fd]) / L_f + w * x[fq]
+        dx[fq] = (vq - R_F * x[fq]) / L_f - w * x[fd]
+        dx[at["v_od"][b2]] -= x[fd] / C
+        dx[at["v_oq"][b2]] -= x[fq] / C
+        return dx
+
+    def clearing(k: int, x: Array, zv: Array, zi: Array) -> None:
         if k == 60:  # cleared: the fault current is interrupted
             x[fd] = x[fq] = 0.0
-        p = np.array([0.51, 0.51, 0.6])
-        ref = model.references(np.array([k]))[0]
-        iL = load_current(sc, x, p, np.zeros(3))
-        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
 
-        def f(t: float, y: Array, va: Array = va, on: bool = on, p: Array = p) -> Array:
-            dx = _plant(sc, at, y, va, load_current(sc, y, p, np.zeros(3)), w, n)
-            if on:  # the branch from B2 to ground, written out here
-                vd, vq = y[at["v_od"][b2]], y[at["v_oq"][b2]]
-                dx[fd] = (vd - R_F * y[fd]) / L_f + w * y[fq]
-                dx[fq] = (vq - R_F * y[fq]) / L_f - w * y[fd]
-                C = sc.dgs[b2].filter.C
-                dx[at["v_od"][b2]] -= y[fd] / C
-                dx[at["v_oq"][b2]] -= y[fq] / C
-            return dx
-
-        sol = solve_ivp(f, (0.0, model.T_s), x, method="Radau", rtol=1e-11,
-                        atol=1e-11 * pl.scale)  # fmt: skip
-        x = sol.y[:, -1]
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    worst = restarted_pi_error(
+        model,
+        res,
+        lambda k: np.array([0.51, 0.51, 0.6]),
+        lambda k: faulted if 30 <= k < 60 else plant,
+        clearing,
+    )
     assert worst < 1e-7, worst
     assert np.abs(res.x[:31, fd]).max() == 0.0  # off before the fault
-
-
-def _plant(
-    sc: Scenario, at: dict[str, NDArray[np.intp]], x: Array, va: Array, iL: Array, w: float, n: int
-) -> Array:
-    """Eqs (1)-(6) per component (the fault branch's states untouched: zero derivative)."""
-    dx = np.zeros_like(x)
-    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    out_d, out_q = np.zeros(n), np.zeros(n)
-    vd, vq = x[at["v_od"]], x[at["v_oq"]]
-    for j, ln in enumerate(sc.lines):
-        ild, ilq = x[at["i_ld"][j]], x[at["i_lq"][j]]
-        a, b = bus[ln.from_bus], bus[ln.to]
-        out_d[a] += ild
-        out_q[a] += ilq
-        out_d[b] -= ild
-        out_q[b] -= ilq
-        dx[at["i_ld"][j]] = (-ln.r * ild + vd[a] - vd[b]) / ln.L + w * ilq
-        dx[at["i_lq"][j]] = (-ln.r * ilq + vq[a] - vq[b]) / ln.L - w * ild
-    for k, dg in enumerate(sc.dgs):
-        r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
-        iad, iaq = x[at["i_ad"][k]], x[at["i_aq"][k]]
-        dx[at["i_ad"][k]] = (-r * iad - vd[k] + va[k]) / L + w * iaq
-        dx[at["i_aq"][k]] = (-r * iaq - vq[k] + va[n + k]) / L - w * iad
-        dx[at["v_od"][k]] = (iad - out_d[k] - iL[k]) / C + w * vq[k]
-        dx[at["v_oq"][k]] = (iaq - out_q[k] - iL[n + k]) / C - w * vd[k]
-    return dx
 
 
 def test_the_faulted_operating_point_obeys_the_phasor_laws() -> None:

@@ -8,44 +8,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
-from support import PI, addresses, bundled, fake_secondary, load_current, pi_step, scenario
+from support import (
+    PI,
+    addresses,
+    bundled,
+    fake_secondary,
+    plant_rhs,
+    restarted_pi_error,
+    scenario,
+)
 
 from mgsim.api import build_model, simulate
 from mgsim.engine.linear import scaled_map
 from mgsim.scenario.errors import InputError
-from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
 TRIP = "[{kind: dg_trip, time: 3 ms, dg: DG2}, {kind: dg_reconnect, time: 6 ms, dg: DG2}]"
-
-
-def _plant(sc: Scenario, x: Array, va: Array, iL: Array, out: set[int]) -> Array:
-    """Eqs (1)-(6) per component with the inverters ``out`` disconnected (no current)."""
-    n, w = len(sc.dgs), 2 * np.pi * sc.base.f_nominal
-    at = addresses(sc)
-    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    dx = np.zeros_like(x)
-    vd, vq = x[at["v_od"]], x[at["v_oq"]]
-    flow_d, flow_q = np.zeros(n), np.zeros(n)
-    for j, ln in enumerate(sc.lines):
-        ild, ilq = x[at["i_ld"][j]], x[at["i_lq"][j]]
-        a, b = bus[ln.from_bus], bus[ln.to]
-        flow_d[a] += ild
-        flow_q[a] += ilq
-        flow_d[b] -= ild
-        flow_q[b] -= ilq
-        dx[at["i_ld"][j]] = (-ln.r * ild + vd[a] - vd[b]) / ln.L + w * ilq
-        dx[at["i_lq"][j]] = (-ln.r * ilq + vq[a] - vq[b]) / ln.L - w * ild
-    for k, dg in enumerate(sc.dgs):
-        r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
-        iad, iaq = (0.0, 0.0) if k in out else (x[at["i_ad"][k]], x[at["i_aq"][k]])
-        if k not in out:
-            dx[at["i_ad"][k]] = (-r * iad - vd[k] + va[k]) / L + w * iaq
-            dx[at["i_aq"][k]] = (-r * iaq - vq[k] + va[n + k]) / L - w * iad
-        dx[at["v_od"][k]] = (iad - flow_d[k] - iL[k]) / C + w * vq[k]
-        dx[at["v_oq"][k]] = (iaq - flow_q[k] - iL[n + k]) / C - w * vd[k]
-    return dx
 
 
 @pytest.mark.slow
@@ -53,35 +31,24 @@ def test_a_trip_and_reconnection_match_restarted_radau() -> None:
     sc = scenario(controller=PI, events=TRIP, horizon=0.009)
     model = build_model(sc, secondary=fake_secondary())
     res = simulate(model)
-    pl, lay = model.plant, model.layout
-    nx = pl.nx
     at = addresses(sc)
-    x = res.x[0].copy()
-    zv_i = lay.indices("pi_v_int_d", "pi_v_int_q") - nx
-    zi_i = lay.indices("pi_i_int_d", "pi_i_int_q") - nx
-    zv, zi = res.z[0, zv_i].copy(), res.z[0, zi_i].copy()
-    worst = 0.0
-    for k in range(model.n_samples):
-        out = {1} if 30 <= k < 60 else set()
+    intact, tripped = plant_rhs(sc), plant_rhs(sc, out_dgs={1})
+
+    def breaker(k: int, x: Array, zv: Array, zi: Array) -> None:
         if k == 30:  # the breaker interrupts DG2's filter current
             x[at["i_ad"][1]] = x[at["i_aq"][1]] = 0.0
         if k == 60:  # reconnected: DG2's integrators start afresh
             zv[[1, 4]] = zi[[1, 4]] = 0.0
-        p = np.array([0.51, 0.51, 0.6])
-        ref = model.references(np.array([k]))[0]
-        iL = load_current(sc, x, p, np.zeros(3))
-        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
 
-        def f(t: float, y: Array, va: Array = va, out: set[int] = out, p: Array = p) -> Array:
-            return _plant(sc, y, va, load_current(sc, y, p, np.zeros(3)), out)
-
-        sol = solve_ivp(f, (0.0, model.T_s), x, method="Radau", rtol=1e-11,
-                        atol=1e-11 * pl.scale)  # fmt: skip
-        x = sol.y[:, -1]
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
-        if 31 <= k + 1 < 60:
-            assert res.x[k + 1, at["i_ad"][1]] == pytest.approx(0.0, abs=1e-12 * pl.scale[0])
+    worst = restarted_pi_error(
+        model,
+        res,
+        lambda k: np.array([0.51, 0.51, 0.6]),
+        lambda k: tripped if 30 <= k < 60 else intact,
+        breaker,
+    )
     assert worst < 1e-7, worst
+    assert np.abs(res.x[31:60, at["i_ad"][1]]).max() < 1e-12 * model.plant.scale[0]
 
 
 def test_a_trip_moves_its_share_to_the_others_and_the_slack_if_needed() -> None:

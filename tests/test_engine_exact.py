@@ -20,8 +20,8 @@ from support import (
     fbl_inverter_voltage,
     fbl_reference_current,
     load_current,
-    pi_step,
     plant_rhs,
+    restarted_pi_error,
     scenario,
     simulated,
 )
@@ -149,24 +149,10 @@ def test_sampled_closed_loop_fbl_matches_restarted_radau() -> None:
 def test_sampled_closed_loop_pi_matches_restarted_radau() -> None:
     sc = scenario(controller=PI, events=STEP, horizon=0.008)
     model, res = simulated(sc)
-    pl, f = model.plant, plant_rhs(sc)
-    x = res.x[0].copy()
-    nx, lay = pl.nx, model.layout
-    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
-    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    worst = 0.0
-    for k in range(model.n_samples):
-        p = np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6])
-        ref = model.references(np.array([k]))[0]
-        iL = load_current(sc, x, p, np.zeros(3))
-        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
-        x = _radau(
-            lambda t, y, va=va, p=p: f(y, va, load_current(sc, y, p, np.zeros(3))),
-            x,
-            model.T_s,
-            pl.scale,
-        )
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    plant = plant_rhs(sc)
+    worst = restarted_pi_error(
+        model, res, lambda k: np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6]), lambda k: plant
+    )
     assert worst < 1e-7, worst
 
 

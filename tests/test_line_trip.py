@@ -10,8 +10,15 @@ import h5py
 import numpy as np
 import pytest
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
-from support import PI, addresses, bundled, fake_secondary, load_current, pi_step, scenario
+from support import (
+    PI,
+    addresses,
+    bundled,
+    fake_secondary,
+    plant_rhs,
+    restarted_pi_error,
+    scenario,
+)
 from typer.testing import CliRunner
 
 from mgsim.analysis.eigen import spectrum
@@ -34,79 +41,29 @@ TRIP = (
 )
 
 
-def _rhs(sc: object, open_lines: set[str]):  # type: ignore[no-untyped-def]
-    """Eqs (1)-(6) per component with the lines ``open_lines`` out: no current, no coupling."""
-    from mgsim.scenario.scenario import Scenario
-
-    assert isinstance(sc, Scenario)
-    n = len(sc.dgs)
-    w = 2 * np.pi * sc.base.f_nominal
-    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    at = addresses(sc)
-
-    def f(x: Array, va: Array, iL: Array) -> Array:
-        dx = np.zeros_like(x)
-        out_d, out_q = np.zeros(n), np.zeros(n)
-        for j, ln in enumerate(sc.lines):
-            if ln.id in open_lines:
-                continue  # the breaker is open: i = 0 stays 0
-            ild, ilq = x[at["i_ld"][j]], x[at["i_lq"][j]]
-            a, b = bus[ln.from_bus], bus[ln.to]
-            out_d[a] += ild
-            out_q[a] += ilq
-            out_d[b] -= ild
-            out_q[b] -= ilq
-            vd, vq = x[at["v_od"]], x[at["v_oq"]]
-            dx[at["i_ld"][j]] = (-ln.r * ild + vd[a] - vd[b]) / ln.L + w * ilq
-            dx[at["i_lq"][j]] = (-ln.r * ilq + vq[a] - vq[b]) / ln.L - w * ild
-        for k, dg in enumerate(sc.dgs):
-            r, L, C = dg.filter.r, dg.filter.L, dg.filter.C
-            iad, iaq = x[at["i_ad"][k]], x[at["i_aq"][k]]
-            vod, voq = x[at["v_od"][k]], x[at["v_oq"][k]]
-            dx[at["i_ad"][k]] = (-r * iad - vod + va[k]) / L + w * iaq
-            dx[at["i_aq"][k]] = (-r * iaq - voq + va[n + k]) / L - w * iad
-            dx[at["v_od"][k]] = (iad - out_d[k] - iL[k]) / C + w * voq
-            dx[at["v_oq"][k]] = (iaq - out_q[k] - iL[n + k]) / C - w * vod
-        return dx
-
-    return f
-
-
 @pytest.mark.slow
 def test_a_trip_and_reclose_match_restarted_radau() -> None:
     sc = scenario(controller=PI, events=TRIP, horizon=0.01)
     model = build_model(sc, secondary=fake_secondary())
     res = simulate(model)
-    pl, lay = model.plant, model.layout
-    nx = pl.nx
-    x = res.x[0].copy()
-    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
-    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
     line = addresses(sc)
     j = [ln.id for ln in sc.lines].index("L23")
-    worst = 0.0
-    for k in range(model.n_samples):
-        open_lines = {"L23"} if 40 <= k < 70 else set()
+    intact, tripped = plant_rhs(sc), plant_rhs(sc, open_lines={"L23"})
+
+    def breaker(k: int, x: Array, zv: Array, zi: Array) -> None:
         if k == 40:  # the ideal breaker interrupts the current
             x[line["i_ld"][j]] = x[line["i_lq"][j]] = 0.0
-        p = np.array([0.61 if k >= 20 else 0.51, 0.51, 0.6])
-        ref = model.references(np.array([k]))[0]
-        iL = load_current(sc, x, p, np.zeros(3))
-        va, zv, zi = pi_step(sc, x, iL, ref, zv, zi, model.T_s)
-        f = _rhs(sc, open_lines)
-        sol = solve_ivp(
-            lambda t, y, va=va, p=p, f=f: f(y, va, load_current(sc, y, p, np.zeros(3))),
-            (0.0, model.T_s),
-            x,
-            method="Radau",
-            rtol=1e-11,
-            atol=1e-11 * pl.scale,
-        )
-        x = sol.y[:, -1]
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
-        if 41 <= k + 1 < 70:
-            assert abs(res.x[k + 1, line["i_ld"][j]]) < 1e-12 * pl.scale[line["i_ld"][j]]
+
+    worst = restarted_pi_error(
+        model,
+        res,
+        lambda k: np.array([0.61 if k >= 20 else 0.51, 0.51, 0.6]),
+        lambda k: tripped if 40 <= k < 70 else intact,
+        breaker,
+    )
     assert worst < 1e-7, worst
+    i_ld = res.x[41:70, line["i_ld"][j]]
+    assert np.abs(i_ld).max() < 1e-12 * model.plant.scale[line["i_ld"][j]]
 
 
 def _without(name: str, line: str, *sets: str):  # type: ignore[no-untyped-def]
