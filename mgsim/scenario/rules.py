@@ -342,17 +342,17 @@ def load_totals(sc: Scenario) -> Iterator[tuple[float, float, dict[str, float]]]
     loads = {b.id: b.load.P for b in sc.buses if b.load is not None}
     total = sum(loads.values())
     yield 0.0, total, loads
-    changes: list[tuple[float, str, float]] = []
+    changes: list[tuple[float, str, float, bool]] = []  # (time, bus, value, value is a share)
     for event in sc.events:
-        if isinstance(event, LoadShed):  # a negative power: the share kept, applied below
-            changes.append((event.time, event.bus, event.fraction - 1.0))
+        if isinstance(event, LoadShed):  # the share kept of whatever the load is then
+            changes.append((event.time, event.bus, 1.0 - event.fraction, True))
         elif isinstance(event, LoadStep):
-            changes.append((event.time, event.bus, event.P))
+            changes.append((event.time, event.bus, event.P, False))
         elif isinstance(event, LoadRamp):
-            changes.append((event.start, event.bus, event.P_from))
-            changes.append((event.end, event.bus, event.P_to))
-    for time, bus, setting in sorted(changes, key=lambda c: c[0]):
-        power = -setting * loads.get(bus, 0.0) if setting < 0 else setting
+            changes.append((event.start, event.bus, event.P_from, False))
+            changes.append((event.end, event.bus, event.P_to, False))
+    for time, bus, value, share in sorted(changes, key=lambda c: c[0]):
+        power = value * loads.get(bus, 0.0) if share else value
         if bus in loads:
             total += power - loads[bus]
             loads[bus] = power
