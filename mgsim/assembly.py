@@ -19,6 +19,9 @@ from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.engine_choice import uses_sparse_engine
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule import (
+    DgSwitch,
+    FaultSwitch,
+    LineSwitch,
     LoadChange,
     NetworkState,
     Schedule,
@@ -134,13 +137,6 @@ class Model:
             found = self.networks[state] = dataclasses.replace(self, plant=plant, law=law)
         return found
 
-    @property
-    def changes_network(self) -> bool:
-        """Whether the network or the communication graph changes during the run (line
-        trips, faults, link failures): the batched sweep engines, which share one system per
-        group, run such points one at a time."""
-        return self.schedule.changes_network()
-
     def at(self, k: int) -> Model:
         """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
         return self.in_network(self.schedule.network(k))
@@ -252,23 +248,25 @@ def line_resets(
     tripped DG's ``i_ad, i_aq`` become 0 on their sample; a reconnected DG's controller
     states are re-initialized to zero (its integrators do not carry what they wound up while
     it was out)."""
+    cut = [(c.k, f"line {c.line} tripped", "i_ld", c.line)
+           for c in schedule.switches(LineSwitch) if c.opens]  # fmt: skip
+    cut += [(c.k, f"fault at {c.bus} cleared", "i_fd", c.bus)
+            for c in schedule.switches(FaultSwitch) if not c.on]  # fmt: skip
+    dgs = schedule.switches(DgSwitch)
+    cut += [(c.k, f"DG {c.dg} tripped", "i_ad", c.dg) for c in dgs if c.trips]
     by_sample: dict[int, list[tuple[str, str, str]]] = {}
-    for k, line in schedule.line_trips():
-        by_sample.setdefault(k, []).append((f"line {line} tripped", "i_ld", line))
-    for k, bus in schedule.fault_clearings():
-        by_sample.setdefault(k, []).append((f"fault at {bus} cleared", "i_fd", bus))
-    for k, dg in schedule.dg_trips():
-        by_sample.setdefault(k, []).append((f"DG {dg} tripped", "i_ad", dg))
+    for k, what, state, owner in cut:
+        by_sample.setdefault(k, []).append((what, state, owner))
     resets: dict[int, tuple[list[int], str]] = {}
     for k, items in by_sample.items():
         idx = [plant.layout.index(d[:-1] + ax, who) for _, d, who in items for ax in "dq"]
         resets[k] = (idx, "; ".join(what for what, _, _ in items) + ": current interrupted")
     controller = layout.blocks[len(plant.layout.blocks) :]
-    for k, dg in schedule.dg_reconnections():
-        idx = [layout.index(b.name, dg) for b in controller if dg in b.owners]
-        old, why = resets.get(k, ([], ""))
-        what = f"DG {dg} reconnected: its controller states re-initialized to zero"
-        resets[k] = (old + idx, f"{why}; {what}" if why else what)
+    for back in (c for c in dgs if not c.trips):
+        idx = [layout.index(b.name, back.dg) for b in controller if back.dg in b.owners]
+        old, why = resets.get(back.k, ([], ""))
+        what = f"DG {back.dg} reconnected: its controller states re-initialized to zero"
+        resets[back.k] = (old + idx, f"{why}; {what}" if why else what)
     return tuple(
         (k, StateReset(np.array(idx, dtype=np.intp), np.zeros(len(idx)), reason))
         for k, (idx, reason) in sorted(resets.items())

@@ -284,7 +284,7 @@ def simulate_batch(
     out: list[Any] = [None] * len(models)
     groups: dict[tuple[object, ...], list[int]] = {}
     for i, m in enumerate(models):
-        if m.loads.nonlinear or m.control != "sampled" or m.changes_network:
+        if m.loads.nonlinear or m.control != "sampled" or m.schedule.changes_network():
             out[i] = _single(m, bound_pu, finish)
             continue
         key = (m.size, m.n_samples, m.stride, tuple(segments(m)))

@@ -13,6 +13,7 @@ import dataclasses
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +22,6 @@ from mgsim.scenario.scenario import Scenario
 from mgsim.schedule.compile import Change, LoadChange, compile_event, sample_index
 from mgsim.schedule.network import (
     SWITCHES,
-    DgSwitch,
-    FaultSwitch,
-    LineSwitch,
     NetworkState,
     Switch,
 )
@@ -135,41 +133,21 @@ class Schedule:
         pts.update(k for k, _ in self.resets if 0 < k < self.n_samples)
         return sorted(pts)
 
+    def switches(self, kind: type[S] | tuple[type[S], ...]) -> list[S]:
+        """The switches of class ``kind`` (:mod:`mgsim.schedule.network`), in sample order."""
+        return sorted((c for c in self.changes if isinstance(c, kind)), key=_at)
+
     def network(self, k: int) -> NetworkState:
         """The switched parts in effect at sample ``k`` (every switch up to it applied)."""
         state = NetworkState()
-        for c in sorted((c for c in self.changes if isinstance(c, SWITCHES)), key=_at):
+        for c in self.switches(SWITCHES):
             if c.k <= k:
                 state = c.apply(state)
         return state
 
     def changes_network(self) -> bool:
-        """Whether lines, faults or communication links switch during the run."""
-        return any(isinstance(c, SWITCHES) for c in self.changes)
-
-    def dg_trips(self) -> list[tuple[int, str]]:
-        """``(sample, DG)`` of every DG trip (or leave), in time order."""
-        out = [c for c in self.changes if isinstance(c, DgSwitch) and c.trips]
-        return [(c.k, c.dg) for c in sorted(out, key=_at)]
-
-    def dg_reconnections(self) -> list[tuple[int, str]]:
-        """``(sample, DG)`` of every DG reconnection (or join), in time order."""
-        out = [c for c in self.changes if isinstance(c, DgSwitch) and not c.trips]
-        return [(c.k, c.dg) for c in sorted(out, key=_at)]
-
-    def fault_clearings(self) -> list[tuple[int, str]]:
-        """``(sample, bus)`` of every fault clearing, in time order."""
-        off = [c for c in self.changes if isinstance(c, FaultSwitch) and not c.on]
-        return [(c.k, c.bus) for c in sorted(off, key=_at)]
-
-    def faulted_buses(self) -> tuple[str, ...]:
-        """The buses any fault is on, sorted (one fault branch each)."""
-        return tuple(sorted({c.bus for c in self.changes if isinstance(c, FaultSwitch)}))
-
-    def line_trips(self) -> list[tuple[int, str]]:
-        """``(sample, line)`` of every trip, in time order."""
-        trips = [c for c in self.changes if isinstance(c, LineSwitch) and c.opens]
-        return [(c.k, c.line) for c in sorted(trips, key=_at)]
+        """Whether lines, faults, links or DGs switch during the run."""
+        return bool(self.switches(SWITCHES))
 
     def _ramping(self, k0: int, k1: int) -> bool:
         """Whether a load takes more than one value over samples ``k0 .. k1 - 1``."""
@@ -185,6 +163,9 @@ class Schedule:
             Segment(k0, k1, self._ramping(k0, k1), resets.get(k0), self.network(k0))
             for k0, k1 in itertools.pairwise(self.breakpoints())
         ]
+
+
+S = TypeVar("S", bound=Switch)
 
 
 def _at(c: Switch) -> int:

@@ -268,7 +268,12 @@ def run_points(
     out: list[Outcome | None] = [None] * len(models)
     groups: dict[tuple[object, ...], list[int]] = {}
     for i, m in enumerate(models):
-        if m.loads.nonlinear or m.control != "sampled" or m.plant.sparse or m.changes_network:
+        if (
+            m.loads.nonlinear
+            or m.control != "sampled"
+            or m.plant.sparse
+            or m.schedule.changes_network()
+        ):
             out[i] = _single(m, projection(m, stride), bound_pu, sinks)
             continue
         key = (m.size, m.n_samples, tuple(segments(m)))
