@@ -15,7 +15,7 @@ from mgsim.analysis import experiments as ex
 from mgsim.analysis.cases import Case, build_case
 from mgsim.api import simulate
 from mgsim.assembly import Model
-from mgsim.protection import Margin, Trip
+from mgsim.protection import Margin, Trip, nearest_margin
 from mgsim.results import results_metrics
 from mgsim.scenario.protection import OvercurrentRelay, VoltageRideThrough
 
@@ -74,19 +74,6 @@ def _settings(case: Case, horizon: float | None) -> tuple[str, Model]:
     return "; ".join(words) or "none", model
 
 
-def _nearest(margins: tuple[Margin, ...], prefix: str) -> Margin | None:
-    """The element nearest to operating among the relays named ``prefix...``."""
-    mine = [m for m in margins if m.relay.startswith(prefix)]
-    if not mine:
-        return None
-
-    def nearness(m: Margin) -> float:
-        under = m.element.startswith("under")
-        return m.threshold / m.extreme if under and m.extreme > 0 else m.extreme / m.threshold
-
-    return max(mine, key=lambda m: (m.progress, nearness(m)))
-
-
 def relay_checks(horizon: float | None = None) -> list[RelayCheck]:
     """Run every case of :data:`CASES` and read its relays."""
     out = []
@@ -103,8 +90,8 @@ def relay_checks(horizon: float | None = None) -> list[RelayCheck]:
                 float(i_mag[:, j].max()),
                 res.model.plant.topology.line_ids[j],
                 report.trips,
-                _nearest(report.margins, "OC-"),
-                _nearest(report.margins, "RT-"),
+                nearest_margin(report.margins, "OC-"),
+                nearest_margin(report.margins, "RT-"),
             )
         )
     return out

@@ -11,7 +11,6 @@ if TYPE_CHECKING:  # loaded by the functions that need them (start-up: mgsim/cli
     import numpy as np
     from rich.console import Console
 
-    from mgsim.protection import Margin
     from mgsim.results_read import StoredResults
 
 GAP = 2
@@ -149,25 +148,18 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
 
 def _closest(stored: StoredResults) -> list[str]:
     """The element of the overcurrent and of the ride-through relays nearest to operating
-    (largest share of its operate integral, then nearest threshold)."""
+    (:func:`mgsim.protection.nearest_margin`)."""
+    from mgsim.protection import nearest_margin
+
     out = []
     for prefix in ("OC-", "RT-"):
-        margins = [m for m in stored.margins if m.relay.startswith(prefix)]
-        if not margins:
-            continue
-        m = max(margins, key=lambda m: (m.progress, _nearness(m)))
-        out.append(
-            f"{m.relay} {m.element}: {100 * m.progress:.3g} % of its operate time, "
-            f"measured {m.extreme:.4g} pu against {m.threshold:g} pu"
-        )
+        m = nearest_margin(stored.margins, prefix)
+        if m is not None:
+            out.append(
+                f"{m.relay} {m.element}: {100 * m.progress:.3g} % of its operate time, "
+                f"measured {m.extreme:.4g} pu against {m.threshold:g} pu"
+            )
     return out
-
-
-def _nearness(m: Margin) -> float:
-    """Measured extreme over threshold, as a fraction (1: at the threshold)."""
-    if m.element.startswith("under"):
-        return m.threshold / m.extreme if m.extreme > 0 else math.inf
-    return m.extreme / m.threshold
 
 
 RELAYS_LISTED = 20

@@ -11,10 +11,10 @@ import numpy as np
 
 from mgsim.model.topology import Topology
 from mgsim.protection.elements import Element, build_elements
-from mgsim.protection.scan import Margin, ProtectionScan, Trip
+from mgsim.protection.scan import Margin, ProtectionScan, Trip, nearest_margin
 from mgsim.scenario.scenario import Scenario
 
-__all__ = ["Element", "Margin", "ProtectionScan", "Trip", "protection_scan"]
+__all__ = ["Element", "Margin", "ProtectionScan", "Trip", "nearest_margin", "protection_scan"]
 
 
 def protection_scan(sc: Scenario, topo: Topology, T_s: float) -> ProtectionScan:

@@ -16,6 +16,7 @@ all at once; its state carries from chunk to chunk.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +88,22 @@ class Margin:
     threshold: float
     extreme: float
     progress: float
+
+    @property
+    def nearness(self) -> float:
+        """The measured extreme against the threshold, as a ratio (1: at the threshold;
+        above 1: beyond it), for an under band the threshold over the extreme."""
+        if self.element.startswith("under"):
+            return self.threshold / self.extreme if self.extreme > 0 else math.inf
+        return self.extreme / self.threshold
+
+
+def nearest_margin(margins: tuple[Margin, ...], prefix: str) -> Margin | None:
+    """The element nearest to operating among the relays named ``prefix...`` (``OC-``,
+    ``RT-``): the largest share of its operate integral, then the nearest threshold; None
+    when there is no such relay."""
+    mine = [m for m in margins if m.relay.startswith(prefix)]
+    return max(mine, key=lambda m: (m.progress, m.nearness)) if mine else None
 
 
 class ProtectionScan:
