@@ -117,6 +117,12 @@ def test_a_run_reports_the_trip_and_the_reconnection() -> None:
     res = simulate(build_model(bundled("three_dg_pi.yaml", events, "simulation.horizon=0.6")))
     trip, back = res.discarded
     assert "DG DG2 tripped" in trip.what and trip.energy > 0
+    # the filter inductor's 3/4 L_f |i_a|^2 at the trip sample, the energy the breaker discards
+    (row,) = np.flatnonzero(res.sample == 2000)
+    at = addresses(res.model.scenario)
+    i2 = res.x[row, at["i_ad"][1]] ** 2 + res.x[row, at["i_aq"][1]] ** 2
+    L_f = res.model.scenario.dgs[1].filter.L
+    assert trip.energy == pytest.approx(0.75 * L_f * i2, rel=1e-12)
     assert "re-initialized" in back.what and back.energy == 0.0
     t = res.time
     assert np.abs(res.dg_i_a_dq[(t > 0.201) & (t < 0.399), 1]).max() == 0.0
