@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator, exponential_hold, zoh
+from mgsim.schedule.network import SWITCHES
 
 Array = NDArray[np.float64]
 
@@ -55,6 +56,35 @@ def control_output(model: Model, y: Array, z: Array) -> Array:
     """Inverter voltages ``u = D y + D_z z`` [V], batched."""
     out: Array = y @ model.law.D.T + z @ model.law.D_z.T
     return out
+
+
+def network_groups(model: Model, ks: NDArray[np.int64]) -> list[tuple[Model, NDArray[np.intp]]]:
+    """The samples ``ks`` grouped by the network in effect: ``(model there, positions in
+    ks)``, one group when nothing switches."""
+    if not model.schedule.changes_network():
+        return [(model, np.arange(len(ks), dtype=np.intp))]
+    cuts = sorted({c.k for c in model.schedule.switches(SWITCHES)})
+    era = np.searchsorted(np.asarray(cuts, dtype=np.int64), ks, side="right")
+    out = []
+    for e in np.unique(era):
+        rows = np.flatnonzero(era == e).astype(np.intp)
+        out.append((model.at(int(ks[rows[0]])), rows))
+    return out
+
+
+def outputs(
+    model: Model, ks: NDArray[np.int64], X: Array, p: Array, q: Array, ref: Array
+) -> tuple[Array, Array]:
+    """``(y, u)`` at the samples ``ks`` from the SI states ``X = [x; z]`` (one row each),
+    each sample measured and controlled by the model of its network (a tripped line's
+    plant, a failed link's law)."""
+    nx = model.plant.nx
+    y = np.empty((len(ks), MeasurementIndex(nx, model.plant.n).size))
+    u = np.empty((len(ks), 2 * model.plant.n))
+    for there, rows in network_groups(model, ks):
+        y[rows] = measure(there, X[rows, :nx], p[rows], q[rows], ref[rows])
+        u[rows] = control_output(there, y[rows], X[rows, nx:])
+    return y, u
 
 
 def closed_loop_map(model: Model, p: Array, q: Array, ref: Array) -> Array:

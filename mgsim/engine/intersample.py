@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import control_output, input_hold, load_terms, measure, ref_angle
+from mgsim.engine.closed_loop import input_hold, load_terms, outputs, ref_angle
 from mgsim.engine.continuous import scaled_generator
 from mgsim.physics.expm import expm
 from mgsim.series import IntersamplePeaks, MetricSeries
@@ -121,8 +121,7 @@ def augmented_states(model: Model, ks: NDArray[np.int64], X: Array) -> Array:
         return np.hstack([X / model.scale, np.ones((len(ks), 1))])
     nx = model.plant.nx
     p, q = model.loads.powers(ks)
-    y = measure(model, X[:, :nx], p, q, model.references(ks))
-    u = control_output(model, y, X[:, nx:])
+    _, u = outputs(model, ks, X, p, q, model.references(ks))
     hold = input_hold(model)
     if hold is not None:  # the held voltage at the sample: the command advanced by R
         u = u @ hold[1].T

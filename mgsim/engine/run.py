@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.control import MeasurementIndex
-from mgsim.engine.closed_loop import control_output, measure
+from mgsim.engine.closed_loop import outputs
 from mgsim.engine.continuous import continuous_scaled_map
 from mgsim.engine.intersample import intersample_peaks
 from mgsim.engine.linear import scaled_map
@@ -114,8 +114,13 @@ def assemble_results(
     nx, n = model.plant.nx, model.plant.n
     p, q = model.loads.powers(stored)
     ref = model.references(stored)
-    y = in_blocks(lambda a, b: measure(model, X[a:b, :nx], p[a:b], q[a:b], ref[a:b]), len(X))
-    u = in_blocks(lambda a, b: control_output(model, y[a:b], X[a:b, nx:]), len(X))
+    blocks = [
+        outputs(model, stored[a : a + OUTPUT_ROWS], X[a : a + OUTPUT_ROWS],
+                p[a : a + OUTPUT_ROWS], q[a : a + OUTPUT_ROWS], ref[a : a + OUTPUT_ROWS])
+        for a in range(0, max(len(X), 1), OUTPUT_ROWS)
+    ]  # fmt: skip
+    y = np.concatenate([b[0] for b in blocks])
+    u = np.concatenate([b[1] for b in blocks])
     return Results(
         model=model,
         sample=stored,
