@@ -199,8 +199,13 @@ def load_current(sc: Scenario, x: Array, p: Array, q: Array) -> Array:
     return out
 
 
-def fbl_reference_current(sc: Scenario, x: Array, iL: Array, ref: Array, a: Array) -> Array:
-    """Eq (14) per DG with the '-' consensus sign, written out per component [A]."""
+def fbl_reference_current(
+    sc: Scenario, x: Array, iL: Array, ref: Array, a: Array, received: Array | None = None
+) -> Array:
+    """Eq (14) per DG with the '-' consensus sign, written out per component [A].
+
+    ``received[i, j]`` is the error ``(e_d, e_q)`` of DG ``j`` as DG ``i`` has it (a delayed
+    link's is old) [V], shape ``(n, n, 2)``; by default every neighbour's current error."""
     n = len(sc.dgs)
     w = 2 * np.pi * sc.base.f_nominal
     ctl = sc.controller
@@ -221,8 +226,10 @@ def fbl_reference_current(sc: Scenario, x: Array, iL: Array, ref: Array, a: Arra
         C = dg.filter.C
         f_d = (-out_d[k] - iL[k]) / C + w * voq[k]
         f_q = (-out_q[k] - iL[n + k]) / C - w * vod[k]
-        cons_d = sum(a[k, j] * (ed[k] - ed[j]) for j in range(n))
-        cons_q = sum(a[k, j] * (eq[k] - eq[j]) for j in range(n))
+        got_d = ed if received is None else received[k, :, 0]
+        got_q = eq if received is None else received[k, :, 1]
+        cons_d = sum(a[k, j] * (ed[k] - got_d[j]) for j in range(n))
+        cons_q = sum(a[k, j] * (eq[k] - got_q[j]) for j in range(n))
         i_star[k] = C * (-f_d - ctl.K_v * ed[k] - cons_d)
         i_star[n + k] = C * (-f_q - ctl.K_v * eq[k] - cons_q)
     return i_star

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.analysis import experiments as ex
 from mgsim.analysis.cases import Case, build_case
+from mgsim.analysis.delay_margin import section as delay_section
 from mgsim.api import simulate
 from mgsim.assembly import Model
 from mgsim.protection import Margin, Trip, nearest_margin
@@ -154,6 +155,5 @@ The nearest time-delayed overcurrent element integrates {100 * most:.3g} % of it
 the surge stays above pickup for a few milliseconds, and an inverse-time curve near pickup
 needs seconds. The answer turns on the instantaneous (high-set) element: one set below the
 load step's peak line current would operate on it ({surge}).
-The delay margin of the consensus term (the largest per-edge communication delay that keeps
-the sampled loop stable) needs per-edge delays, which mgsim does not model yet.
-"""
+
+{delay_section(st.delays)}"""

@@ -13,6 +13,7 @@ from typing import Any
 
 from mgsim.analysis import experiments as ex
 from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, build_case
+from mgsim.analysis.delay_margin import DelayScan, delay_scans
 from mgsim.analysis.eigen import Spectrum, spectrum
 from mgsim.analysis.relays import RelayCheck, relay_checks
 from mgsim.results import Results
@@ -56,6 +57,8 @@ class Study:
         Largest ``|lambda|`` of the default loop after the step (t = 1 s).
     relays
         The relay check of each controller on the load step (:mod:`mgsim.analysis.relays`).
+    delays
+        The delay scans of the consensus term (:mod:`mgsim.analysis.delay_margin`).
     """
 
     sweeps: dict[str, list[Record]]
@@ -74,6 +77,7 @@ class Study:
     sag: ex.SagEstimate
     radius_after: float
     relays: list[RelayCheck]
+    delays: list[DelayScan]
 
     @property
     def pi(self) -> Record:
@@ -140,6 +144,7 @@ def run_study(
         ("radius_after", "spectral radius after the step",
          lambda: spectrum(build_case(ex.PROPOSED), 1.0).radius),
         ("relays", "the relays on the load step", lambda: relay_checks(horizon)),
+        ("delays", "the delay margin of the consensus term", delay_scans),
     ]  # fmt: skip
     values: dict[str, Any] = {}
     for k, (key, what, compute) in enumerate(steps, start=1):

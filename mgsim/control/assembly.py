@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.control.base import ControlLaw, build_control_law
+from mgsim.control.delays import owner_dg
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend
 from mgsim.scenario.control import ConsensusFBL, PIControl
@@ -26,14 +27,41 @@ Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
 """``(group name, controller, DG ids)``."""
 
 
-def _kept_states(law: ControlLaw, members: NDArray[np.intp], n: int) -> NDArray[np.intp]:
-    """Indices of the members' states in a law whose blocks have ``n`` states each."""
-    parts = [b * n + members for b in range(len(law.blocks))]
-    return np.concatenate(parts).astype(np.intp) if parts else np.zeros(0, dtype=np.intp)
+def _kept_states(
+    law: ControlLaw, members: NDArray[np.intp], ids: tuple[str, ...]
+) -> NDArray[np.intp]:
+    """Indices of the members' states: in a law with ``owners``, the states whose DG
+    (:func:`mgsim.control.delays.owner_dg`) is a member; otherwise blocks of one state per
+    DG (``len(ids)`` each)."""
+    if not law.owners:
+        n = len(ids)
+        parts = [b * n + members for b in range(len(law.blocks))]
+        return np.concatenate(parts).astype(np.intp) if parts else np.zeros(0, dtype=np.intp)
+    wanted = {ids[k] for k in members}
+    every = [owner_dg(o) for block in law.owners for o in block]
+    return np.array([k for k, dg in enumerate(every) if dg in wanted], dtype=np.intp)
+
+
+def _kept_blocks(
+    law: ControlLaw, kept: set[int]
+) -> tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, ...], ...]]:
+    """The blocks, units and owners of a law with ``owners`` that keep states ``kept``."""
+    blocks: list[str] = []
+    units: list[str] = []
+    owners: list[tuple[str, ...]] = []
+    start = 0
+    for name, unit, who in zip(law.blocks, law.units, law.owners, strict=True):
+        left = tuple(o for k, o in enumerate(who) if start + k in kept)
+        start += len(who)
+        if left:
+            blocks.append(name)
+            units.append(unit)
+            owners.append(left)
+    return tuple(blocks), tuple(units), tuple(owners)
 
 
 def restrict(
-    law: ControlLaw, members: NDArray[np.intp], n: int
+    law: ControlLaw, members: NDArray[np.intp], ids: tuple[str, ...]
 ) -> tuple[ControlLaw, NDArray[np.intp]]:
     """The law of the DGs ``members`` only: their output rows and controller states.
 
@@ -49,16 +77,20 @@ def restrict(
         If a dropped controller state drives a member's output or state (the law couples
         DGs through its states and cannot be split).
     """
+    n = len(ids)
     rows = np.concatenate([members, n + members]).astype(np.intp)
-    keep = _kept_states(law, members, n)
+    keep = _kept_states(law, members, ids)
     drop = np.setdiff1d(np.arange(law.nz), keep)
     mx = Backend(law.sparse)
     if mx.any_nonzero(mx.sub(law.D_z, rows, drop)) or mx.any_nonzero(mx.sub(law.F_z, keep, drop)):
         raise ValueError(f"the {law.kind} law couples DGs through its states")
     D = mx.keep_rows(law.D, rows)
     D_z = mx.keep_rows(mx.columns(law.D_z, keep), rows)
+    blocks, units, owners = law.blocks, law.units, law.owners
+    if owners:  # keep the blocks (and owners) that still have states
+        blocks, units, owners = _kept_blocks(law, set(keep.tolist()))
     part = ControlLaw(
-        law.kind, D, D_z, mx.rows(law.F, keep), mx.sub(law.F_z, keep, keep), law.blocks, law.units
+        law.kind, D, D_z, mx.rows(law.F, keep), mx.sub(law.F_z, keep, keep), blocks, units, owners
     )
     return part, rows
 
@@ -90,7 +122,7 @@ def combine(
             law.F_z,
             law.blocks,
             law.units,
-            tuple(owners[0] for _ in law.blocks),
+            law.owners or tuple(owners[0] for _ in law.blocks),
         )
     laws = [law for law, _ in parts]
     mx = Backend(laws[0].sparse)
@@ -103,7 +135,7 @@ def combine(
     for law, who, name in zip(laws, owners, names, strict=True):
         blocks += [f"{b}[{name}]" for b in law.blocks]
         units += law.units
-        block_owners += [who] * len(law.blocks)
+        block_owners += law.owners or [who] * len(law.blocks)
     kinds = {law.kind for law in laws}
     kind = kinds.pop() if len(kinds) == 1 else "mixed"
     return ControlLaw(
@@ -139,5 +171,5 @@ def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> Cont
         if len(dgs) == n:
             parts.append((law, np.arange(2 * n, dtype=np.intp)))
             continue
-        parts.append(restrict(law, np.array([index[d] for d in dgs], dtype=np.intp), n))
+        parts.append(restrict(law, np.array([index[d] for d in dgs], dtype=np.intp), ids))
     return combine(parts, [g[2] for g in groups], [g[0] for g in groups])

@@ -33,6 +33,13 @@ from __future__ import annotations
 import numpy as np
 
 from mgsim.control.base import ControlLaw, register, selectors
+from mgsim.control.delays import (
+    DelayedLinks,
+    close_with_registers,
+    delayed_links,
+    local_weights,
+    received_gain,
+)
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend, Matrix
 from mgsim.physics.graph import laplacian
@@ -49,28 +56,54 @@ def consensus_laplacian(plant: Plant, spec: ConsensusFBL) -> Matrix:
 
 @register("consensus_fbl")
 def build_consensus_fbl(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> ControlLaw:
-    """Control law of eqs (12)-(17) (see the module docstring for the exact form)."""
+    """Control law of eqs (12)-(17) (see the module docstring for the exact form); with
+    link delays (``topology.comm_delay``), closed with the registers of
+    :mod:`mgsim.control.delays`."""
     assert isinstance(spec, ConsensusFBL)
+    links = delayed_links(plant)
+    if links.count == 0:
+        return _fbl_law(plant, spec, T_s, None)
+    return close_with_registers(_fbl_law(plant, spec, T_s, links), plant, links)
+
+
+def _fbl_law(
+    plant: Plant, spec: ConsensusFBL, T_s: float, links: DelayedLinks | None
+) -> ControlLaw:
+    """The law on ``y`` or, with delayed ``links``, on ``[y; w]`` (``w`` the received
+    errors, then, for 'analytic', their rates: :mod:`mgsim.control.delays`)."""
     n = plant.n
     mx = Backend(plant.sparse)
     s = selectors(plant)
     w = plant.pu.omega
     sign = 1.0 if spec.consensus_sign == "plus" else -1.0
+    factor = spec.K_v if spec.a_ij_scale == "relative_to_K_v" else 1.0
     I2, Z2 = mx.eye(2 * n), mx.zeros(2 * n, 2 * n)
-    M_e = -spec.K_v * I2 + sign * consensus_laplacian(plant, spec)
+    lap = consensus_laplacian(plant, spec)
+    m = 0 if links is None else links.count
+    if links is not None:  # delayed neighbours leave the Laplacian for the received values
+        lap = lap + local_weights(plant, links, factor)
+    M_e = -spec.K_v * I2 + sign * lap
+    rates = m if spec.di_ref_dt == "analytic" else 0
+    extra = mx.zeros(2 * n, 2 * m + 2 * rates)
 
-    # i* = K_star y  (eq 14); y = [x; i_L; di_L/dt; r]
+    # i* = K_star y (+ G w)  (eq 14); y = [x; i_L; di_L/dt; r]
     K_x = s.S_lb - w * s.C @ s.J @ s.S_v + s.C @ M_e @ s.S_v
-    K_star = mx.hstack([K_x, I2, Z2, -s.C @ M_e])
+    K_star = mx.hstack([K_x, I2, Z2, -s.C @ M_e, extra])
+    if links is not None:
+        G = received_gain(plant, links, factor, sign)
+        K_star = K_star + mx.hstack([mx.zeros(2 * n, K_star.shape[1] - extra.shape[1]), G,
+                                     mx.zeros(2 * n, 2 * rates)])  # fmt: skip
 
     # v_a without the d i*/dt term (eq 17)
-    D = mx.hstack([(s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v, Z2, Z2, Z2])
+    D = mx.hstack([(s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v, Z2, Z2, Z2, extra])
     D = D + spec.K_i * s.L @ K_star
     empty = (mx.zeros(2 * n, 0), mx.zeros(0, D.shape[1]), mx.zeros(0, 0))
 
     if spec.di_ref_dt == "analytic":
-        # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt
-        K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2])
+        # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt (+ G dw/dt, the received rates)
+        K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2, extra])
+        if links is not None:
+            K_dot = K_dot + mx.hstack([mx.zeros(2 * n, D.shape[1] - 2 * rates), G])
         D = D + s.L @ K_dot
         return ControlLaw("consensus_fbl", D, *empty, ())
     if spec.di_ref_dt == "omit":

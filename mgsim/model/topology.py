@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 from mgsim.physics.graph import incidence_matrix, weighted_adjacency
 from mgsim.physics.per_unit import PerUnit, per_unit_base
 from mgsim.scenario.control import ConsensusFBL
+from mgsim.scenario.delays import link_delays
+from mgsim.scenario.events import link_name
 from mgsim.scenario.scenario import Scenario
 
 
@@ -36,6 +38,10 @@ class Topology:
         [1/s, before the controller's a_ij_scale]; zero off the links and on links with a DG
         that does not run ``consensus_fbl`` (the consensus term only couples DGs that run
         it). A link without its own ``a_ij`` takes its first DG's controller's.
+    comm_delay
+        Symmetric matrix of link transport delays in control samples
+        (:func:`mgsim.scenario.delays.link_delays`); zero off the links and where ``a_ij``
+        is zero at build time (no consensus term to delay).
     pu
         The per-unit base.
     """
@@ -48,6 +54,7 @@ class Topology:
     incidence: NDArray[np.float64]
     comm_adjacency: NDArray[np.float64]
     a_ij: NDArray[np.float64]
+    comm_delay: NDArray[np.intp]
     pu: PerUnit
 
 
@@ -75,6 +82,11 @@ def build_topology(sc: Scenario) -> Topology:
             [own_a[a] if e.a_ij is None else e.a_ij for a, e in zip(ca, edges, strict=True)]
         )
     weights = np.where(runs[ca] & runs[cb], weights, 0.0)
+    delays = link_delays(sc)
+    samples = np.array(
+        [delays[link_name(dg_ids[a], dg_ids[b])] for a, b in zip(ca, cb, strict=True)]
+    )
+    delay = weighted_adjacency(n, ca, cb, np.where(weights != 0.0, samples, 0))
     return Topology(
         dg_ids=dg_ids,
         bus_ids=bus_ids,
@@ -84,5 +96,6 @@ def build_topology(sc: Scenario) -> Topology:
         incidence=incidence_matrix(n, line_from, line_to),
         comm_adjacency=weighted_adjacency(n, ca, cb, np.ones(len(ca))),
         a_ij=weighted_adjacency(n, ca, cb, weights),
+        comm_delay=np.rint(delay).astype(np.intp),
         pu=per_unit_base(sc.base.s_base, sc.base.v_ll_rms, sc.base.f_nominal),
     )

@@ -14,6 +14,7 @@ from mgsim.scenario.base import (
     Power,
     Resistance,
     StrictModel,
+    Time,
     Voltage,
 )
 
@@ -195,6 +196,17 @@ class CommEdge(StrictModel):
             "[1/s]; when omitted, the controller's a_ij applies.",
         ),
     ] = None
+    delay: Annotated[
+        Time | None,
+        Field(
+            ge=0,
+            le=1,
+            description="Transport delay of this link [s], both directions, a whole number "
+            "of control samples: the primary consensus term of eq (14) uses the neighbour's "
+            "voltage error this late (modelled exactly, as shift registers). When omitted, "
+            "`communication.delay` applies.",
+        ),
+    ] = None
 
 
 class Communication(StrictModel):
@@ -208,3 +220,13 @@ class Communication(StrictModel):
             "lines is used (DGs linked when their buses are joined by a line).",
         ),
     ] = None
+    delay: Annotated[
+        Time,
+        Field(
+            ge=0,
+            le=1,
+            description="Transport delay of every link that does not set its own [s], a whole "
+            "number of control samples (see `edges[].delay`). 0: the neighbours' errors "
+            "arrive in the sample they are measured, as in the paper.",
+        ),
+    ] = 0.0

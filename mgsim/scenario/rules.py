@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc, unknown
+from mgsim.scenario.delays import delay_problems
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
 from mgsim.scenario.protection import protection_problems
@@ -28,7 +29,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     loads; the stationary-frame hold only with sampled control and without constant-power
     loads, its compensation only with it; the sparse engine only where it runs; relays on
     existing lines and DGs, one of a kind per device; line trips and recloses in a possible
-    order, never splitting the network.
+    order, never splitting the network; link delays of whole samples.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -43,6 +44,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from _controller_groups(sc, dg_ids)
     yield from protection_problems(sc)
     yield from switching_problems(sc)
+    yield from delay_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
