@@ -15,6 +15,7 @@ from support import (
     FBL,
     THREE_DG,
     addresses,
+    bundled,
     fake_secondary,
     fbl_inverter_voltage,
     fbl_reference_current,
@@ -215,3 +216,34 @@ def test_stored_inverter_voltages_follow_the_law_after_a_link_failure() -> None:
     y = measure(after, res.x[k : k + 1], p[None], np.zeros((1, 3)), mi_ref[None])[0]
     u = after.law.D @ y + after.law.D_z @ res.z[k]
     assert np.max(np.abs(u - res.u[k])) / model.plant.pu.v_base < 1e-12
+
+
+def test_mixed_controllers_delay_only_the_consensus_links() -> None:
+    """A DG group on the PI keeps no registers: only links between two consensus_fbl DGs
+    carry a consensus term to delay; the combined law still runs."""
+    sc = bundled("three_dg_mixed.yaml", "communication.delay=0.0002")
+    fbl = {
+        d for _, spec, dgs in sc.controller_groups() if spec.kind == "consensus_fbl" for d in dgs
+    }
+    model = build_model(sc, secondary=fake_secondary())
+    owners = [o for b in model.layout.blocks if b.name.startswith("rx_") for o in b.owners]
+    assert owners, "no registers"
+    for o in owners:
+        receiver, rest = o.split("<")
+        assert receiver in fbl and rest.split("@")[0] in fbl, o
+    assert 0 < len(fbl) < len(sc.dgs)
+    res = simulate(model)
+    assert np.all(np.isfinite(res.x))
+
+
+def test_sparse_registers_match_dense() -> None:
+    """The sparse assembly of the registers is the dense one."""
+    sc = _scenario(ANALYTIC)
+    dense = build_model(sc, secondary=fake_secondary())
+    from mgsim.control.assembly import build_primary_law
+    from mgsim.model.plant import build_plant
+
+    plant = build_plant(sc, sparse=True)
+    law = build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
+    for name in ("D", "D_z", "F", "F_z"):
+        assert np.array_equal(getattr(law, name).toarray(), getattr(dense.law, name)), name

@@ -29,8 +29,14 @@ CASES = (
 )
 """The controllers and systems of the scan (the PI has no consensus term to delay)."""
 
-GAIN_SWEEP = (0.7, 5.0, 15.0, 20.0, 22.5, 25.0)
-"""Consensus weights a_ij [1/s] of the gain scan on the 3-DG system (0.7: the paper's)."""
+GAIN_SWEEP = (
+    ("analytic", 5.0),
+    ("analytic", 20.0),
+    ("analytic", 22.5),
+    ("backward_difference", 20.0),
+    ("backward_difference", 25.0),
+)
+"""``(di_ref_dt, a_ij [1/s])`` of the gain scan on the 3-DG system (the paper's: 0.7)."""
 
 
 @dataclass(frozen=True)
@@ -89,11 +95,12 @@ def scan(case: Case, delays: tuple[int, ...] = DELAYS) -> DelayScan:
 
 def delay_scans() -> list[DelayScan]:
     """:func:`scan` of every case of :data:`CASES`, then of the 3-DG proposed controller at
-    every consensus weight of :data:`GAIN_SWEEP` (all links)."""
+    every reading and consensus weight of :data:`GAIN_SWEEP` (all links)."""
     out = [scan(case) for case in CASES]
-    for a in GAIN_SWEEP[1:]:
-        out.append(scan(ex.PROPOSED.with_overrides(
-            f"controller.a_ij={a!r}", label=f"proposed, a_ij = {a:g}/s")))  # fmt: skip
+    for reading, a in GAIN_SWEEP:
+        label = f"proposed, {reading.replace('_', ' ')}, a_ij = {a:g}/s"
+        sets = (f"controller.a_ij={a!r}", f"controller.di_ref_dt={reading}")
+        out.append(scan(ex.PROPOSED.with_overrides(*sets, label=label)))
     return out
 
 
@@ -138,6 +145,10 @@ def delay_free_gain(case: Case, points: int = 4000) -> tuple[float, float]:
     return gain(float(best), points), float(best)
 
 
+def _samples(count: int | None) -> str:
+    return f"{count} sample" + ("" if count == 1 else "s")
+
+
 def _row(sc: DelayScan) -> str:
     ms = 1e3 * sc.T_s
     if sc.margin is None:
@@ -147,7 +158,7 @@ def _row(sc: DelayScan) -> str:
             f"stable at every scanned delay (to {sc.delays[-1]} samples, {sc.delays[-1] * ms:g} ms)"
         )
     else:
-        margin = (f"{sc.margin} samples ({sc.margin * ms:g} ms); unstable at "
+        margin = (f"{_samples(sc.margin)} ({sc.margin * ms:g} ms); unstable at "
                   f"{sc.first_unstable} ({sc.first_unstable * ms:g} ms)")  # fmt: skip
     cert = "yes" if sc.gain < 1.0 else "no"
     radii = ", ".join(f"{d}: {r:.6f}" for d, r in zip(sc.delays, sc.radius, strict=True)
@@ -159,7 +170,7 @@ def _conclusion(scans: list[DelayScan]) -> str:
     """What the scans say, in words, from their numbers."""
     certified = [sc.label for sc in scans if sc.gain < 1.0]
     moved = max(abs(r - sc.radius[0]) for sc in scans[: len(CASES)] for r in sc.radius)
-    finite = [f"{sc.label}: {sc.margin} sample(s)" for sc in scans
+    finite = [f"{sc.label}: {_samples(sc.margin)}" for sc in scans
               if sc.margin is not None and sc.first_unstable is not None]  # fmt: skip
     unstable = [sc.label for sc in scans if sc.margin is None]
     text = (
