@@ -4,7 +4,7 @@
 # events (NOT from the paper, which leaves "cyber uncertainties" to future work): the link
 # DG1-DG2 fails at 0.8 s and is restored at 2.2 s; DG4 leaves the network and the
 # communication graph at 1.2 s and joins again at 1.8 s; every link delays the neighbours'
-# errors by 0.5 ms (5 control samples), the DG3-DG6 link by 2 ms; the paper's load step and
+# errors by 0.2 ms (2 control samples), the DG3-DG6 link by 1 ms; the paper's load step and
 # ramp stay. Packet loss is not modelled yet (docs/communication.md).
 #
 # The base scenario, six_dg.yaml:
@@ -36,7 +36,7 @@
 schema_version: 1
 name: six_dg_comm
 description: >
-  six_dg.yaml with delayed links (0.5 ms, DG3-DG6 2 ms), a communication link failure
+  six_dg.yaml with delayed links (0.2 ms, DG3-DG6 1 ms), a communication link failure
   (DG1-DG2, 0.8 s to 2.2 s) and DG4 leaving (1.2 s) and joining again (1.8 s): the consensus
   layers on the graph that is left.
 
@@ -83,17 +83,17 @@ controller:
   a_ij: 0.7               # NOT from the paper for this case
 
 # NOT from the paper: transport delays on the primary consensus term (docs/communication.md).
-# 0.5 ms is a switched-Ethernet hop with its stack; the 2 ms link stands for a slower radio.
+# 0.2 ms is a switched-Ethernet hop with its stack; the 1 ms link stands for a slower radio.
 # The links are those of the line graph, as in six_dg.yaml.
 communication:
-  delay: 0.5 ms
+  delay: 0.2 ms
   edges:
     - {from: DG1, to: DG2}
     - {from: DG2, to: DG3}
     - {from: DG3, to: DG1}
     - {from: DG4, to: DG1}
     - {from: DG5, to: DG2}
-    - {from: DG6, to: DG3, delay: 2 ms}
+    - {from: DG6, to: DG3, delay: 1 ms}
 
 secondary:
   update: {policy: periodic, period: 0.2 s}
