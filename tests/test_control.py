@@ -121,7 +121,9 @@ def test_two_sample_difference_is_stable_on_every_shipped_scenario(path: Path) -
     from mgsim.scenario.loader import parse_override
 
     model = build_model(load_scenario(path, overrides=(parse_override(TWO_SAMPLE),)))
-    fbl = tuple(b.split("[")[0] for b in model.law.blocks if not b.startswith("pi_"))
+    fbl = tuple(
+        b.split("[")[0] for b in model.law.blocks if not b.startswith(("pi_", "rx_"))
+    )  # rx_: the link-delay registers (six_dg_comm)
     assert fbl == ("iref_d_prev", "iref_q_prev", "iref_d_prev2", "iref_q_prev2")
     assert _spectral_radius(model) < 1.0
 
