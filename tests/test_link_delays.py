@@ -119,9 +119,8 @@ def _reference_voltages(
                         rate[i] += C * a[i, j] * fo[at["v_od"][j]]
                         rate[3 + i] += C * a[i, j] * fo[at["v_oq"][j]]
         else:
-            rate = (now - (now if prev is None else prev)) / T_s
-            if prev is None:  # steady state before sample 0: i*_{-1} = i*_0 of the steady loop
-                rate = np.zeros(6)
+            # steady state before sample 0: i*_{-1} = i*_0 of the steady loop
+            rate = np.zeros(6) if prev is None else (now - prev) / T_s
         prev = now
         out.append(fbl_inverter_voltage(sc, x, now, rate))
     return np.array(out)

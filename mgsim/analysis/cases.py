@@ -80,12 +80,17 @@ class Record:
     peak_v_dev_between: float = float("nan")
 
 
-def build_case(case: Case, horizon: float | None = None) -> Model:
-    """Load, override and assemble a case's model (``horizon`` [s] shortens the run)."""
+def load_case(case: Case) -> Scenario:
+    """A case's scenario, with its overrides (and the reading its ablation starts from)."""
     ov = list(case.overrides)
     if case.variant is not None:
         ov.append("controller.di_ref_dt=backward_difference")
-    sc = load_scenario(SCENARIOS / case.scenario, overrides=tuple(parse_override(o) for o in ov))
+    return load_scenario(SCENARIOS / case.scenario, overrides=tuple(parse_override(o) for o in ov))
+
+
+def build_case(case: Case, horizon: float | None = None) -> Model:
+    """Load, override and assemble a case's model (``horizon`` [s] shortens the run)."""
+    sc = load_case(case)
     if horizon is not None:
         sc = _shortened(sc, horizon)
     model = build_model(sc)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mgsim.analysis import experiments as ex
-from mgsim.analysis.cases import Case, build_case
+from mgsim.analysis.cases import Case, build_case, load_case
 from mgsim.analysis.eigen import closed_loop_matrix
 
 DELAYS = (0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 30)
@@ -85,11 +85,11 @@ class DelayScan:
 def scan(case: Case, delays: tuple[int, ...] = DELAYS) -> DelayScan:
     """The spectral radius of ``case`` at every delay of ``delays`` (all links alike)."""
     radius = []
-    T_s = build_case(case, horizon=None).T_s
+    T_s = load_case(case).simulation.T_s
     for d in delays:
         model = build_case(case.with_overrides(f"communication.delay={d * T_s!r}"))
         radius.append(float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(model))))))
-    gain, rate_scale = delay_free_gain(case)
+    gain, rate_scale = delay_free_gain(case, T_s)
     return DelayScan(case.label, tuple(delays), tuple(radius), T_s, gain, rate_scale)
 
 
@@ -104,7 +104,7 @@ def delay_scans() -> list[DelayScan]:
     return out
 
 
-def delay_free_gain(case: Case, points: int = 4000) -> tuple[float, float]:
+def delay_free_gain(case: Case, T_s: float, points: int = 4000) -> tuple[float, float]:
     """``(gain, rate_scale)``: ``max |S T(z) S^-1|_2`` on the unit circle, with
     ``T(z) = Phi_rc (z I - Phi_cc)^-1 Phi_cr`` the loop from the received messages back to
     the sent ones with the delay taken out (from the loop with one sample of delay on every
@@ -118,9 +118,9 @@ def delay_free_gain(case: Case, points: int = 4000) -> tuple[float, float]:
     per-link delays (small gain: ``|z^-d| = 1`` there, and ``S`` commutes with the
     per-link delays): the loop is stable whatever the delay. The gain is infinite when
     ``Phi_cc`` itself is unstable. The circle is sampled at ``points`` angles, densest near
-    ``z = 1`` where the slow modes sit.
+    ``z = 1`` where the slow modes sit. ``T_s`` is the case's control sample time [s].
     """
-    model = build_case(case.with_overrides(f"communication.delay={build_case(case).T_s!r}"))
+    model = build_case(case.with_overrides(f"communication.delay={T_s!r}"))
     phi = closed_loop_matrix(model)
     blocks = [b for b in model.layout.blocks if b.name.startswith("rx_")]
     rx = np.concatenate([np.arange(b.start, b.stop) for b in blocks])

@@ -80,30 +80,28 @@ def _fbl_law(
     I2, Z2 = mx.eye(2 * n), mx.zeros(2 * n, 2 * n)
     lap = consensus_laplacian(plant, spec)
     m = 0 if links is None else links.count
+    rates = m if spec.di_ref_dt == "analytic" else 0
+    # columns of the received messages w: errors (2m), then rates (2 rates)
+    on_errors = on_rates = no_w = mx.zeros(2 * n, 2 * m + 2 * rates)
     if links is not None:  # delayed neighbours leave the Laplacian for the received values
         lap = lap + local_weights(plant, links, factor)
+        G = received_gain(plant, links, factor, sign)
+        on_errors = mx.hstack([G, mx.zeros(2 * n, 2 * rates)])
+        on_rates = mx.hstack([mx.zeros(2 * n, 2 * m), G]) if rates else no_w
     M_e = -spec.K_v * I2 + sign * lap
-    rates = m if spec.di_ref_dt == "analytic" else 0
-    extra = mx.zeros(2 * n, 2 * m + 2 * rates)
 
     # i* = K_star y (+ G w)  (eq 14); y = [x; i_L; di_L/dt; r]
     K_x = s.S_lb - w * s.C @ s.J @ s.S_v + s.C @ M_e @ s.S_v
-    K_star = mx.hstack([K_x, I2, Z2, -s.C @ M_e, extra])
-    if links is not None:
-        G = received_gain(plant, links, factor, sign)
-        K_star = K_star + mx.hstack([mx.zeros(2 * n, K_star.shape[1] - extra.shape[1]), G,
-                                     mx.zeros(2 * n, 2 * rates)])  # fmt: skip
+    K_star = mx.hstack([K_x, I2, Z2, -s.C @ M_e, on_errors])
 
     # v_a without the d i*/dt term (eq 17)
-    D = mx.hstack([(s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v, Z2, Z2, Z2, extra])
+    D = mx.hstack([(s.R - w * s.L @ s.J - spec.K_i * s.L) @ s.S_ia + s.S_v, Z2, Z2, Z2, no_w])
     D = D + spec.K_i * s.L @ K_star
     empty = (mx.zeros(2 * n, 0), mx.zeros(0, D.shape[1]), mx.zeros(0, 0))
 
     if spec.di_ref_dt == "analytic":
         # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt (+ G dw/dt, the received rates)
-        K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2, extra])
-        if links is not None:
-            K_dot = K_dot + mx.hstack([mx.zeros(2 * n, D.shape[1] - 2 * rates), G])
+        K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2, on_rates])
         D = D + s.L @ K_dot
         return ControlLaw("consensus_fbl", D, *empty, ())
     if spec.di_ref_dt == "omit":

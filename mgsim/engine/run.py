@@ -91,16 +91,6 @@ same shapes as a run held in memory, and BLAS gives the same bits (its round-off
 on the shape)."""
 
 
-def in_blocks(rows: Callable[[int, int], Array], count: int) -> Array:
-    """``rows(a, b)`` for the blocks ``[a, b)`` of :data:`OUTPUT_ROWS` of ``count`` rows,
-    stacked."""
-    if count <= OUTPUT_ROWS:
-        return rows(0, count)
-    parts = [rows(a, min(a + OUTPUT_ROWS, count)) for a in range(0, count, OUTPUT_ROWS)]
-    out: Array = np.concatenate(parts)
-    return out
-
-
 def assemble_results(
     model: Model,
     stored: NDArray[np.int64],
