@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from mgsim.atomic import atomic_path
 from mgsim.plot_layout import connect_inset, inset_spot, legend_box
-from mgsim.plot_rules import Drawn, Family, draw_components, legend
+from mgsim.plot_rules import Drawn, Family, component_colors, draw_components, legend
 from mgsim.png_meta import png_metadata
 
 if TYPE_CHECKING:  # matplotlib is imported by the functions that draw (start-up time)
@@ -97,6 +97,13 @@ class SecondaryData:
     t_end: float
     event_times: tuple[float, ...]
     title: str
+    iteration_time: FloatArray | None = None
+    """When each consensus iteration of each update ran [s], shape (U, M+1); None unless the
+    consensus runs explicitly in time."""
+    K_u_iterations: FloatArray | None = None
+    """Each agent's utilization estimate after each iteration [-], shape (U, M+1, dg)."""
+    consensus_error: FloatArray | None = None
+    """Largest ``|K_u,i - K_u|`` of each update [-], shape (U,); None in older files."""
 
 
 def _figure(size: tuple[float, float]) -> Figure:
@@ -227,8 +234,9 @@ def secondary_figure(data: SecondaryData) -> Figure:
     Coinciding DGs (often all of them: consensus gives one utilization level) are drawn so
     that every colour shows, and the legend says they overlap.
     """
-    fig = _figure((10, 5.5))
-    axes = fig.subplots(2, 1, sharex=True)
+    timed = data.K_u_iterations is not None and data.iteration_time is not None
+    fig = _figure((10, 8.0 if timed else 5.5))
+    axes = fig.subplots(3 if timed else 2, 1, sharex=True)
     times, k_u = _hold(data.update_time, data.K_u, data.t_end)
     _, delta = _hold(data.update_time, data.delta, data.t_end)
     drawn = [
@@ -239,10 +247,41 @@ def secondary_figure(data: SecondaryData) -> Figure:
         _mark_events(ax, data.event_times)
     _finish(axes[0], "utilization [%]", "a", "Utilization level $K_u$ of each DG", drawn[0])
     _finish(axes[1], "angle [rad]", "b", r"Phase-angle references $\delta_i^*$", drawn[1])
-    axes[1].set_xlabel("time [s]")
-    axes[1].set_xlim(0.0, data.t_end)
+    if timed:
+        _iterations_panel(axes[2], data)
+    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlim(0.0, data.t_end)
     fig.suptitle(data.title)
     return fig
+
+
+def _iterations_panel(ax: Axes, data: SecondaryData) -> None:
+    """Every agent's estimate of K_u [%] through each update's consensus iterations."""
+    assert data.iteration_time is not None and data.K_u_iterations is not None
+    n = len(data.dg_names)
+    colors = component_colors(n, list(range(n)))
+    gap = np.full((data.iteration_time.shape[0], 1), np.nan)
+    t = np.hstack([data.iteration_time, gap]).ravel()
+    lines = []
+    for k, color in enumerate(colors):
+        values = np.hstack([100.0 * data.K_u_iterations[:, :, k], gap]).ravel()
+        lines += ax.plot(t, values, color=color, linewidth=1.0, label=data.dg_names[k])
+    _mark_events(ax, data.event_times)
+    step = np.diff(data.iteration_time[0, :2]) if data.iteration_time.shape[1] > 1 else [0.0]
+    ax.set_ylabel("estimate [%]")
+    ax.set_title(
+        f"(c) Consensus iterations of each update (every {1e3 * float(step[0]):g} ms), "
+        "each DG's estimate of $K_u$",
+        loc="left",
+        fontsize=10,
+    )
+    ax.grid(True, linewidth=0.4, alpha=0.6)
+    if n <= MAX_LEGEND_DGS:
+        ax.legend(handles=lines, fontsize=7, ncol=3, framealpha=0.8)
+
+
+MAX_LEGEND_DGS = 12
+"""Most DGs named in the legend of the iterations panel."""
 
 
 def save_figure(fig: Figure, path: Path, metadata: Mapping[str, str] | None = None) -> Path:

@@ -19,6 +19,9 @@ so each group opens as an xarray Dataset with named dimensions:
     /secondary time, apply_time   s      (update)
             iterations, converged        (update)
             K_u, p_ref, delta     1, pu, rad  (update, dg)
+            consensus_error       1      (update): max |K_u,i - exact K_u|
+            K_u_iterations        1      (update, iteration, dg)  explicit in time only
+            iteration_time        s      (update, iteration)      explicit in time only
     /metrics  see :class:`mgsim.metrics.MetricsReport`   (window[, line | bus | dg])
     /names  bus, line, dg         component ids
 
@@ -52,6 +55,7 @@ from mgsim.atomic import atomic_hdf5
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.results import Discarded, Results
+from mgsim.results_secondary import write_secondary
 from mgsim.scenario.dump import scenario_yaml
 from mgsim.scenario.scenario import Outputs
 
@@ -210,21 +214,6 @@ def _write_series(w: ScaleWriter, res: Results) -> None:
     write_series_scales(w, res.model, res.time)
     for group, name, values, dims, units in series_datasets(res):
         w.data(group, name, values, dims, units)
-
-
-def write_secondary(w: ScaleWriter, model: Model) -> None:
-    """``/secondary``: the secondary control's updates."""
-    ups = model.updates
-    w.scale("secondary", "update", np.arange(len(ups)))
-    w.scale("secondary", "dg", list(model.plant.topology.dg_ids))
-    dims = ("update",)
-    w.data("secondary", "time", [u.time for u in ups], dims, "s")
-    w.data("secondary", "apply_time", [u.apply_time for u in ups], dims, "s")
-    w.data("secondary", "iterations", np.array([u.iterations for u in ups], np.int64), dims, "1")
-    w.data("secondary", "converged", np.array([u.converged for u in ups], np.int8), dims, "1")
-    w.data("secondary", "K_u", np.stack([u.K_u for u in ups]), ("update", "dg"), "1")
-    w.data("secondary", "p_ref", np.stack([u.P_ref for u in ups]), ("update", "dg"), "pu")
-    w.data("secondary", "delta", np.stack([u.delta for u in ups]), ("update", "dg"), "rad")
 
 
 METRIC_DATASETS: tuple[tuple[str, str, str], ...] = (

@@ -24,6 +24,11 @@ class ResultsFileError(ValueError):
     """A file that is not an mgsim results file (or is damaged)."""
 
 
+def _optional(f: Any, name: str) -> Any:
+    """Dataset ``name`` of an open results file, or None where the run wrote none."""
+    return f[name][()] if name in f else None
+
+
 def _names(f: Any, group: str) -> tuple[str, ...]:
     return tuple(s.decode() if isinstance(s, bytes) else str(s) for s in f[f"names/{group}"][()])
 
@@ -124,6 +129,9 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
         t_end=float(f["time"][-1]),
         event_times=events,
         title=title,
+        iteration_time=_optional(f, "secondary/iteration_time"),
+        K_u_iterations=_optional(f, "secondary/K_u_iterations"),
+        consensus_error=_optional(f, "secondary/consensus_error"),
     )
     metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
     metrics.update(

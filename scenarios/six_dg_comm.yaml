@@ -38,7 +38,9 @@ name: six_dg_comm
 description: >
   six_dg.yaml with delayed links (0.2 ms, DG3-DG6 1 ms), a communication link failure
   (DG1-DG2, 0.8 s to 2.2 s) and DG4 leaving (1.2 s) and joining again (1.8 s): the consensus
-  layers on the graph that is left.
+  layers on the graph that is left. The secondary consensus runs explicitly in time (2 ms
+  iterations for 150 ms per update) over links that delay its messages by 5 ms and lose 5 %
+  of them (bursts on DG3-DG6).
 
 base:
   s_base: 10 kVA          # NOT from the paper
@@ -95,9 +97,20 @@ communication:
     - {from: DG5, to: DG2}
     - {from: DG6, to: DG3, delay: 1 ms}
 
+  seed: 1                 # draws of the packet losses below
+
 secondary:
   update: {policy: periodic, period: 0.2 s}
   slack: auto
+  delay: 150 ms           # NOT from the paper: each update iterates for 150 ms
+  consensus:              # explicit in time, NOT from the paper
+    iteration_period: 2 ms
+    step: 0.5             # mu_max(I - W) = 1.08 halved: below the Levin-May bound 0.618 for d = 2
+    delay: 5 ms           # a message is used two iterations after it was sent
+    loss: {model: bernoulli, p: 0.05}
+    on_loss: hold
+    edges:
+      - {from: DG3, to: DG6, loss: {model: gilbert_elliott, p_gb: 0.05, p_bg: 0.25}}   # bursts
 
 events:
   - {kind: load_step, time: 0.5 s, bus: B1, P: 0.85}

@@ -27,6 +27,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("engine", "resources"),
     (
         "results_file",
+        "results_secondary",
         "results_read",
         "plots",
         "figure_set",

@@ -131,13 +131,20 @@ def test_a_run_reports_the_trip_and_the_reconnection() -> None:
 
 def test_the_shipped_communication_scenario_runs_its_story() -> None:
     """scenarios/six_dg_comm.yaml: while DG4 is out (1.2 s to 1.8 s) it has no share and no
-    capacity in the consensus; before and after, every DG agrees on one utilization."""
-    model = build_model(bundled("six_dg_comm.yaml"))
-    j = model.plant.topology.dg_ids.index("DG4")
-    for u in model.updates:
-        if 1.2 <= u.time < 1.8:
-            assert u.K_u[j] == 0.0 and u.P_ref[j] == 0.0
-        elif u.time < 0.8 or u.time >= 2.2:
-            assert np.ptp(u.K_u) < 1e-6, u.time
+    capacity in the consensus; before and after, the DGs agree on one utilization as far as
+    the consensus explicit in time gets in its 75 lossy, delayed iterations (and exactly once
+    iterated to convergence)."""
+    for sets, spread in (((), 0.05), (("secondary.consensus.iteration_period=null",), 1e-6)):
+        if sets:  # no time, so no delay or loss either
+            sets += ("secondary.consensus.delay=0", "secondary.consensus.loss=null")
+            sets += ("secondary.consensus.edges=[]",)
+        model = build_model(bundled("six_dg_comm.yaml", *sets))
+        j = model.plant.topology.dg_ids.index("DG4")
+        for u in model.updates:
+            if 1.2 <= u.time < 1.8:
+                assert u.K_u[j] == 0.0 and u.P_ref[j] == 0.0
+            elif u.time < 0.8 or u.time >= 2.2:
+                assert np.ptp(u.K_u) < spread, u.time
+                assert u.consensus_error < spread / 2, u.time
     res = simulate(model)
     assert np.isfinite(res.x).all()

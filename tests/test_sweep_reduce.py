@@ -110,7 +110,8 @@ def test_streamed_states_match_the_per_sample_engine(
 
 
 def _headline_of_run(model: Model) -> dict[str, float]:
-    return results_metrics(simulate(model)).headline()
+    errors = [u.consensus_error for u in model.updates]  # mgsim run stores them per update
+    return {**results_metrics(simulate(model)).headline(), "max_consensus_error": max(errors)}
 
 
 def _assert_metrics(got: dict[str, float], want: dict[str, float], rel: float) -> None:
@@ -155,6 +156,7 @@ def test_reduction_alone_equals_the_metrics_on_identical_states(root: Path, chun
         sink.consume(np.arange(2), a, y)
     for model, X, got in zip(models, states, sink.results(), strict=True):
         got = {**got, "max_sharing_error_pu": sharing_error(model, X[-1])}
+        got["max_consensus_error"] = max(u.consensus_error for u in model.updates)
         _assert_metrics(got, _headline_of_run(model), 1e-13)
 
 

@@ -134,11 +134,32 @@ def protection_line(stored: StoredResults) -> str:
     return f"protection: line current reaches the {pickup:g} pu pickup on " + ", ".join(hits)
 
 
+def consensus_line(stored: StoredResults) -> str | None:
+    """One line on a secondary consensus explicit in time: its iterations and the largest
+    disagreement with the exact utilization level it left; None when it is not explicit."""
+    import numpy as np
+
+    sec = stored.secondary
+    if sec.iteration_time is None or sec.consensus_error is None or not len(sec.update_time):
+        return None
+    steps = sec.iteration_time.shape[1] - 1
+    period = float(sec.iteration_time[0, 1] - sec.iteration_time[0, 0]) if steps else 0.0
+    worst = int(np.argmax(sec.consensus_error))
+    return (
+        f"secondary consensus: explicit in time, {steps} iterations of {1e3 * period:.4g} ms "
+        f"per update; largest |K_u,i - K_u| {sec.consensus_error[worst]:.3g} "
+        f"(the update applied at {sec.update_time[worst]:.4g} s)"
+    )
+
+
 def print_metrics(stored: StoredResults, console: Console) -> None:
     """Print the metrics table (fitted to the console's width) and the protection check."""
     for text in metrics_lines(stored, console.width):
         console.print(text, soft_wrap=True)
     console.print(protection_line(stored), soft_wrap=True)
+    consensus = consensus_line(stored)
+    if consensus is not None:
+        console.print(consensus, soft_wrap=True)
     for text in relay_lines(stored):
         console.print(text, soft_wrap=True)
     for d in stored.resets:

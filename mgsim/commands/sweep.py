@@ -210,6 +210,8 @@ def sweep(
             f"{outcome.failed} failed; "
             f"engine {_seconds(outcome.engine_seconds)}, wall {outcome.wall_seconds:.1f} s)"
         )
+        for line in outcome.spread:
+            typer.echo(line)
         if outcome.phases:
             typer.echo(
                 "  phases: " + ", ".join(f"{k} {v:.2f} s" for k, v in outcome.phases.items())

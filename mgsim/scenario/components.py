@@ -230,3 +230,12 @@ class Communication(StrictModel):
             "arrive in the sample they are measured, as in the paper.",
         ),
     ] = 0.0
+    seed: Annotated[
+        int,
+        Field(
+            ge=0,
+            le=2**63 - 1,
+            description="Seed of every random impairment (packet loss) [-]; stored with the "
+            "results. The draws of a secondary update at t come from the seed and t.",
+        ),
+    ] = 0

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from mgsim.scenario.base import Identifier, StrictModel, Time
+from mgsim.scenario.impairments import LossModel, SecondaryLink
 
 
 class ConsensusFBL(StrictModel):
@@ -165,6 +166,55 @@ class ConsensusSettings(StrictModel):
     max_iterations: Annotated[
         int, Field(ge=1, le=10_000_000, description="Iteration limit of the consensus.")
     ] = 100_000
+    step: Annotated[
+        float,
+        Field(
+            gt=0,
+            le=1,
+            description="Step size of the consensus: the update is x_i += step * sum_j w_ij "
+            "(x_j - x_i), i.e. W is replaced by I - step (I - W). Below 1 it converges more "
+            "slowly and tolerates longer delays.",
+        ),
+    ] = 1.0
+    iteration_period: Annotated[
+        Time | None,
+        Field(
+            gt=0,
+            le=10,
+            description="Time between consensus iterations [s]. When set, the consensus runs "
+            "explicitly in time: an update at t iterates until t + secondary.delay and the "
+            "references apply with whatever the iterations reached (floor(delay / period) "
+            "iterations). When omitted, it is iterated to convergence at once (the paper's "
+            "idealization).",
+        ),
+    ] = None
+    delay: Annotated[
+        Time,
+        Field(
+            ge=0,
+            le=60,
+            description="Transport delay of every link's consensus messages [s] (with "
+            "iteration_period): an iteration uses the newest message that has arrived.",
+        ),
+    ] = 0.0
+    loss: Annotated[
+        LossModel | None,
+        Field(
+            description="Packet loss of every link's consensus messages (with "
+            "iteration_period); draws from communication.seed."
+        ),
+    ] = None
+    on_loss: Annotated[
+        Literal["hold", "drop"],
+        Field(
+            description="What a receiver does when a message is lost: 'hold' the last one "
+            "received, or 'drop' the neighbour's term for that iteration.",
+        ),
+    ] = "hold"
+    edges: Annotated[
+        tuple[SecondaryLink, ...],
+        Field(strict=False, description="Per-link delay and loss that replace the defaults."),
+    ] = ()
 
 
 class PowerFlow(StrictModel):

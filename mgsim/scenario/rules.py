@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from mgsim.physics.graph import is_connected
 from mgsim.scenario.base import Loc, unknown
+from mgsim.scenario.consensus_timing import timing_problems
 from mgsim.scenario.delays import delay_problems
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
@@ -24,12 +25,12 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     network and communication graph; no self-loops or duplicate lines or links; reserved
     options rejected; ``T_s`` below the horizon; sample and update counts a run can hold;
     events inside the horizon, not repeated exactly and not overlapping on one bus; ramps
-    ending after they start; a periodic secondary period of at least ``T_s``;
-    total load never above total ``P_max``; continuous control only without constant-power
-    loads; the stationary-frame hold only with sampled control and without constant-power
-    loads, its compensation only with it; the sparse engine only where it runs; relays on
-    existing lines and DGs, one of a kind per device; line trips and recloses in a possible
-    order, never splitting the network; link delays of whole samples.
+    ending after they start; a periodic secondary period of at least ``T_s``; total load
+    never above total ``P_max``; continuous control only without constant-power loads; the
+    stationary-frame hold only with sampled control and without constant-power loads, its
+    compensation only with it; the sparse engine only where it runs; relays on existing
+    lines and DGs, one of a kind per device; line trips and recloses in a possible order,
+    never splitting the network; link delays of whole samples; consensus timing.
     """
     yield from _reserved_options(sc)
     yield from _engine_support(sc)
@@ -45,6 +46,7 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from protection_problems(sc)
     yield from switching_problems(sc)
     yield from delay_problems(sc)
+    yield from timing_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:

@@ -1,8 +1,8 @@
 """The secondary control of a scenario: consensus on the utilization level, then eq (7).
 
-This is the one module of :mod:`mgsim.secondary` that reads the pydantic scenario; the
-algorithms themselves (:mod:`~mgsim.secondary.consensus`, :mod:`~mgsim.secondary.power_flow`)
-take plain arrays.
+This module and :mod:`~mgsim.secondary.explicit` read the pydantic scenario; the algorithms
+themselves (:mod:`~mgsim.secondary.consensus`, :mod:`~mgsim.secondary.timed`,
+:mod:`~mgsim.secondary.power_flow`) take plain arrays.
 
 One update (section III-A, DESIGN.md section 5):
 
@@ -37,6 +37,7 @@ from mgsim.scenario.switching import (
     switchings,
 )
 from mgsim.secondary.consensus import average_consensus, consensus_weights
+from mgsim.secondary.explicit import ExplicitConsensus
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
 
 
@@ -73,6 +74,14 @@ class SecondaryUpdate:
     P_ref: NDArray[np.float64]
     delta: NDArray[np.float64]
     v_ref_dq: NDArray[np.float64]
+    consensus_error: float = 0.0
+    """Largest ``|K_u,i - K_u|`` against the exact utilization level of the agent's part of
+    the communication graph [-]."""
+    K_u_iterations: NDArray[np.float64] | None = None
+    """``(M + 1, n_dg)`` each agent's ``K_u`` after each iteration of a consensus explicit in
+    time (:mod:`mgsim.secondary.explicit`), its local ratio first; None otherwise [-]."""
+    iteration_period: float = 0.0
+    """Time between those iterations [s] (0: iterated to convergence at once)."""
 
 
 def slack_index(scenario: Scenario) -> int:
@@ -136,7 +145,10 @@ class SecondaryController:
     def __init__(self, scenario: Scenario) -> None:
         self.topology = build_topology(scenario)
         settings = scenario.secondary
-        self.weights = consensus_weights(self.topology.comm_adjacency, settings.consensus.weights)
+        self._step = settings.consensus.step
+        self.weights = self._stepped(
+            consensus_weights(self.topology.comm_adjacency, settings.consensus.weights)
+        )
         self.p_max = np.array([dg.P_max for dg in scenario.dgs], dtype=float)
         self.v_set = np.array([dg.V_set for dg in scenario.dgs], dtype=float)
         self.b = _line_susceptance(scenario, self.topology)
@@ -150,6 +162,7 @@ class SecondaryController:
         self._max_iterations = settings.consensus.max_iterations
         self._delay = settings.delay
         self._loss_estimate = settings.loss_estimate
+        self.explicit = ExplicitConsensus.of(scenario, self.topology)
 
     def update(self, time: float, p_load: NDArray[np.float64]) -> SecondaryUpdate:
         """Compute new references from the present loads.
@@ -189,21 +202,34 @@ class SecondaryController:
         closed = self._in_service(time)
         island = islands(n, self.topology.line_from[closed], self.topology.line_to[closed])
         weights = self._weights_at(time, left, island)
-        result = average_consensus(local, weights, self._tolerance, self._max_iterations)
-        est = result.estimates
-        k_u = np.divide(est[:, 0], est[:, 1], out=np.zeros(n), where=est[:, 1] > 0)
+        est, iterations, converged, path = self._consensus(time, local, weights)
+        k_u = _ratio(est[:, 0], est[:, 1])
+        exact = _ratio(*(_part_means(local[:, c], weights) for c in (0, 1)))
         p_ref = k_u * p_max
         delta = self._angles(p_ref - load, closed, island, p_max)
         return SecondaryUpdate(
             time=float(time),
             apply_time=float(time) + self._delay,
-            iterations=result.iterations,
-            converged=result.converged,
+            iterations=iterations,
+            converged=converged,
             K_u=k_u,
             P_ref=p_ref,
             delta=delta,
             v_ref_dq=voltage_references(self.v_set, delta),
+            consensus_error=float(np.max(np.abs(k_u - exact))) if n else 0.0,
+            K_u_iterations=None if path is None else _ratio(path[..., 0], path[..., 1]),
+            iteration_period=0.0 if self.explicit is None else self.explicit.period,
         )
+
+    def _consensus(
+        self, time: float, local: NDArray[np.float64], weights: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], int, bool, NDArray[np.float64] | None]:
+        """Estimates, iterations, convergence and (explicit in time) the trajectory."""
+        if self.explicit is None:
+            result = average_consensus(local, weights, self._tolerance, self._max_iterations)
+            return result.estimates, result.iterations, result.converged, None
+        timed = self.explicit.run(time, local, weights)
+        return timed.estimates, self.explicit.iterations, timed.converged, timed.trajectory
 
     def _angles(
         self,
@@ -257,13 +283,39 @@ class SecondaryController:
             adjacency[index[dg], :] = adjacency[:, index[dg]] = 0.0
         if split and island is not None:  # each island's agents agree among themselves
             adjacency *= island[:, None] == island[None, :]
-        return consensus_weights(adjacency, self._rule)
+        return self._stepped(consensus_weights(adjacency, self._rule))
+
+    def _stepped(self, weights: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``I - step (I - W)``: the weights with the consensus step size applied."""
+        if self._step == 1.0:
+            return weights
+        out: NDArray[np.float64] = self._step * weights
+        out[np.diag_indices_from(out)] += 1.0 - self._step
+        return out
 
     def _in_service(self, time: float) -> NDArray[np.bool_]:
         """Which lines are in service at ``time`` [s]: the power flow runs on the network
         that is there (tripped lines left out)."""
         out = open_lines_at(self._scenario, time) if self._switching else frozenset()
         return np.array([ident not in out for ident in self.topology.line_ids], dtype=bool)
+
+
+def _ratio(num: NDArray[np.float64], den: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``num / den`` where ``den > 0``, else 0 (an agent without capacity) [-]."""
+    out: NDArray[np.float64] = np.divide(num, den, out=np.zeros(np.shape(num)), where=den > 0)
+    return out
+
+
+def _part_means(values: NDArray[np.float64], weights: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each agent's mean of ``values`` over its connected part of the graph of ``weights``:
+    what an exact average consensus gives it."""
+    n = len(values)
+    rows, cols = np.nonzero(weights > 0)
+    part = islands(n, rows.astype(np.intp), cols.astype(np.intp))
+    sums = np.bincount(part, weights=values, minlength=n)
+    counts = np.bincount(part, minlength=n)
+    out: NDArray[np.float64] = sums[part] / counts[part]
+    return out
 
 
 def islands(n: int, line_from: NDArray[np.intp], line_to: NDArray[np.intp]) -> NDArray[np.intp]:

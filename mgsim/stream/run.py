@@ -23,9 +23,9 @@ from mgsim.results_file import (
     write_header,
     write_metrics,
     write_resets,
-    write_secondary,
     write_series_scales,
 )
+from mgsim.results_secondary import write_secondary
 from mgsim.series import IntersamplePeaks, MetricSeries
 from mgsim.stream.metrics import series_block, stream_metrics
 from mgsim.stream.scratch import SIGNALS, SeriesScratch, scratch_path

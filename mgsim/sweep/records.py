@@ -27,10 +27,13 @@ METRICS: dict[str, str] = {
     "max_sharing_error_pu": "pu",
     "first_trip_s": "s",
     "diverging": "1",
+    "max_consensus_error": "1",
 }
 """The headline (Table III) metrics of every point, and their units. ``diverging``: 1 when the
 point's last stretch still grows (:func:`mgsim.divergence.end_growth` on its series), 0 when
-not, nan when the sweep keeps no series to judge from."""
+not, nan when the sweep keeps no series to judge from. ``max_consensus_error``: the largest
+``|K_u,i - K_u|`` of any agent at any secondary update against the exact utilization level
+(what delays, losses and a finite number of iterations leave of the consensus)."""
 
 
 def _mag(a: Array) -> Array:

@@ -182,6 +182,8 @@ def point_result(model: Model, run: SweepRun, stride: int | None) -> PointResult
     grows at the end, and the series at ``stride`` [control samples] (none if None)."""
     metrics = {**run.reduced, "max_sharing_error_pu": sharing_error(model, run.final)}
     metrics["diverging"] = float("nan")
+    errors = [float(getattr(u, "consensus_error", 0.0)) for u in model.updates]
+    metrics["max_consensus_error"] = max(errors, default=0.0)
     series: dict[str, Array] = {}
     if stride is not None:
         rows = np.arange(0, model.n_samples + 1, stride, dtype=np.int64)

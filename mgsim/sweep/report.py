@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.atomic import atomic_path
+from mgsim.sweep.distribution import console_lines, spreads, write_distribution
 from mgsim.sweep.records import METRICS
 from mgsim.sweep.store import DONE, FAILED
 from mgsim.text import counted
@@ -27,6 +28,7 @@ LABELS = {
     "max_sharing_error_pu": "largest sharing error |P_G - P_G*| at the end",
     "first_trip_s": "first overcurrent trip",
     "diverging": "still growing at the horizon",
+    "max_consensus_error": "largest consensus error |K_u,i - K_u| at any update",
 }
 """Axis labels of the headline metrics (the window is the first event's, as Table III)."""
 
@@ -105,6 +107,15 @@ def write_summary(h5: Path, out: Path) -> Path:
             ]
             w.writerow([i, *params, STATUS[int(t.status[i])], *ms, t.errors[i]])
     return out
+
+
+def write_spread(h5: Path, out: Path) -> tuple[Path | None, list[str]]:
+    """Write ``distribution.csv`` when the sweep has a random axis
+    (:mod:`mgsim.sweep.distribution`); return the file (None: no random axis) and the lines
+    for the terminal."""
+    t = _table(h5)
+    table = spreads(t.names, t.text, t.status == DONE, t.metrics)
+    return write_distribution(out, t.names, table), console_lines(t.names, table)
 
 
 def _label(name: str, units: str) -> str:

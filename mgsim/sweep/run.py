@@ -48,6 +48,8 @@ class SweepOutcome:
     """Wall time of each phase [s]: ``start`` (the executor), ``points`` (running the
     points, writes included), ``writing`` (of which storing batches), ``summary`` and
     ``figures``."""
+    spread: tuple[str, ...] = ()
+    """Terminal lines of the distribution over the random axes (``distribution.csv``)."""
 
 
 def make_jobs(
@@ -128,6 +130,7 @@ def run_sweep(
     phases: dict[str, float] = {}
     clock = time.perf_counter()
     run_on = executor if todo else "serial"
+    spread: list[str] = []
     with interrupts.handled(), start(run_on, workers, scheduler, warm) as ex:
         phases["start"] = time.perf_counter() - clock
         if started is not None:
@@ -147,6 +150,8 @@ def run_sweep(
             if not store.abandoned(h5):
                 with interrupts.cleaning_up(), _timed(phases, "summary"):
                     files = [h5, report.write_summary(h5, folder / "summary.csv")]
+                    spread_file, spread = report.write_spread(h5, folder / "distribution.csv")
+                    files += [spread_file] if spread_file is not None else []
         if figures:
             with _timed(phases, "figures"):
                 files += _figures(ex, h5, folder)
@@ -162,6 +167,7 @@ def run_sweep(
         failures=tuple(sorted(failures)),
         diverging=tuple(sorted(growing)),
         phases=phases,
+        spread=tuple(spread),
     )
 
 

@@ -1,0 +1,106 @@
+"""The secondary consensus of a scenario explicit in time: its links' delays, losses and draws.
+
+Reads ``secondary.consensus`` (iteration period, delays, loss, per-link settings) and
+``communication.seed``, and runs :func:`mgsim.secondary.timed.timed_consensus` for one update.
+The draws of the update that starts at ``t`` come from ``SeedSequence([seed, t in ns])``: a
+run's losses do not depend on the order its updates are computed in, nor on the executor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.model.topology import Topology
+from mgsim.scenario import Scenario
+from mgsim.scenario.consensus_timing import delay_iterations, iteration_count, secondary_links
+from mgsim.scenario.impairments import Bernoulli, GilbertElliott
+from mgsim.secondary.loss import LossChains, delivered
+from mgsim.secondary.timed import TimedConsensus, directed_links, timed_consensus
+
+_NO_LOSS = (0.0, 1.0, 0.0, 0.0)
+
+
+def _chain_parameters(model: Bernoulli | GilbertElliott | None) -> tuple[float, ...]:
+    """``(p_gb, p_bg, loss_good, loss_bad)`` of a loss model."""
+    if model is None:
+        return _NO_LOSS
+    if isinstance(model, Bernoulli):
+        return (0.0, 1.0, model.p, model.p)
+    return (model.p_gb, model.p_bg, model.loss_good, model.loss_bad)
+
+
+@dataclass(frozen=True)
+class ExplicitConsensus:
+    """The timed secondary consensus of one scenario, arrays in DG order.
+
+    Attributes
+    ----------
+    period
+        Iteration period [s].
+    iterations
+        Iterations of every update, ``floor(secondary.delay / period)`` [-].
+    delay
+        ``(n, n)`` delay of the messages from ``j`` to ``i`` [iterations].
+    chain
+        ``(n, n, 4)`` loss chain ``(p_gb, p_bg, loss_good, loss_bad)`` of each directed pair.
+    lossy
+        Whether any link loses packets.
+    hold
+        A lost message is replaced by the last one received (else its term is dropped).
+    seed
+        ``communication.seed``.
+    tolerance
+        The consensus tolerance: ``converged`` when the last iteration moved less [pu].
+    """
+
+    period: float
+    iterations: int
+    delay: NDArray[np.int64]
+    chain: NDArray[np.float64]
+    lossy: bool
+    hold: bool
+    seed: int
+    tolerance: float
+
+    @classmethod
+    def of(cls, sc: Scenario, topology: Topology) -> ExplicitConsensus | None:
+        """The timed consensus of ``sc``, or None when it is iterated to convergence."""
+        cons = sc.secondary.consensus
+        if cons.iteration_period is None:
+            return None
+        n = len(topology.dg_ids)
+        index = {d: k for k, d in enumerate(topology.dg_ids)}
+        delay = np.zeros((n, n), dtype=np.int64)
+        chain = np.tile(np.array(_NO_LOSS), (n, n, 1))
+        for name, (seconds, loss) in secondary_links(sc).items():
+            i, j = (index[d] for d in name.split("-"))
+            delay[i, j] = delay[j, i] = delay_iterations(seconds, cons.iteration_period)
+            chain[i, j] = chain[j, i] = _chain_parameters(loss)
+        return cls(
+            period=cons.iteration_period,
+            iterations=iteration_count(sc),
+            delay=delay,
+            chain=chain,
+            lossy=bool(np.any(chain[..., 2:] > 0)),
+            hold=cons.on_loss == "hold",
+            seed=sc.communication.seed,
+            tolerance=cons.tolerance,
+        )
+
+    def run(
+        self, time: float, values: NDArray[np.float64], weights: NDArray[np.float64]
+    ) -> TimedConsensus:
+        """The consensus of the update that starts at ``time`` [s] on ``weights``."""
+        arrives = None
+        if self.lossy:
+            rx, tx = directed_links(weights)
+            p = self.chain[rx, tx]
+            chains = LossChains(p[:, 0], p[:, 1], p[:, 2], p[:, 3])
+            rng = np.random.default_rng([self.seed, round(time * 1e9)])
+            arrives = delivered(chains, self.iterations, rng)
+        return timed_consensus(
+            values, weights, self.iterations, self.delay, arrives, self.hold, self.tolerance
+        )
