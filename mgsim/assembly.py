@@ -44,6 +44,7 @@ class SecondaryRecord(Protocol):
     P_ref: Array
     delta: Array
     v_ref_dq: Array
+    consensus_error: float
 
 
 @dataclass(frozen=True)

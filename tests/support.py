@@ -116,6 +116,7 @@ def fake_secondary(angles: Sequence[float] = (0.01, -0.02, 0.0)) -> Callable[[Sc
                     P_ref=p_load.copy(),
                     delta=d,
                     v_ref_dq=np.column_stack([v_set * np.cos(d), v_set * np.sin(d)]),
+                    consensus_error=0.0,
                 )
 
         times = [0.0]

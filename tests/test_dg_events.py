@@ -134,10 +134,14 @@ def test_the_shipped_communication_scenario_runs_its_story() -> None:
     capacity in the consensus; before and after, the DGs agree on one utilization as far as
     the consensus explicit in time gets in its 75 lossy, delayed iterations (and exactly once
     iterated to convergence)."""
-    for sets, spread in (((), 0.05), (("secondary.consensus.iteration_period=null",), 1e-6)):
-        if sets:  # no time, so no delay or loss either
-            sets += ("secondary.consensus.delay=0", "secondary.consensus.loss=null")
-            sets += ("secondary.consensus.edges=[]",)
+    instant = (
+        "secondary.consensus.iteration_period=null",  # no time, so no delay or loss either
+        "secondary.consensus.delay=0",
+        "secondary.consensus.loss=null",
+        "secondary.consensus.edges=[]",
+    )
+    cases: tuple[tuple[tuple[str, ...], float], ...] = (((), 0.05), (instant, 1e-6))
+    for sets, spread in cases:
         model = build_model(bundled("six_dg_comm.yaml", *sets))
         j = model.plant.topology.dg_ids.index("DG4")
         for u in model.updates:
