@@ -22,7 +22,7 @@ from typer.testing import CliRunner
 from mgsim import api
 from mgsim.cli import app
 from mgsim.scenario.errors import InputError
-from mgsim.scenario.loader import load_scenario
+from mgsim.scenario.loader import load_scenario, parse_override
 from mgsim.scenario.scenario import Scenario
 from mgsim.secondary import SecondaryController
 from mgsim.secondary.consensus import consensus_weights
@@ -304,3 +304,39 @@ def test_a_seed_sweep_gives_the_distribution(tmp_path: Path) -> None:
         assert float(row["std"]) == pytest.approx(values.std(ddof=1), rel=1e-12)
         assert float(row["p50"]) == pytest.approx(np.median(values), rel=1e-12)
         assert float(row["min"]) <= float(row["p5"]) <= float(row["p95"]) <= float(row["max"])
+
+
+def _metropolis(adjacency: np.ndarray) -> np.ndarray:
+    """Metropolis-Hastings weights, written out: 1 / (1 + max(d_i, d_j)) on each link."""
+    degree = adjacency.sum(axis=1)
+    w = np.zeros_like(adjacency)
+    for i, j in zip(*np.nonzero(adjacency), strict=True):
+        w[i, j] = 1.0 / (1.0 + max(degree[i], degree[j]))
+    return w + np.diag(1.0 - w.sum(axis=1))
+
+
+def test_after_a_link_failure_the_consensus_converges_at_the_remaining_graphs_rate() -> None:
+    sets = ("secondary.consensus.delay=0", "secondary.consensus.loss=null")
+    sets += ("secondary.consensus.edges=[]", "secondary.delay=0.6", "secondary.consensus.step=1")
+    sc = load_scenario(
+        SCENARIOS / "six_dg_comm.yaml", overrides=tuple(parse_override(s) for s in sets)
+    )
+    update = SecondaryController(sc).update(1.0, np.array([0.85, 0.52, 0.55, 0.4, 0.4, 0.15]))
+    assert update.K_u_iterations is not None and update.iterations == 300
+    links = [(0, 2), (0, 3), (1, 2), (1, 4), (2, 5)]  # six_dg_comm's graph without DG1-DG2
+    adjacency = np.zeros((6, 6))
+    for i, j in links:
+        adjacency[i, j] = adjacency[j, i] = 1.0
+    modulus = np.sort(np.abs(np.linalg.eigvalsh(_metropolis(adjacency))))
+    rate = modulus[-2]  # the slowest mode: 1 - lambda_2 of I - W, or the most negative one
+    error = np.abs(update.K_u_iterations - update.K_u_iterations[-1]).max(axis=1)
+    measured = (error[150] / error[100]) ** (1 / 50)
+    assert measured == pytest.approx(rate, abs=2e-3), (measured, rate)
+    full = np.sort(np.abs(np.linalg.eigvalsh(_metropolis(adjacency + _one(0, 1)))))[-2]
+    assert abs(full - rate) > 0.02  # the intact graph converges at a clearly other rate
+
+
+def _one(i: int, j: int) -> np.ndarray:
+    out = np.zeros((6, 6))
+    out[i, j] = out[j, i] = 1.0
+    return out
