@@ -340,3 +340,18 @@ def _one(i: int, j: int) -> np.ndarray:
     out = np.zeros((6, 6))
     out[i, j] = out[j, i] = 1.0
     return out
+
+
+def test_a_sweep_over_seeds_alone_draws_histograms(tmp_path: Path) -> None:
+    scenario = tmp_path / "timed.yaml"
+    text = (SCENARIOS / "three_dg.yaml").read_text(encoding="utf-8")
+    old = "secondary:\n  update: {policy: on_events}\n  slack: auto\n"
+    scenario.write_text(text.replace(old, TIMED).replace("  horizon: 2.5 s", "  horizon: 0.6 s"))
+    out = tmp_path / "out"
+    args = ["sweep", str(scenario), "--param", "communication.seed=1:8:1", "-o", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "distribution over the seeds (all points; 8 finished points)" in res.output
+    figure = out / "max_consensus_error.png"
+    assert figure.stat().st_size > 10_000
+    assert (out / "distribution.csv").exists()

@@ -14,7 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.atomic import atomic_path
-from mgsim.sweep.distribution import console_lines, spreads, write_distribution
+from mgsim.sweep.distribution import (
+    RANDOM_AXES,
+    console_lines,
+    spreads,
+    statistics,
+    write_distribution,
+)
 from mgsim.sweep.records import METRICS
 from mgsim.sweep.store import DONE, FAILED
 from mgsim.text import counted
@@ -197,6 +203,12 @@ def write_figures(h5: Path, folder: Path, keys: tuple[str, ...] | None = None) -
     from matplotlib.transforms import blended_transform_factory
 
     t = _table(h5)
+    if t.names and set(t.names) <= RANDOM_AXES:  # draws only: the spread is the result
+        return [
+            _histogram(plt, t, key, units, folder, h5)
+            for key, units in METRICS.items()
+            if keys is None or key in keys
+        ]
     n = len(t.values)
     first = [row[0] for row in t.text]
     ticks = _in_order(first) if t.categorical[0] else []
@@ -257,3 +269,42 @@ def write_figures(h5: Path, folder: Path, keys: tuple[str, ...] | None = None) -
         plt.close(fig)
         written.append(path)
     return written
+
+
+ROUND_OFF = 1e-9
+"""A spread over the seeds below this fraction of the mean is round-off, not drawn."""
+
+
+def _histogram(plt: Any, t: _Table, key: str, units: str, folder: Path, h5: Path) -> Path:
+    """``folder/<key>.png``: the histogram of a metric over the seeds, its mean (solid) and
+    5th and 95th percentiles (dashed) marked."""
+    fig, ax = plt.subplots(figsize=(7.0, 4.4), layout="constrained")
+    values = t.metrics[key][(t.status == DONE) & np.isfinite(t.metrics[key])]
+    count, mean, std, _, p5, p50, p95, _ = statistics(values)
+    if count == 0:
+        ax.text(0.5, 0.5, EMPTY.get(key, "no value at any point"), transform=ax.transAxes,
+                ha="center", va="center")  # fmt: skip
+        ax.set_yticks([])
+    elif np.ptp(values) <= ROUND_OFF * max(abs(mean), 1e-300):
+        note = f"every seed gives {mean:.6g}"
+        note += f"\n(spread {np.ptp(values):.2g}: round-off)" if np.ptp(values) > 0 else ""
+        ax.text(0.5, 0.5, note, transform=ax.transAxes, ha="center", va="center")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    else:
+        bins = int(min(40, max(5, count // 5)))
+        ax.hist(values, bins=bins, color="tab:blue", alpha=0.75)
+        ax.axvline(mean, color="black", linewidth=1.2, label=f"mean {mean:.4g}")
+        for q, name in ((p5, "p5"), (p95, "p95")):
+            ax.axvline(q, color="black", linestyle="--", linewidth=0.9, label=f"{name} {q:.4g}")
+        ax.legend(fontsize=8)
+    ax.set_xlabel(f"{LABELS.get(key, key)} [{units}]")
+    ax.set_ylabel("points (seeds)")
+    spread = "" if count < 2 else f"; std {std:.3g}, median {p50:.4g}"
+    ax.set_title(f"{t.title}: {int(count)} seeds{spread}", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    path = folder / f"{key}.png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, metadata=_provenance(h5, key))
+    plt.close(fig)
+    return path
