@@ -312,12 +312,18 @@ def _metropolis(adjacency: np.ndarray) -> np.ndarray:
     w = np.zeros_like(adjacency)
     for i, j in zip(*np.nonzero(adjacency), strict=True):
         w[i, j] = 1.0 / (1.0 + max(degree[i], degree[j]))
-    return w + np.diag(1.0 - w.sum(axis=1))
+    out: np.ndarray = w + np.diag(1.0 - w.sum(axis=1))
+    return out
 
 
 def test_after_a_link_failure_the_consensus_converges_at_the_remaining_graphs_rate() -> None:
-    sets = ("secondary.consensus.delay=0", "secondary.consensus.loss=null")
-    sets += ("secondary.consensus.edges=[]", "secondary.delay=0.6", "secondary.consensus.step=1")
+    sets = (
+        "secondary.consensus.delay=0",
+        "secondary.consensus.loss=null",
+        "secondary.consensus.edges=[]",
+        "secondary.delay=0.6",
+        "secondary.consensus.step=1",
+    )
     sc = load_scenario(
         SCENARIOS / "six_dg_comm.yaml", overrides=tuple(parse_override(s) for s in sets)
     )
