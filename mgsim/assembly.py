@@ -132,9 +132,11 @@ class Model:
             return self
         found = self.networks.get(state)
         if found is None:
-            plant = self.plant.with_network(state)
+            physical = dataclasses.replace(state, lost=frozenset())
+            lossless = self.in_network(physical) if state.lost else None  # shares its plant
+            plant = self.plant.with_network(state) if lossless is None else lossless.plant
             links = state.failed_links | _links_of(self, state.left_dgs)
-            law = _law_without(self, links) if links else self.law
+            law = _law_without(self, links, state.lost) if links or state.lost else self.law
             found = self.networks[state] = dataclasses.replace(self, plant=plant, law=law)
         return found
 
@@ -226,16 +228,26 @@ def _links_of(model: Model, dgs: frozenset[str]) -> frozenset[str]:
     )
 
 
-def _law_without(model: Model, links: frozenset[str]) -> ControlLaw:
-    """The primary law of ``model`` with the consensus terms of ``links`` (``"A-B"``) gone:
-    the same law, built on a topology whose communication graph lacks them."""
+def _law_without(
+    model: Model, links: frozenset[str], lost: frozenset[str] = frozenset()
+) -> ControlLaw:
+    """The primary law of ``model`` with the consensus terms of ``links`` (``"A-B"``) gone
+    and the messages ``lost`` (``"receiver<sender"``) replaced by the held ones (``hold``)
+    or their terms left out (``drop``): the same law, built on a topology that says so."""
     topo = model.plant.topology
     index = {d: k for k, d in enumerate(topo.dg_ids)}
     a_ij, adjacency = topo.a_ij.copy(), topo.comm_adjacency.copy()
     for link in links:
         i, j = (index[d] for d in link.split("-"))
         a_ij[i, j] = a_ij[j, i] = adjacency[i, j] = adjacency[j, i] = 0.0
-    cut = dataclasses.replace(topo, a_ij=a_ij, comm_adjacency=adjacency)
+    missing = np.zeros_like(topo.comm_hold)
+    for message in lost:
+        i, j = (index[d] for d in message.split("<"))
+        if topo.comm_hold[i, j]:
+            missing[i, j] = True
+        else:  # dropped: no term from this neighbour on this sample
+            a_ij[i, j] = 0.0
+    cut = dataclasses.replace(topo, a_ij=a_ij, comm_adjacency=adjacency, comm_lost=missing)
     plant = dataclasses.replace(model.plant, topology=cut)
     sc = model.scenario
     return build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)

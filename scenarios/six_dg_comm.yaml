@@ -97,7 +97,9 @@ communication:
     - {from: DG5, to: DG2}
     - {from: DG6, to: DG3, delay: 1 ms}
 
-  seed: 1                 # draws of the packet losses below
+  loss: {model: bernoulli, p: 0.01}   # NOT from the paper: 1 % of the primary messages lost
+  on_loss: hold           # a receiver uses the last message it got
+  seed: 1                 # draws of the packet losses (primary and secondary)
 
 secondary:
   update: {policy: periodic, period: 0.2 s}

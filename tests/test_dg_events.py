@@ -140,7 +140,7 @@ def test_the_shipped_communication_scenario_runs_its_story() -> None:
         "secondary.consensus.loss=null",
         "secondary.consensus.edges=[]",
     )
-    cases: tuple[tuple[tuple[str, ...], float], ...] = (((), 0.05), (instant, 1e-6))
+    cases: tuple[tuple[tuple[str, ...], float], ...] = (((), 0.1), (instant, 1e-6))
     for sets, spread in cases:
         model = build_model(bundled("six_dg_comm.yaml", *sets))
         j = model.plant.topology.dg_ids.index("DG4")

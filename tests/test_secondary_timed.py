@@ -21,13 +21,13 @@ from typer.testing import CliRunner
 
 from mgsim import api
 from mgsim.cli import app
+from mgsim.physics.packet_loss import LossChains, delivered
 from mgsim.scenario.errors import InputError
 from mgsim.scenario.loader import load_scenario, parse_override
 from mgsim.scenario.scenario import Scenario
 from mgsim.secondary import SecondaryController
 from mgsim.secondary.consensus import consensus_weights
 from mgsim.secondary.explicit import ExplicitConsensus
-from mgsim.secondary.loss import LossChains, delivered
 from mgsim.secondary.timed import directed_links, timed_consensus
 
 RING4 = np.array([[0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0]], dtype=float)

@@ -41,23 +41,39 @@ COMPONENTS = ("e_d", "e_q", "de_d", "de_q")
 
 @dataclass(frozen=True)
 class DelayedLinks:
-    """The directed links with a delay: receiver ``i``, sender ``j``, delay [samples]."""
+    """The directed links whose messages are received through states: receiver ``i``,
+    sender ``j``, delay [samples], whether a lost message is replaced by a held one
+    (``hold``) and whether it is lost on the samples of this law (``lost``)."""
 
     receiver: NDArray[np.intp]
     sender: NDArray[np.intp]
     delay: NDArray[np.intp]
+    hold: NDArray[np.bool_]
+    lost: NDArray[np.bool_]
 
     @property
     def count(self) -> int:
-        """Number of directed delayed links."""
+        """Number of directed links received through states."""
         return int(self.receiver.size)
+
+    @property
+    def slots(self) -> NDArray[np.intp]:
+        """States per link and message component: its delay, plus one to hold [-]."""
+        out: NDArray[np.intp] = (self.delay + self.hold).astype(np.intp)
+        return out
 
 
 def delayed_links(plant: Plant) -> DelayedLinks:
-    """The directed links of ``plant.topology.comm_delay`` with a delay, receiver-major."""
-    i, j = np.nonzero(plant.topology.comm_delay > 0)
+    """The directed links with a delay (``topology.comm_delay``) or a held message
+    (``topology.comm_hold``), receiver-major; ``lost`` from ``topology.comm_lost``."""
+    topo = plant.topology
+    i, j = np.nonzero((topo.comm_delay > 0) | topo.comm_hold)
     return DelayedLinks(
-        i.astype(np.intp), j.astype(np.intp), plant.topology.comm_delay[i, j].astype(np.intp)
+        i.astype(np.intp),
+        j.astype(np.intp),
+        topo.comm_delay[i, j].astype(np.intp),
+        topo.comm_hold[i, j].astype(bool),
+        topo.comm_lost[i, j].astype(bool),
     )
 
 
@@ -92,12 +108,17 @@ def message_rows(plant: Plant, links: DelayedLinks, rates: bool) -> Matrix:
     """The messages of every delayed link from the measurements, shape ``(c links, ny)``:
     ``e_j = v_oj - v_oj*`` (d, then q) and, with ``rates``, ``de_j/dt = (A x + B_L i_L)``
     rows of ``v_oj`` (the reference is constant between updates)."""
-    n, nx, m = plant.n, plant.nx, links.count
+    return _message_rows(plant, links.sender, rates)
+
+
+def _message_rows(plant: Plant, senders: NDArray[np.intp], rates: bool) -> Matrix:
+    """:func:`message_rows` of the DGs ``senders`` (one row set per link)."""
+    n, nx, m = plant.n, plant.nx, int(senders.size)
     mi = MeasurementIndex(nx, n)
     mx = Backend(plant.sparse)
     lay = plant.layout
-    v_cols = [lay.indices("v_od")[links.sender], lay.indices("v_oq")[links.sender]]
-    r_cols = [mi.ref.start + links.sender, mi.ref.start + n + links.sender]
+    v_cols = [lay.indices("v_od")[senders], lay.indices("v_oq")[senders]]
+    r_cols = [mi.ref.start + senders, mi.ref.start + n + senders]
     rows = np.arange(m)
     parts = [
         mx.from_entries(
@@ -116,47 +137,78 @@ def message_rows(plant: Plant, links: DelayedLinks, rates: bool) -> Matrix:
     return mx.vstack(parts)
 
 
-def _register_maps(
-    mx: Backend, links: DelayedLinks, components: int
-) -> tuple[Matrix, Matrix, NDArray[np.intp]]:
-    """``(S, P, first)``: the shift ``s+ = S s`` (before the new message), the read-out
-    ``w = P s``, and the state receiving each message (``first``)."""
-    per = int(links.delay.sum())
-    size = components * per
-    starts = np.concatenate([[0], np.cumsum(links.delay)[:-1]])
-    first = np.concatenate([c * per + starts for c in range(components)]).astype(np.intp)
-    last = first + np.tile(links.delay, components) - 1
-    shifted = np.setdiff1d(np.arange(size), first)
-    S = mx.from_entries(shifted, shifted - 1, np.ones(shifted.size), (size, size))
-    P = mx.from_entries(np.arange(last.size), last, np.ones(last.size), (last.size, size))
-    return S, P, first
+@dataclass(frozen=True)
+class _Slots:
+    """Where each link's states sit, per message component (``-1``: none)."""
+
+    size: int
+    first: NDArray[np.intp]
+    last: NDArray[np.intp]
+    held: NDArray[np.intp]
+
+
+def _slots(links: DelayedLinks, components: int) -> _Slots:
+    """Register ``c * per + start_e + (0 .. d_e - 1)`` holds link ``e``'s messages 1 .. d_e
+    samples old, ``+ d_e`` its held message; arrays ordered ``c * links + e``."""
+    slots = links.slots
+    per = int(slots.sum())
+    starts = np.concatenate([[0], np.cumsum(slots)[:-1]]).astype(np.intp)
+    base = np.concatenate([c * per + starts for c in range(components)])
+    delay = np.tile(links.delay, components)
+    hold = np.tile(links.hold, components)
+    return _Slots(
+        components * per,
+        np.where(delay > 0, base, -1),
+        np.where(delay > 0, base + delay - 1, -1),
+        np.where(hold, base + delay, -1),
+    )
+
+
+def _pick(
+    mx: Backend, rows: NDArray[np.intp], cols: NDArray[np.intp], shape: tuple[int, int]
+) -> Matrix:
+    """A 0/1 matrix with ones at ``(rows[k], cols[k])`` where both are valid (``>= 0``)."""
+    ok = (rows >= 0) & (cols >= 0)
+    return mx.from_entries(rows[ok], cols[ok], np.ones(int(ok.sum())), shape)
 
 
 def register_owners(plant: Plant, links: DelayedLinks) -> tuple[str, ...]:
-    """Owner names of one register block: ``"receiver<sender@age"`` per state."""
+    """Owner names of one register block: ``"receiver<sender@age"`` per delayed state, then
+    ``"receiver<sender@held"`` for a held message."""
     ids = plant.topology.dg_ids
-    return tuple(
-        f"{ids[i]}<{ids[j]}@{age}"
-        for i, j, d in zip(links.receiver, links.sender, links.delay, strict=True)
-        for age in range(1, int(d) + 1)
-    )
+    out = []
+    for i, j, d, h in zip(links.receiver, links.sender, links.delay, links.hold, strict=True):
+        out += [f"{ids[i]}<{ids[j]}@{age}" for age in range(1, int(d) + 1)]
+        out += [f"{ids[i]}<{ids[j]}@held"] if h else []
+    return tuple(out)
 
 
 def close_with_registers(law: ControlLaw, plant: Plant, links: DelayedLinks) -> ControlLaw:
     """The law on ``[y; w]`` (``law.D``, ``law.F`` with the message columns last) closed
     with the registers: a law on ``y`` alone with ``c`` more blocks ``rx_<component>``.
 
-    The number of message components ``c`` is read off the extra columns (2: errors, 4:
-    errors and rates); the messages themselves come from :func:`message_rows`.
+    The received value of link ``e`` is its oldest register (its message itself when it has
+    no delay) when the message arrives, and its held state when it is lost (``links.lost``,
+    on a link that holds); the held state takes whatever was used. The number of message
+    components ``c`` is read off the extra columns (2: errors, 4: errors and rates).
     """
     mx = Backend(plant.sparse)
     ny = MeasurementIndex(plant.nx, plant.n).size
-    components = (int(law.D.shape[1]) - ny) // links.count
+    m = links.count
+    components = (int(law.D.shape[1]) - ny) // m
     messages = message_rows(plant, links, rates=components == 4)
-    S, P, first = _register_maps(mx, links, components)
-    size = int(S.shape[0])
-    Q = mx.from_entries(first, np.arange(first.size), np.ones(first.size), (size, first.size))
-    Q = Q @ messages
+    at = _slots(links, components)
+    size, wide = at.size, components * m
+    w_index = np.arange(wide, dtype=np.intp)
+    lost = np.tile(links.lost & links.hold, components)
+    direct = np.where(~lost & (at.last < 0), w_index, -1)  # a message used as it arrives
+    W_r = _pick(mx, w_index, np.where(lost, at.held, at.last), (wide, size))
+    W_y = _pick(mx, w_index, direct, (wide, wide)) @ messages
+    shifted = np.setdiff1d(np.arange(size), at.first[at.first >= 0])
+    shifted = np.setdiff1d(shifted, at.held[at.held >= 0])
+    S = mx.from_entries(shifted, shifted - 1, np.ones(shifted.size), (size, size))
+    Q = _pick(mx, at.first, w_index, (size, wide)) @ messages
+    H = _pick(mx, at.held, w_index, (size, wide))
     D_y, D_w = mx.columns(law.D, np.arange(ny)), mx.columns(law.D, np.arange(ny, law.D.shape[1]))
     F_y, F_w = mx.columns(law.F, np.arange(ny)), mx.columns(law.F, np.arange(ny, law.F.shape[1]))
     nz = law.nz
@@ -165,10 +217,10 @@ def close_with_registers(law: ControlLaw, plant: Plant, links: DelayedLinks) -> 
     base_owners = law.owners or tuple(plant.topology.dg_ids for _ in law.blocks)
     return ControlLaw(
         law.kind,
-        D_y,
-        mx.hstack([law.D_z, D_w @ P]),
-        mx.vstack([F_y, Q]),
-        mx.block([[law.F_z, F_w @ P], [mx.zeros(size, nz), S]]),
+        D_y + D_w @ W_y,
+        mx.hstack([law.D_z, D_w @ W_r]),
+        mx.vstack([F_y + F_w @ W_y, Q + H @ W_y]),
+        mx.block([[law.F_z, F_w @ W_r], [mx.zeros(size, nz), S + H @ W_r]]),
         law.blocks + blocks,
         law.units + ("v",) * components,
         base_owners + (owners,) * components,

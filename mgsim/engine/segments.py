@@ -93,6 +93,11 @@ def with_fixed_point(phi: Array) -> tuple[Array, Array | None]:
     return phi, xs
 
 
+DIRECT_RAMP_SAMPLES = 8
+"""A ramp segment of at most this many samples (one cut short by packet-loss switches)
+takes each sample's exact map; a longer one the Chebyshev interpolant (at least 8 nodes)."""
+
+
 def ramp_segment(
     model: Model, segment_map: SegmentMap, X: Array, k0: int, k1: int, stored: NDArray[np.int64]
 ) -> tuple[Array, Array]:
@@ -105,6 +110,11 @@ def ramp_segment(
         If the Chebyshev interpolant does not converge.
     """
     ref = model.references(np.array([k0]))[0]
+    if k1 - k0 <= DIRECT_RAMP_SAMPLES:  # fewer maps than the interpolant's nodes: exact ones
+        return advance_varying(
+            lambda a, b: np.stack([segment_map(model, k, ref) for k in range(a, b)]),
+            X, k0, k1, stored,
+        )  # fmt: skip
     family = chebyshev_family(lambda s: segment_map(model, k0 + s * (k1 - k0), ref))
     return advance_varying(
         lambda a, b: family((np.arange(a, b) - k0) / (k1 - k0)), X, k0, k1, stored

@@ -6,7 +6,7 @@ ordered like the DGs that sit on them, so DG index == bus index everywhere downs
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from mgsim.physics.graph import incidence_matrix, weighted_adjacency
 from mgsim.physics.per_unit import PerUnit, per_unit_base
 from mgsim.scenario.control import ConsensusFBL
-from mgsim.scenario.delays import link_delays
+from mgsim.scenario.delays import link_delays, lossy_directions
 from mgsim.scenario.events import link_name
 from mgsim.scenario.scenario import Scenario
 
@@ -42,6 +42,13 @@ class Topology:
         Symmetric matrix of link transport delays in control samples
         (:func:`mgsim.scenario.delays.link_delays`); zero off the links and where ``a_ij``
         is zero at build time (no consensus term to delay).
+    comm_hold
+        ``(n, n)`` directions ``i <- j`` whose lost primary messages are replaced by the last
+        one received (``communication.on_loss: hold``; a state each): those with a loss
+        model and a consensus term at build time.
+    comm_lost
+        ``(n, n)`` directions whose message is lost on the samples of this topology (set by
+        the model of a network state, :meth:`mgsim.assembly.Model.in_network`).
     pu
         The per-unit base.
     """
@@ -56,6 +63,8 @@ class Topology:
     a_ij: NDArray[np.float64]
     comm_delay: NDArray[np.intp]
     pu: PerUnit
+    comm_hold: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    comm_lost: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
 
 
 def build_topology(sc: Scenario) -> Topology:
@@ -98,4 +107,17 @@ def build_topology(sc: Scenario) -> Topology:
         a_ij=weighted_adjacency(n, ca, cb, weights),
         comm_delay=np.rint(delay).astype(np.intp),
         pu=per_unit_base(sc.base.s_base, sc.base.v_ll_rms, sc.base.f_nominal),
+        comm_hold=_held(sc, dg_index, weighted_adjacency(n, ca, cb, weights) != 0.0),
+        comm_lost=np.zeros((n, n), dtype=bool),
     )
+
+
+def _held(sc: Scenario, index: dict[str, int], coupled: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The directions that hold their lost messages: lossy, with a consensus term."""
+    out = np.zeros(coupled.shape, dtype=bool)
+    if sc.communication.on_loss != "hold":
+        return out
+    for name in lossy_directions(sc):
+        receiver, sender = name.split("<")
+        out[index[receiver], index[sender]] = True
+    return out & coupled

@@ -17,6 +17,7 @@ from mgsim.scenario.base import (
     Time,
     Voltage,
 )
+from mgsim.scenario.impairments import LossModel
 
 
 class PerUnitBase(StrictModel):
@@ -207,6 +208,13 @@ class CommEdge(StrictModel):
             "`communication.delay` applies.",
         ),
     ] = None
+    loss: Annotated[
+        LossModel | None,
+        Field(
+            description="Packet loss of this link's primary consensus messages (each "
+            "direction its own draws); when omitted, `communication.loss` applies.",
+        ),
+    ] = None
 
 
 class Communication(StrictModel):
@@ -230,6 +238,21 @@ class Communication(StrictModel):
             "arrive in the sample they are measured, as in the paper.",
         ),
     ] = 0.0
+    loss: Annotated[
+        LossModel | None,
+        Field(
+            description="Packet loss of the primary consensus messages (one per control "
+            "sample and direction) on every link that does not set its own; draws from "
+            "`seed`.",
+        ),
+    ] = None
+    on_loss: Annotated[
+        Literal["hold", "drop"],
+        Field(
+            description="A lost primary message: 'hold' uses the last one received (a "
+            "state per direction), 'drop' leaves the neighbour's term out of that sample.",
+        ),
+    ] = "hold"
     seed: Annotated[
         int,
         Field(

@@ -12,7 +12,9 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 from mgsim.scenario.base import Loc
+from mgsim.scenario.control import ConsensusFBL
 from mgsim.scenario.events import link_name
+from mgsim.scenario.impairments import Bernoulli, GilbertElliott
 from mgsim.scenario.switching import communication_links
 
 if TYPE_CHECKING:
@@ -58,6 +60,12 @@ def delay_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             "communication delays are counted in control samples; continuous control has "
             "none: use simulation.control 'sampled'",
         )
+    if lossy_directions(sc) and sc.simulation.control == "continuous":
+        yield (
+            ("communication", "loss"),
+            "packet loss draws one message per control sample; continuous control has none: "
+            "use simulation.control 'sampled'",
+        )
 
 
 def link_delays(sc: Scenario) -> dict[str, int]:
@@ -71,3 +79,26 @@ def link_delays(sc: Scenario) -> dict[str, int]:
         if edge.delay is not None:
             out[link_name(edge.from_dg, edge.to)] = round(_samples(edge.delay, T_s))
     return out
+
+
+def lossy_directions(sc: Scenario) -> dict[str, Bernoulli | GilbertElliott]:
+    """The loss model of every direction ``"receiver<sender"`` of a link between two DGs
+    that run ``consensus_fbl`` (only they exchange primary messages), sorted by name."""
+    comm = sc.communication
+    models: dict[str, Bernoulli | GilbertElliott | None] = dict.fromkeys(
+        communication_links(sc), comm.loss
+    )
+    for edge in comm.edges or ():
+        if edge.loss is not None:
+            models[link_name(edge.from_dg, edge.to)] = edge.loss
+    if comm.loss is None and not any(e.loss is not None for e in comm.edges or ()):
+        return {}
+    grouped = {d: g.controller for g in sc.controllers for d in g.dgs}  # unknown ids: no DG
+    fbl = {dg.id for dg in sc.dgs
+           if isinstance(grouped.get(dg.id, sc.controller), ConsensusFBL)}  # fmt: skip
+    out: dict[str, Bernoulli | GilbertElliott] = {}
+    for link, model in models.items():
+        a, b = link.split("-")
+        if model is not None and a in fbl and b in fbl:
+            out[f"{a}<{b}"] = out[f"{b}<{a}"] = model
+    return dict(sorted(out.items()))

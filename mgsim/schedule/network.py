@@ -33,6 +33,9 @@ class NetworkState:
         DGs out of the network (``dg_trip``, ``dg_leave``).
     left_dgs
         DGs whose agent left the communication graph too (``dg_leave``).
+    lost
+        Primary consensus messages lost on this sample, ``"receiver<sender"``
+        (``communication.loss``).
     """
 
     open_lines: frozenset[str] = frozenset()
@@ -40,11 +43,14 @@ class NetworkState:
     failed_links: frozenset[str] = frozenset()
     tripped_dgs: frozenset[str] = frozenset()
     left_dgs: frozenset[str] = frozenset()
+    lost: frozenset[str] = frozenset()
 
     @property
     def intact(self) -> bool:
         """Whether nothing is switched (the model as built)."""
-        return not (self.open_lines or self.faults or self.failed_links or self.tripped_dgs)
+        return not (
+            self.open_lines or self.faults or self.failed_links or self.tripped_dgs or self.lost
+        )
 
 
 @dataclass(frozen=True)
@@ -136,7 +142,25 @@ class DgSwitch:
         return dataclasses.replace(state, tripped_dgs=frozenset(tripped), left_dgs=frozenset(left))
 
 
-Switch = LineSwitch | FaultSwitch | LinkSwitch | DgSwitch
+@dataclass(frozen=True)
+class LossSwitch:
+    """From sample ``k`` on, the primary consensus messages ``lost`` (``"receiver<sender"``)
+    do not arrive (until the next loss switch: one per change of the lost set)."""
+
+    k: int
+    lost: frozenset[str]
+
+    @property
+    def breakpoints(self) -> tuple[int, ...]:
+        """The sample where the control laws change."""
+        return (self.k,)
+
+    def apply(self, state: NetworkState) -> NetworkState:
+        """The state with these messages lost (and no others)."""
+        return dataclasses.replace(state, lost=self.lost)
+
+
+Switch = LineSwitch | FaultSwitch | LinkSwitch | DgSwitch | LossSwitch
 """Every change of the switched parts."""
-SWITCHES = (LineSwitch, FaultSwitch, LinkSwitch, DgSwitch)
+SWITCHES = (LineSwitch, FaultSwitch, LinkSwitch, DgSwitch, LossSwitch)
 """The switch classes (for ``isinstance``)."""

@@ -9,7 +9,9 @@ apply, the breakpoints where the closed loop changes, and the segments between t
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -20,6 +22,7 @@ from numpy.typing import NDArray
 
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule.compile import Change, LoadChange, compile_event, sample_index
+from mgsim.schedule.loss import primary_losses
 from mgsim.schedule.network import (
     SWITCHES,
     NetworkState,
@@ -139,11 +142,22 @@ class Schedule:
 
     def network(self, k: int) -> NetworkState:
         """The switched parts in effect at sample ``k`` (every switch up to it applied)."""
-        state = NetworkState()
+        cuts, states = self._networks
+        return states[bisect.bisect_right(cuts, k)]
+
+    @functools.cached_property
+    def _networks(self) -> tuple[list[int], list[NetworkState]]:
+        """The samples where the network changes and the state before the first and after
+        each (folded once: a run with packet loss has a switch on many samples)."""
+        cuts: list[int] = []
+        states = [NetworkState()]
         for c in self.switches(SWITCHES):
-            if c.k <= k:
-                state = c.apply(state)
-        return state
+            if cuts and cuts[-1] == c.k:
+                states[-1] = c.apply(states[-1])
+            else:
+                cuts.append(c.k)
+                states.append(c.apply(states[-1]))
+        return cuts, states
 
     def changes_network(self) -> bool:
         """Whether lines, faults, links or DGs switch during the run."""
@@ -152,9 +166,13 @@ class Schedule:
     def _ramping(self, k0: int, k1: int) -> bool:
         """Whether a load takes more than one value over samples ``k0 .. k1 - 1``."""
         return k1 - k0 > 1 and any(
-            isinstance(c, LoadChange) and c.k0 <= k0 < c.k1 and c.P0 is not None and c.P0 != c.P1
-            for c in self.changes
+            c.k0 <= k0 < c.k1 and c.P0 is not None and c.P0 != c.P1 for c in self._load_changes
         )
+
+    @functools.cached_property
+    def _load_changes(self) -> list[LoadChange]:
+        """The load changes alone (a run with packet loss has many other changes)."""
+        return [c for c in self.changes if isinstance(c, LoadChange)]
 
     def segments(self) -> list[Segment]:
         """The segments between consecutive breakpoints, in order."""
@@ -178,9 +196,11 @@ def build_schedule(sc: Scenario) -> Schedule:
     changes: list[Change] = []
     for event in sc.events:
         changes.extend(compile_event(event, lambda t: sample_index(t, T_s)))
+    n_samples = sample_index(sc.simulation.horizon, T_s)
+    changes.extend(primary_losses(sc, n_samples))
     return Schedule(
         T_s,
-        sample_index(sc.simulation.horizon, T_s),
+        n_samples,
         tuple(changes),
         event_starts=tuple(e.start_time for e in sc.events),
     )

@@ -2,8 +2,9 @@
 
 Reads ``secondary.consensus`` (iteration period, delays, loss, per-link settings) and
 ``communication.seed``, and runs :func:`mgsim.secondary.timed.timed_consensus` for one update.
-The draws of the update that starts at ``t`` come from ``SeedSequence([seed, t in ns])``: a
-run's losses do not depend on the order its updates are computed in, nor on the executor.
+The draws of the update that starts at ``t`` come from :func:`secondary_stream` (``seed``, and
+``t`` in ns as its spawn key): a run's losses do not depend on the order its updates are
+computed in, nor on the executor, and never share a stream with the primary term's.
 """
 
 from __future__ import annotations
@@ -14,13 +15,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.model.topology import Topology
+from mgsim.physics.packet_loss import LossChains, delivered
 from mgsim.scenario import Scenario
 from mgsim.scenario.consensus_timing import delay_iterations, iteration_count, secondary_links
 from mgsim.scenario.impairments import Bernoulli, GilbertElliott
-from mgsim.secondary.loss import LossChains, delivered
 from mgsim.secondary.timed import TimedConsensus, directed_links, timed_consensus
 
 _NO_LOSS = (0.0, 1.0, 0.0, 0.0)
+
+
+def secondary_stream(seed: int, time: float) -> np.random.SeedSequence:
+    """The seed sequence of the secondary update that starts at ``time`` [s]: ``seed`` with
+    spawn key ``(1, time in ns)`` (the primary term's losses draw from key ``(0,)``)."""
+    return np.random.SeedSequence(seed, spawn_key=(1, round(time * 1e9)))
 
 
 def _chain_parameters(model: Bernoulli | GilbertElliott | None) -> tuple[float, ...]:
@@ -99,7 +106,7 @@ class ExplicitConsensus:
             rx, tx = directed_links(weights)
             p = self.chain[rx, tx]
             chains = LossChains(p[:, 0], p[:, 1], p[:, 2], p[:, 3])
-            rng = np.random.default_rng([self.seed, round(time * 1e9)])
+            rng = np.random.default_rng(secondary_stream(self.seed, time))
             arrives = delivered(chains, self.iterations, rng)
         return timed_consensus(
             values, weights, self.iterations, self.delay, arrives, self.hold, self.tolerance

@@ -74,6 +74,8 @@ def delivered(chains: LossChains, packets: int, rng: np.random.Generator) -> NDA
     n_links = chains.p_gb.shape[0]
     bad = rng.random(n_links) < chains.stationary_bad()
     draws = rng.random((packets, n_links, 2))
+    if not np.any(bad) and not np.any(chains.p_gb > 0):  # never leaves the good state
+        return draws[:, :, 0] >= chains.loss_good
     out = np.empty((packets, n_links), dtype=bool)
     for s in range(packets):
         lost = draws[s, :, 0] < np.where(bad, chains.loss_bad, chains.loss_good)
