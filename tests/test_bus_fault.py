@@ -188,3 +188,52 @@ def test_a_fault_cut_by_the_end_of_the_run_is_still_on_there() -> None:
     assert res.discarded == ()  # no clearing inside the run
     i_f = res.fault_i_dq
     assert i_f is not None and np.hypot(*i_f[-1, 0]) > 1.0
+
+
+def test_energy_balance_through_a_fault_its_clearing_and_a_trip() -> None:
+    """At every sample, on that sample's network: P_G = P_L + line losses + fault losses
+    + d/dt (energy in C_f, the line and the fault inductances); at each reset, the energy
+    the ideal breaker discards is the stored energy it removes."""
+    events = (
+        "[{kind: load_step, time: 1 ms, bus: B1, P: 0.7}, "
+        f"{{kind: bus_fault, time: 3 ms, clear: 6 ms, bus: B2, R: {R_F}, X: {X_F}}}, "
+        "{kind: line_trip, time: 8 ms, line: L23}, {kind: line_reclose, time: 11 ms, line: L23}]"
+    )
+    sc = scenario(events=events, horizon=0.014)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    lay, pl = model.layout, model.plant
+    w = 2 * np.pi * sc.base.f_nominal
+    sv, sl = lay.indices("v_od", "v_oq"), lay.indices("i_ld", "i_lq")
+    sf = [lay.index("i_fd", "B2"), lay.index("i_fq", "B2")]
+    nx = pl.nx
+    resets = {round(d.time / 1e-4) for d in res.discarded}
+    gaps, flows = [], []
+    for row, k in enumerate(res.sample[:-1]):
+        if k in resets:
+            continue
+        net = model.at(int(k)).plant.net
+        x = res.x[row, :nx]
+        xdot = net.A @ x + net.B_u @ res.u[row] + net.B_L @ res.i_load[row]
+        fault_on = 30 <= k < 60
+        dW = 1.5 * np.dot(np.tile(pl.C_f, 2) * x[sv], xdot[sv])
+        dW += 1.5 * np.dot(np.tile(pl.L_l, 2) * x[sl], xdot[sl])
+        dW += 1.5 * (X_F / w) * np.dot(x[sf], xdot[sf]) if fault_on else 0.0
+        fault_loss = 1.5 * R_F * np.sum(x[sf] ** 2) if fault_on else 0.0
+        s = pl.pu.s_base
+        out = res.load_p[row].sum() + res.line_losses[row].sum() + (fault_loss + dW) / s
+        gaps.append(res.dg_p[row].sum() - out)
+        flows.append(fault_loss / s)
+    assert np.max(np.abs(gaps)) < 1e-9
+    assert max(flows) > 0.05  # the fault does draw power
+    # each reset discards the stored energy it removes: the fault branch's, the line's
+    for d in res.discarded:
+        (row,) = np.flatnonzero(res.sample == round(d.time / 1e-4))
+        x = res.x[row]
+        if "fault" in d.what:
+            stored = 0.75 * (X_F / w) * np.sum(x[sf] ** 2)
+        else:
+            line = lay.indices("i_ld", "i_lq")[[1, 4]]  # L23, d and q
+            stored = 0.75 * pl.L_l[1] * np.sum(x[line] ** 2)
+        assert d.energy == pytest.approx(stored, rel=1e-12), d.what
+    assert {d.what.split(" ")[0] for d in res.discarded} == {"fault", "line"}
