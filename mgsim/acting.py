@@ -45,6 +45,8 @@ class Action:
         Why it did not (empty when it did).
     closes
         When the auto-recloser closed the line again [s] (None: it did not).
+    shed
+        Share of the bus load a load-shedding stage disconnected [-] (0: not one).
     """
 
     relay: str
@@ -53,15 +55,20 @@ class Action:
     opens: float | None
     note: str = ""
     closes: float | None = None
+    shed: float = 0.0
 
     def describe(self) -> str:
         """One line of the printed log."""
         if self.opens is None:
             return f"{self.relay} operated at {self.operated:.4f} s; not acted: {self.note}"
         again = "" if self.closes is None else f", reclosed at {self.closes:.4f} s"
-        verb = "opened" if self.device.startswith("line") else "tripped"
+        if self.device.startswith("load"):
+            what = f"shed {100 * self.shed:g} % of the {self.device}"
+        else:
+            verb = "opened" if self.device.startswith("line") else "tripped"
+            what = f"{verb} {self.device}"
         return (
-            f"{self.relay} operated at {self.operated:.4f} s and {verb} {self.device} at "
+            f"{self.relay} operated at {self.operated:.4f} s and {what} at "
             f"{self.opens:.4f} s{again}"
         )
 
@@ -93,12 +100,17 @@ def relay_trips(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Trip, ...]:
     return sink.scan.trips()
 
 
-def _with_trip(sc: Scenario, device: str, time: float, closes: float | None) -> Scenario:
-    """``sc`` with the trip of ``device`` (``line L12`` or ``DG DG3``) at ``time`` [s] added,
-    and the line's reclose at ``closes`` [s] (None: none)."""
+def _with_trip(
+    sc: Scenario, device: str, time: float, closes: float | None, shed: float = 0.0
+) -> Scenario:
+    """``sc`` with the trip of ``device`` (``line L12``, ``DG DG3``, or ``load B1``: a shed
+    of ``shed`` of it) at ``time`` [s] added, and the line's reclose at ``closes`` [s]
+    (None: none)."""
     data = sc.model_dump(by_alias=True)
     kind, name = device.split(" ", 1)
-    if kind == "DG":
+    if kind == "load":
+        added = [{"kind": "load_shed", "time": time, "bus": name, "fraction": shed}]
+    elif kind == "DG":
         added = [{"kind": "dg_trip", "time": time, "dg": name}]
     else:
         added = [{"kind": "line_trip", "time": time, "line": name}]
@@ -131,11 +143,11 @@ def acted_scenario(sc: Scenario, bound_pu: float = BOUND_PU) -> tuple[Scenario, 
         again = sc.protection.reclose_after
         line = device.startswith("line")
         closes = opens + again if line and again is not None and opens + again < horizon else None
-        candidate = _with_trip(sc, device, opens, closes)
+        candidate = _with_trip(sc, device, opens, closes, trip.shed)
         problems = [message for _, message in switching_problems(candidate)]
         if problems:
             actions.append(Action(trip.relay, device, trip.time, None, problems[0]))
             continue
         sc = candidate
-        actions.append(Action(trip.relay, device, trip.time, opens, closes=closes))
+        actions.append(Action(trip.relay, device, trip.time, opens, closes=closes, shed=trip.shed))
     return sc, tuple(actions)

@@ -15,7 +15,11 @@ from numpy.typing import NDArray
 
 from mgsim.model.topology import Topology
 from mgsim.protection.curves import inverse_time
-from mgsim.scenario.protection import OvercurrentRelay, VoltageRideThrough
+from mgsim.scenario.protection import (
+    OvercurrentRelay,
+    UnderVoltageLoadShedding,
+    VoltageRideThrough,
+)
 from mgsim.scenario.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -41,6 +45,8 @@ class Element:
         Inverse-time curve (``""``: definite time) and its time multiplier [-].
     delay
         Operate time of a definite-time element [s].
+    shed
+        Share of the bus load a load-shedding stage disconnects when it acts [-] (0: not one).
     """
 
     relay: str
@@ -52,6 +58,7 @@ class Element:
     curve: str = ""
     tms: float = 0.0
     delay: float = 0.0
+    shed: float = 0.0
 
     def rate(self, values: Array) -> Array:
         """``1 / t_op`` [1/s] at the measured ``values`` (``inf``: operates at once)."""
@@ -110,15 +117,37 @@ def _ride_through(relay: VoltageRideThrough, dg: str, column: int) -> list[Eleme
     ]
 
 
+def _load_shedding(relay: UnderVoltageLoadShedding, bus: str, column: int) -> list[Element]:
+    """One relay per stage (each acts once): ``UVLS-B1-1``, ``UVLS-B1-2``, ..."""
+    return [
+        Element(
+            f"UVLS-{bus}-{k + 1}",
+            f"load {bus}",
+            f"under {stage.threshold:g} pu {stage.delay:g} s, shed {100 * stage.fraction:g} %",
+            column,
+            False,
+            stage.threshold,
+            delay=stage.delay,
+            shed=stage.fraction,
+        )
+        for k, stage in enumerate(relay.stages)
+    ]
+
+
 def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
-    """Every element of the scenario's relays, columns on ``(lines..., DGs...)``."""
+    """Every element of the scenario's relays, columns on ``(lines..., DGs...)``; a bus's
+    voltage is the column of the DG at that bus."""
     lines = {ident: k for k, ident in enumerate(topo.line_ids)}
     dgs = {ident: len(lines) + k for k, ident in enumerate(topo.dg_ids)}
+    buses = {ident: len(lines) + k for k, ident in enumerate(topo.bus_ids)}
     out: list[Element] = []
     for relay in sc.protection.relays:
         if isinstance(relay, OvercurrentRelay):
             for line in topo.line_ids if relay.line == "all" else (relay.line,):
                 out += _overcurrent(relay, line, lines[line])
+        elif isinstance(relay, UnderVoltageLoadShedding):
+            for bus in topo.bus_ids if relay.bus == "all" else (relay.bus,):
+                out += _load_shedding(relay, bus, buses[bus])
         else:
             for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
                 out += _ride_through(relay, dg, dgs[dg])

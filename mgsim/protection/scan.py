@@ -48,6 +48,8 @@ class Trip:
         Measured value at ``time`` [pu].
     threshold
         The element's threshold [pu].
+    shed
+        Share of the bus load a load-shedding stage sheds when it acts [-] (0: not one).
     """
 
     relay: str
@@ -57,6 +59,7 @@ class Trip:
     pickup_time: float
     value: float
     threshold: float
+    shed: float = 0.0
 
     def describe(self) -> str:
         """One line of the trip log."""
@@ -223,6 +226,7 @@ class ProtectionScan:
                 float(np.float64(self.start_of_trip[j]) * self.T_s),
                 float(self.trip_value[j]),
                 e.threshold,
+                e.shed,
             )
             for j, e in ((j, self.elements[j]) for j in first.values())
         ]

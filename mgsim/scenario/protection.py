@@ -1,4 +1,5 @@
-"""Scenario models of the protection: overcurrent relays on lines, voltage ride-through of DGs.
+"""Scenario models of the protection: overcurrent relays on lines, voltage ride-through of DGs,
+under-voltage load shedding at buses.
 
 The relays watch the sampled measurements of a run (every control sample) and report when
 they would operate (:mod:`mgsim.protection`); with ``act`` the overcurrent relays open their
@@ -117,7 +118,43 @@ class VoltageRideThrough(StrictModel):
         return "DG", self.dg
 
 
-Relay = Annotated[OvercurrentRelay | VoltageRideThrough, Field(discriminator="kind")]
+class SheddingStage(StrictModel):
+    """One stage of under-voltage load shedding: below ``threshold`` for ``delay``, shed
+    ``fraction`` of the load the bus has then."""
+
+    threshold: Annotated[
+        float, Field(gt=0, le=2, description="Voltage magnitude threshold [pu of V_base].")
+    ]
+    delay: Annotated[
+        Time, Field(ge=0, le=3600, description="Time below the threshold before it sheds [s].")
+    ]
+    fraction: Annotated[
+        float,
+        Field(gt=0, le=1, description="Share of the bus load it disconnects (P and Q) [-]."),
+    ]
+
+
+class UnderVoltageLoadShedding(StrictModel):
+    """Under-voltage load shedding at a bus: each stage watches the bus voltage magnitude and
+    operates when it stays below the stage's threshold for the stage's delay (latched); with
+    ``protection.act`` it sheds its fraction of the load (a ``load_shed``). No default
+    stages: shedding settings are a design choice of each system."""
+
+    kind: Literal["under_voltage_load_shedding"]
+    bus: Annotated[Identifier, Field(description="The bus, or 'all': one on every bus.")]
+    stages: Annotated[
+        tuple[SheddingStage, ...],
+        Field(strict=False, min_length=1, max_length=8, description="The shedding stages."),
+    ]
+
+    def target(self) -> tuple[str, str]:
+        """``("bus", id)``."""
+        return "bus", self.bus
+
+
+Relay = Annotated[
+    OvercurrentRelay | VoltageRideThrough | UnderVoltageLoadShedding, Field(discriminator="kind")
+]
 """A relay, chosen by ``kind``."""
 
 
@@ -129,15 +166,17 @@ class Protection(StrictModel):
         Field(
             strict=False,
             max_length=10_000,
-            description="Overcurrent relays on lines and voltage ride-through of DGs; they "
-            "report when they would operate (and act, with `act`).",
+            description="Overcurrent relays on lines, voltage ride-through of DGs and "
+            "under-voltage load shedding at buses; they report when they would operate (and "
+            "act, with `act`).",
         ),
     ] = ()
     act: Annotated[
         bool,
         Field(
             description="Relays act: an overcurrent relay opens its line (a line_trip), a "
-            "ride-through relay trips its DG (a dg_trip), `breaker_time` after it operates, "
+            "ride-through relay trips its DG (a dg_trip), a load-shedding stage sheds its "
+            "fraction of the bus load (a load_shed), `breaker_time` after it operates, "
             "added to the run (run again from the start with it, until no relay operates "
             "that has not acted). A trip that would leave islands, or no DG in, is reported, "
             "not acted. Default false: the relays watch and report."
@@ -165,11 +204,15 @@ class Protection(StrictModel):
 
 def protection_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Relays on missing lines or DGs, and two relays of one kind on one device."""
-    known = {"line": {ln.id for ln in sc.lines}, "DG": {d.id for d in sc.dgs}}
+    known = {
+        "line": {ln.id for ln in sc.lines},
+        "DG": {d.id for d in sc.dgs},
+        "bus": {b.id for b in sc.buses},
+    }
     seen: dict[tuple[str, str], int] = {}
     for i, relay in enumerate(sc.protection.relays):
         kind, ident = relay.target()
-        field = "line" if kind == "line" else "dg"
+        field = {"line": "line", "DG": "dg", "bus": "bus"}[kind]
         loc: Loc = ("protection", "relays", i, field)
         if ident != "all" and ident not in known[kind]:
             yield loc, unknown(kind, ident, known[kind])
