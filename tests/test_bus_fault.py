@@ -228,8 +228,8 @@ def test_energy_balance_through_a_fault_its_clearing_and_a_trip() -> None:
     assert max(flows) > 0.05  # the fault does draw power
     # each reset discards the stored energy it removes: the fault branch's, the line's
     for d in res.discarded:
-        (row,) = np.flatnonzero(res.sample == round(d.time / 1e-4))
-        x = res.x[row]
+        (at,) = np.flatnonzero(res.sample == round(d.time / 1e-4))
+        x = res.x[at]
         if "fault" in d.what:
             stored = 0.75 * (X_F / w) * np.sum(x[sf] ** 2)
         else:
