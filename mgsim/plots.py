@@ -104,6 +104,8 @@ class SecondaryData:
     """Each agent's utilization estimate after each iteration [-], shape (U, M+1, dg)."""
     consensus_error: FloatArray | None = None
     """Largest ``|K_u,i - K_u|`` of each update [-], shape (U,); None in older files."""
+    consensus_rate: FloatArray | None = None
+    """Per update, the lossless disagreement factor per iteration [-], shape (U,)."""
 
 
 def _figure(size: tuple[float, float]) -> Figure:

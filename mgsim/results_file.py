@@ -22,6 +22,7 @@ so each group opens as an xarray Dataset with named dimensions:
             consensus_error       1      (update): max |K_u,i - exact K_u|
             K_u_iterations        1      (update, iteration, dg)  explicit in time only
             iteration_time        s      (update, iteration)      explicit in time only
+            consensus_rate        1      (update): lossless |z| per iteration, ditto
     /metrics  see :class:`mgsim.metrics.MetricsReport`   (window[, line | bus | dg])
     /names  bus, line, dg         component ids
 

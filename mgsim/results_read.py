@@ -132,6 +132,7 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
         iteration_time=_optional(f, "secondary/iteration_time"),
         K_u_iterations=_optional(f, "secondary/K_u_iterations"),
         consensus_error=_optional(f, "secondary/consensus_error"),
+        consensus_rate=_optional(f, "secondary/consensus_rate"),
     )
     metrics = {name: f[f"metrics/{name}"][()] for name, _, _ in METRIC_DATASETS}
     metrics.update(

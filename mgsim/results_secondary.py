@@ -32,8 +32,9 @@ def write_secondary(w: ScaleWriter, model: Model) -> None:
 
 
 def write_iterations(w: ScaleWriter, ups: Sequence[Any]) -> None:
-    """``/secondary/K_u_iterations`` (update, iteration, dg) and ``iteration_time`` [s]
-    (update, iteration) when the consensus runs explicitly in time."""
+    """``/secondary/K_u_iterations`` (update, iteration, dg), ``iteration_time`` [s]
+    (update, iteration) and ``consensus_rate`` (update) when the consensus runs explicitly
+    in time."""
     found = [getattr(u, "K_u_iterations", None) for u in ups]
     paths = [p for p in found if p is not None]
     if not paths or len(paths) < len(found):
@@ -43,3 +44,5 @@ def write_iterations(w: ScaleWriter, ups: Sequence[Any]) -> None:
     w.data("secondary", "K_u_iterations", np.stack(paths), ("update", "iteration", "dg"), "1")
     times = np.array([u.time for u in ups])[:, None] + period * np.arange(paths[0].shape[0])
     w.data("secondary", "iteration_time", times, ("update", "iteration"), "s")
+    rates = [float(getattr(u, "consensus_rate", np.nan)) for u in ups]
+    w.data("secondary", "consensus_rate", rates, ("update",), "1")

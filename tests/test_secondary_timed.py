@@ -28,7 +28,12 @@ from mgsim.scenario.scenario import Scenario
 from mgsim.secondary import SecondaryController
 from mgsim.secondary.consensus import consensus_weights
 from mgsim.secondary.explicit import ExplicitConsensus
-from mgsim.secondary.timed import directed_links, timed_consensus
+from mgsim.secondary.timed import (
+    directed_links,
+    disagreement_rate,
+    iteration_matrix,
+    timed_consensus,
+)
 
 RING4 = np.array([[0, 1, 0, 1], [1, 0, 1, 0], [0, 1, 0, 1], [1, 0, 1, 0]], dtype=float)
 """A ring of four agents: with Metropolis weights 1/3, I - W has eigenvalues 0, 2/3, 2/3, 4/3."""
@@ -79,7 +84,9 @@ def test_symmetric_delays_keep_the_average_exactly() -> None:
 def _growth(d: int, mu: float) -> float:
     """Largest root modulus of y(m+1) = y(m) - mu y(m-d): z^(d+1) - z^d + mu = 0."""
     coefficients = np.zeros(d + 2)
-    coefficients[0], coefficients[1], coefficients[-1] = 1.0, -1.0, mu
+    coefficients[0] = 1.0
+    coefficients[1] -= 1.0
+    coefficients[-1] += mu  # d = 0: z - 1 + mu
     return float(np.max(np.abs(np.roots(coefficients))))
 
 
@@ -361,3 +368,34 @@ def test_a_sweep_over_seeds_alone_draws_histograms(tmp_path: Path) -> None:
     figure = out / "max_consensus_error.png"
     assert figure.stat().st_size > 10_000
     assert (out / "distribution.csv").exists()
+
+
+@pytest.mark.parametrize("d", [0, 1, 2, 3])
+def test_the_disagreement_rate_is_the_largest_root_of_the_delayed_modes(d: int) -> None:
+    step = 0.4
+    w = np.eye(4) - step * (np.eye(4) - consensus_weights(RING4, "metropolis"))
+    expected = max(_growth(d, mu) for mu in step * np.array([2 / 3, 4 / 3]))
+    assert disagreement_rate(w, np.full((4, 4), d)) == pytest.approx(expected, abs=1e-10)
+
+
+def test_the_history_map_is_the_iteration_with_mixed_delays() -> None:
+    w = 0.5 * consensus_weights(RING4, "metropolis") + 0.5 * np.eye(4)
+    delay = np.array([[0, 1, 0, 3], [1, 0, 2, 0], [0, 2, 0, 0], [3, 0, 0, 0]])
+    out = timed_consensus(X0, w, 60, delay).trajectory[:, :, 0]
+    M = iteration_matrix(w, delay)
+    for m in range(3, 59):  # every message has arrived: the iteration is the map
+        history = np.concatenate([out[m - age] for age in range(4)])
+        np.testing.assert_allclose((M @ history)[:4], out[m + 1], rtol=0, atol=1e-15)
+    z = np.abs(np.linalg.eigvals(M))
+    assert disagreement_rate(w, delay) == pytest.approx(np.sort(z)[-2], abs=1e-12)
+
+
+def test_a_run_warns_when_the_delayed_consensus_cannot_converge(tmp_path: Path) -> None:
+    text = (SCENARIOS / "three_dg.yaml").read_text(encoding="utf-8")
+    old = "secondary:\n  update: {policy: on_events}\n  slack: auto\n"
+    block = TIMED.replace("step: 0.5", "step: 1.0").replace("delay: 0.8 ms", "delay: 1.2 ms")
+    scenario = tmp_path / "diverging.yaml"
+    scenario.write_text(text.replace(old, block).replace("  horizon: 2.5 s", "  horizon: 0.6 s"))
+    res = CliRunner().invoke(app, ["run", str(scenario), "-o", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    assert "the delayed secondary consensus does not converge" in res.output

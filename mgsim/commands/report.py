@@ -145,11 +145,22 @@ def consensus_line(stored: StoredResults) -> str | None:
     steps = sec.iteration_time.shape[1] - 1
     period = float(sec.iteration_time[0, 1] - sec.iteration_time[0, 0]) if steps else 0.0
     worst = int(np.argmax(sec.consensus_error))
-    return (
+    line = (
         f"secondary consensus: explicit in time, {steps} iterations of {1e3 * period:.4g} ms "
         f"per update; largest |K_u,i - K_u| {sec.consensus_error[worst]:.3g} "
         f"(the update applied at {sec.update_time[worst]:.4g} s)"
     )
+    rates = sec.consensus_rate
+    if rates is None or not np.isfinite(rates).any():
+        return line
+    slow = float(np.nanmax(rates))
+    if slow >= 1.0:
+        return (
+            f"{line}\nwarning: the delayed secondary consensus does not converge: its "
+            f"disagreement grows by |z| = {slow:.4g} per iteration without losses (>= 1); "
+            "lower secondary.consensus.step or the delays (docs/communication.md, Levin-May)"
+        )
+    return f"{line}; without losses the disagreement shrinks by |z| = {slow:.4g} per iteration"
 
 
 def print_metrics(stored: StoredResults, console: Console) -> None:

@@ -82,6 +82,10 @@ class SecondaryUpdate:
     time (:mod:`mgsim.secondary.explicit`), its local ratio first; None otherwise [-]."""
     iteration_period: float = 0.0
     """Time between those iterations [s] (0: iterated to convergence at once)."""
+    consensus_rate: float = float("nan")
+    """Explicit in time: the factor by which the lossless delayed iteration shrinks the
+    disagreement per iteration in the long run (>= 1: it does not converge) [-]; nan
+    otherwise, or for a history too large to analyse."""
 
 
 def slack_index(scenario: Scenario) -> int:
@@ -219,6 +223,7 @@ class SecondaryController:
             consensus_error=float(np.max(np.abs(k_u - exact))) if n else 0.0,
             K_u_iterations=None if path is None else _ratio(path[..., 0], path[..., 1]),
             iteration_period=0.0 if self.explicit is None else self.explicit.period,
+            consensus_rate=float("nan") if self.explicit is None else self.explicit.rate(weights),
         )
 
     def _consensus(

@@ -19,7 +19,12 @@ from mgsim.physics.packet_loss import LossChains, delivered
 from mgsim.scenario import Scenario
 from mgsim.scenario.consensus_timing import delay_iterations, iteration_count, secondary_links
 from mgsim.scenario.impairments import Bernoulli, GilbertElliott
-from mgsim.secondary.timed import TimedConsensus, directed_links, timed_consensus
+from mgsim.secondary.timed import (
+    TimedConsensus,
+    directed_links,
+    disagreement_rate,
+    timed_consensus,
+)
 
 _NO_LOSS = (0.0, 1.0, 0.0, 0.0)
 
@@ -111,3 +116,9 @@ class ExplicitConsensus:
         return timed_consensus(
             values, weights, self.iterations, self.delay, arrives, self.hold, self.tolerance
         )
+
+    def rate(self, weights: NDArray[np.float64]) -> float:
+        """Per iteration, the factor by which the disagreement shrinks in the long run without
+        losses on ``weights`` (:func:`mgsim.secondary.timed.disagreement_rate`; >= 1: it
+        does not converge)."""
+        return disagreement_rate(weights, self.delay)

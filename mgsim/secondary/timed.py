@@ -113,3 +113,60 @@ def timed_consensus(
     return TimedConsensus(
         estimates=history[-1], trajectory=history, converged=iterations > 0 and change < tolerance
     )
+
+
+MAX_RATE_STATES = 600
+"""Largest history state (agents times the longest delay plus one) whose rate is computed."""
+
+
+def iteration_matrix(weights: NDArray[np.float64], delay: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The lossless delayed iteration as one linear map on the history
+    ``[x(m); x(m-1); ...; x(m-D)]`` (``D`` the longest delay), shape ``(n (D+1),) * 2``."""
+    w = np.asarray(weights, dtype=float)
+    n = w.shape[0]
+    rx, tx = directed_links(w)
+    lag = np.asarray(delay)[rx, tx] if len(rx) else np.zeros(0, np.int64)
+    depth = int(lag.max()) + 1 if lag.size else 1
+    M = np.zeros((n * depth, n * depth))
+    M[:n, :n] = np.eye(n)
+    for i, j, d in zip(rx, tx, lag, strict=True):
+        M[i, d * n + j] += w[i, j]
+        M[i, d * n + i] -= w[i, j]
+    M[n:, : n * (depth - 1)] = np.eye(n * (depth - 1))
+    return M
+
+
+def disagreement_rate(weights: NDArray[np.float64], delay: NDArray[np.int64]) -> float:
+    """Largest ``|z|`` of the lossless delayed iteration once the consensus modes are left
+    out: the factor by which the disagreement shrinks per iteration in the long run (at or
+    above 1: it does not converge). One consensus mode per connected part of the graph
+    (eigenvalue 1) is removed. nan when the history state exceeds :data:`MAX_RATE_STATES`.
+    """
+    w = np.asarray(weights, dtype=float)
+    M = iteration_matrix(w, delay)
+    if M.shape[0] > MAX_RATE_STATES:
+        return float("nan")
+    parts = _parts(w)
+    z = np.linalg.eigvals(M)
+    rest = np.sort(np.abs(z[np.argsort(np.abs(z - 1.0))[parts:]]))
+    return float(rest[-1]) if rest.size else 0.0
+
+
+def _parts(w: NDArray[np.float64]) -> int:
+    """Connected parts of the graph of the off-diagonal weights."""
+    n = w.shape[0]
+    seen = np.zeros(n, dtype=bool)
+    count = 0
+    for start in range(n):
+        if seen[start]:
+            continue
+        count += 1
+        stack = [start]
+        seen[start] = True
+        while stack:
+            k = stack.pop()
+            for j in np.flatnonzero((w[k] > 0) | (w[:, k] > 0)):
+                if j != k and not seen[j]:
+                    seen[j] = True
+                    stack.append(int(j))
+    return count
