@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.control import ControlLaw, build_primary_law
 from mgsim.model.layout import StateLayout
+from mgsim.model.limits import Limits, build_limits
 from mgsim.model.loads import LoadSet, build_loads
 from mgsim.model.plant import Plant, build_plant
 from mgsim.scenario.engine_choice import uses_sparse_engine
@@ -82,6 +83,8 @@ class Model:
     updates: tuple[SecondaryRecord, ...]
     control: str = "sampled"
     between_samples: bool = True
+    limits: Limits | None = None
+    """The inverter limits (None: none; the law is then linear)."""
     networks: dict[NetworkState, Model] = field(default_factory=dict, compare=False, repr=False)
     """Variants of this model with lines out (:meth:`in_network`), built once each."""
 
@@ -213,6 +216,7 @@ def build_model(
         control=sc.simulation.control,
         between_samples=not plant.sparse
         and _between_samples(sc.metrics.between_samples, layout.size),
+        limits=build_limits(sc, plant.pu),
     )
 
 

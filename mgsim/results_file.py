@@ -15,6 +15,8 @@ so each group opens as an xarray Dataset with named dimensions:
             i_mag                 pu     (time, line)
     /dg     i_a_dq, v_a_dq        pu     (time, dg, axis)       v_a: the control input
             p, q, p_ref           pu     (time, dg)
+            current_limited,      1      (time, dg)   with dgs[].limits: 1 where the
+            voltage_limited                           limiter acts at the stored sample
     /load   p, q, p_set, q_set    pu     (time, bus)
     /secondary time, apply_time   s      (update)
             iterations, converged        (update)
@@ -195,6 +197,12 @@ def series_datasets(res: Results) -> list[SeriesData]:
         fault = ("time", "fault", "axis")
         out.append(("fault", "i_dq", i_f, fault, "pu"))
         out.append(("fault", "i_mag", magnitude(i_f[..., 0], i_f[..., 1]), fault[:2], "pu"))
+    if res.model.limits is not None:  # inverter limits: when each limiter acts
+        from mgsim.engine.limited import limiter_flags
+
+        current, voltage = limiter_flags(res.model, res.sample, np.hstack([res.x, res.z]))
+        out.append(("dg", "current_limited", current.astype(np.int8), dg, "1"))
+        out.append(("dg", "voltage_limited", voltage.astype(np.int8), dg, "1"))
     return out
 
 

@@ -61,6 +61,8 @@ class StoredResults:
     resets: tuple[Discarded, ...] = ()
     fault_i_mag: Array | None = None
     fault_names: tuple[str, ...] = ()
+    limiters: tuple[str, ...] = ()
+    """Per DG and limiter that acts: when, in words (from ``/dg/*_limited``)."""
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -151,8 +153,30 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
     trips, relays, margins = _protection(f)
     return StoredResults(
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
-        trips, relays, margins, _resets(f), *_faults(f, every),
+        trips, relays, margins, _resets(f), *_faults(f, every), _limiters(f),
     )  # fmt: skip
+
+
+def _limiters(f: Any) -> tuple[str, ...]:
+    """``"DG1 current limited 0.1001 s to 0.2003 s (1 interval, 250 stored samples)"``."""
+    out = []
+    time, names = f["time"][()], _names(f, "dg")
+    for kind in ("current", "voltage"):
+        name = f"dg/{kind}_limited"
+        if name not in f:
+            continue
+        flags = f[name][()].astype(bool)
+        for j, dg in enumerate(names):
+            on = flags[:, j]
+            if not on.any():
+                continue
+            starts = int(np.sum(on[1:] & ~on[:-1]) + on[0])
+            hit = time[on]
+            out.append(
+                f"{dg} {kind} limited from {hit[0]:.4f} s to {hit[-1]:.4f} s "
+                f"({starts} interval{'s' if starts > 1 else ''}, {int(on.sum())} stored samples)"
+            )
+    return tuple(out)
 
 
 def _protection(f: Any) -> tuple[tuple[Trip, ...], int, tuple[Margin, ...]]:

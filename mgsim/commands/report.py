@@ -171,6 +171,8 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
     consensus = consensus_line(stored)
     if consensus is not None:
         console.print(consensus, soft_wrap=True)
+    for text in stored.limiters:
+        console.print(f"limiter: {text}", soft_wrap=True)
     for text in relay_lines(stored):
         console.print(text, soft_wrap=True)
     for d in stored.resets:

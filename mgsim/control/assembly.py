@@ -123,6 +123,7 @@ def combine(
             law.blocks,
             law.units,
             law.owners or tuple(owners[0] for _ in law.blocks),
+            law.stage,
         )
     laws = [law for law, _ in parts]
     mx = Backend(laws[0].sparse)

@@ -61,6 +61,25 @@ class MeasurementIndex:
 
 
 @dataclass(frozen=True)
+class ReferenceStage:
+    """A law's current reference and what depends on it, so that a limiter can act on it.
+
+    ``i* = R y + R_z z`` [A]; replacing it by a limited ``i*_lim`` changes the output by
+    ``D_s (i*_lim - i*)`` and the state update by ``F_s (i*_lim - i*)``. While a DG's
+    reference is limited, the feedforward rows ``D_r y`` of its output are left out (the
+    analytic ``L_f di*/dt``: the limited reference has no such rate), and its states
+    ``windup == DG index`` hold instead of integrating (anti-windup of an outer integrator).
+    """
+
+    R: Matrix
+    R_z: Matrix
+    D_s: Matrix
+    F_s: Matrix
+    D_r: Matrix
+    windup: NDArray[np.intp]
+
+
+@dataclass(frozen=True)
 class ControlLaw:
     """A sampled linear control law (see the module docstring).
 
@@ -81,6 +100,9 @@ class ControlLaw:
     owners
         Per block, the DGs that own its states (one state each); empty: every block has one
         state per DG, in DG order (what a builder returns for one controller on all DGs).
+    stage
+        The current reference and its effect, for the inverter limiters (None: the law
+        cannot be limited, e.g. with link delays).
     """
 
     kind: str
@@ -91,6 +113,7 @@ class ControlLaw:
     blocks: tuple[str, ...]
     units: tuple[str, ...] = ()
     owners: tuple[tuple[str, ...], ...] = ()
+    stage: ReferenceStage | None = None
 
     @property
     def nz(self) -> int:

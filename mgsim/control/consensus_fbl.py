@@ -30,9 +30,11 @@ The matrices act on the measurement vector of :mod:`mgsim.control.base`.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from mgsim.control.base import ControlLaw, register, selectors
+from mgsim.control.base import ControlLaw, ReferenceStage, register, selectors
 from mgsim.control.delays import (
     DelayedLinks,
     close_with_registers,
@@ -99,15 +101,22 @@ def _fbl_law(
     D = D + spec.K_i * s.L @ K_star
     empty = (mx.zeros(2 * n, 0), mx.zeros(0, D.shape[1]), mx.zeros(0, 0))
 
+    no_ff = mx.zeros(2 * n, D.shape[1])
+    own = spec.K_i * s.L  # eq (17) reads i* through -L_f K_i (i_a - i*)
     if spec.di_ref_dt == "analytic":
         # d i*/dt = K_x (A x + B_L i_L) + d i_L/dt (+ G dw/dt, the received rates)
         K_dot = mx.hstack([K_x @ plant.net.A, K_x @ plant.net.B_L, I2, Z2, on_rates])
         D = D + s.L @ K_dot
-        return ControlLaw("consensus_fbl", D, *empty, ())
+        stage = _stage(mx, links, K_star, 0, own, None, s.L @ K_dot)
+        return ControlLaw("consensus_fbl", D, *empty, (), stage=stage)
     if spec.di_ref_dt == "omit":
-        return ControlLaw("consensus_fbl", D, *empty, ())
+        stage = _stage(mx, links, K_star, 0, own, None, no_ff)
+        return ControlLaw("consensus_fbl", D, *empty, (), stage=stage)
     if spec.di_ref_dt == "two_sample_difference":
-        return _two_sample_law(mx, D, K_star, s.L, T_s)
+        law = _two_sample_law(mx, D, K_star, s.L, T_s)
+        F_s = mx.vstack([I2, Z2])
+        stage = _stage(mx, links, K_star, 4 * n, own + s.L / (2 * T_s), F_s, no_ff)
+        return dataclasses.replace(law, stage=stage)
     # backward difference: z = i*_{k-1}
     D = D + s.L @ K_star / T_s
     return ControlLaw(
@@ -118,6 +127,30 @@ def _fbl_law(
         Z2,
         ("iref_d_prev", "iref_q_prev"),
         ("i", "i"),
+        stage=_stage(mx, links, K_star, 2 * n, own + s.L / T_s, I2, no_ff),
+    )
+
+
+def _stage(
+    mx: Backend,
+    links: DelayedLinks | None,
+    K_star: Matrix,
+    nz: int,
+    D_s: Matrix,
+    F_s: Matrix | None,
+    D_r: Matrix,
+) -> ReferenceStage | None:
+    """The reference stage of the law (None with received messages: not limited yet)."""
+    if links is not None:
+        return None
+    m = K_star.shape[0]
+    return ReferenceStage(
+        K_star,
+        mx.zeros(m, nz),
+        D_s,
+        mx.zeros(0, m) if F_s is None else F_s,
+        D_r,
+        np.full(nz, -1, dtype=np.intp),
     )
 
 

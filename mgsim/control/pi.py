@@ -17,7 +17,9 @@ as given.
 
 from __future__ import annotations
 
-from mgsim.control.base import ControlLaw, register, selectors
+import numpy as np
+
+from mgsim.control.base import ControlLaw, ReferenceStage, register, selectors
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend
 from mgsim.scenario.control import ConsensusFBL, PIControl
@@ -54,6 +56,16 @@ def build_pi(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> Contro
     D_z = kpi * Ei_z + mx.hstack([Z2, kii * I2])
     F = T_s * mx.vstack([E_v, Ei_y])
     F_z = mx.eye(4 * n) + T_s * mx.vstack([mx.zeros(2 * n, 4 * n), Ei_z])
+    # a limited i*: the inner loop and its integrator see it, the outer integrator holds
+    dgs = np.arange(n, dtype=np.intp)
+    stage = ReferenceStage(
+        I_y,
+        I_z,
+        kpi * I2,
+        T_s * mx.vstack([Z2, I2]),
+        mx.zeros(2 * n, D.shape[1]),
+        np.concatenate([dgs, dgs, np.full(2 * n, -1, dtype=np.intp)]),
+    )
     return ControlLaw(
         "pi",
         D,
@@ -62,4 +74,5 @@ def build_pi(plant: Plant, spec: ConsensusFBL | PIControl, T_s: float) -> Contro
         F_z,
         ("pi_v_int_d", "pi_v_int_q", "pi_i_int_d", "pi_i_int_q"),
         ("v", "v", "i", "i"),
+        stage=stage,
     )

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
+from mgsim.engine.limiter_law import limited_output
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator, exponential_hold, zoh
 from mgsim.schedule.network import SWITCHES
 
@@ -53,7 +54,11 @@ def measure(model: Model, x: Array, p: Array, q: Array, ref: Array) -> Array:
 
 
 def control_output(model: Model, y: Array, z: Array) -> Array:
-    """Inverter voltages ``u = D y + D_z z`` [V], batched."""
+    """Inverter voltages ``u = D y + D_z z`` [V], batched; with inverter limits, the
+    limited law's (:func:`mgsim.engine.limiter_law.limited_output`)."""
+    if model.limits is not None and model.law.stage is not None:
+        limited: Array = limited_output(model, y, z).u
+        return limited
     out: Array = y @ model.law.D.T + z @ model.law.D_z.T
     return out
 

@@ -14,6 +14,7 @@ from mgsim.control import MeasurementIndex
 from mgsim.engine.closed_loop import outputs
 from mgsim.engine.continuous import continuous_scaled_map
 from mgsim.engine.intersample import intersample_peaks
+from mgsim.engine.limited import LimitedStartError
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
@@ -240,3 +241,5 @@ def _propagate(
             raise SimulationError(
                 f"numerical failure at t = {t:.6g} s: {exc}", t, "loads"
             ) from None
+        except LimitedStartError as exc:
+            raise SimulationError(str(exc), 0.0, "limits") from None

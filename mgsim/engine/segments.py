@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
+from mgsim.engine.limited import LimitedPath
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
 from mgsim.schedule import Segment
 
@@ -192,10 +193,17 @@ class _Paths:
         self.segment_map = segment_map
         self.linear: dict[object, LinearPath | SparsePath] = {}
         self.per_sample: dict[object, ScaledPerSample] = {}
+        self.limited: dict[object, LimitedPath] = {}
 
-    def of(self, model: Model, seg: Segment) -> LinearPath | SparsePath | ScaledPerSample:
+    def of(
+        self, model: Model, seg: Segment
+    ) -> LinearPath | SparsePath | ScaledPerSample | LimitedPath:
         """The path of ``seg`` on ``model`` (the model of the segment's network)."""
         key = seg.network
+        if model.limits is not None:
+            if key not in self.limited:
+                self.limited[key] = LimitedPath(model, LinearPath(model, self.segment_map))
+            return self.limited[key]
         if model.per_sample(seg):
             if key not in self.per_sample:
                 self.per_sample[key] = ScaledPerSample(model)
@@ -256,7 +264,7 @@ def run_segments(
         step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample) else chunk
         if step is not None:
             step = chunk_samples(size, step)
-        for part in split([seg], step, not isinstance(path, LinearPath)):
+        for part in split([seg], step, not isinstance(path, LinearPath | LimitedPath)):
             rec, X = path.advance(X, part, stored)
             check(pos, pos + len(rec), rec[:, :-1])
             if sink is None:

@@ -87,6 +87,31 @@ class LCFilter(StrictModel):
     ]
 
 
+class InverterLimits(StrictModel):
+    """Limits of an inverter DG's control: a magnitude limiter on its current reference and
+    one on its output voltage (dq magnitudes, phase peak). While a limiter is active the
+    engine takes the per-sample path (docs/limits.md)."""
+
+    current: Annotated[
+        float | None,
+        Field(
+            gt=0,
+            le=100,
+            description="Largest current reference |i_a*| [pu of I_base]; the reference is "
+            "scaled down to it (direction kept). None: no limit.",
+        ),
+    ] = None
+    voltage: Annotated[
+        float | None,
+        Field(
+            gt=0,
+            le=100,
+            description="Largest inverter voltage |v_a| [pu of V_base]; the command is scaled "
+            "down to it. None: no limit.",
+        ),
+    ] = None
+
+
 class DG(StrictModel):
     """A distributed generator: a source behind an LC filter, connected at one bus."""
 
@@ -118,6 +143,10 @@ class DG(StrictModel):
             description="Bus voltage magnitude setpoint V* [pu of the phase peak base].",
         ),
     ] = 1.0
+    limits: Annotated[
+        InverterLimits | None,
+        Field(description="Current and voltage limiters (none by default: the paper's DGs)."),
+    ] = None
 
 
 class Load(StrictModel):

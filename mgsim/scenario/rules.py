@@ -11,6 +11,7 @@ from mgsim.scenario.consensus_timing import timing_problems
 from mgsim.scenario.delays import delay_problems
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
+from mgsim.scenario.limits import limit_problems
 from mgsim.scenario.protection import protection_problems
 from mgsim.scenario.switching import communication_links, switching_problems
 
@@ -43,10 +44,9 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from _sample_counts(sc)
     yield from _feasibility(sc)
     yield from _controller_groups(sc, dg_ids)
-    yield from protection_problems(sc)
-    yield from switching_problems(sc)
-    yield from delay_problems(sc)
-    yield from timing_problems(sc)
+    for rules in (protection_problems, switching_problems, delay_problems, timing_problems):
+        yield from rules(sc)
+    yield from limit_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:

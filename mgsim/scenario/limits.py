@@ -1,0 +1,47 @@
+"""The rules of the inverter limiters (``dgs[].limits``): where they are modelled.
+
+A limiter makes the control law piecewise linear; the engine runs it on the per-sample
+limited path (:mod:`mgsim.engine.limited`), which today covers one controller on every DG
+(any ``di_ref_dt``, or the PI), sampled control, linear loads and the dense engine, without
+link delays or packet loss on the primary consensus term.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+from mgsim.scenario.base import Loc
+from mgsim.scenario.delays import link_delays, lossy_directions
+from mgsim.scenario.engine_choice import constant_power_buses, uses_sparse_engine
+
+if TYPE_CHECKING:
+    from mgsim.scenario.scenario import Scenario
+
+
+def limited_dgs(sc: Scenario) -> list[int]:
+    """Indices of the DGs with a current or a voltage limit."""
+    return [
+        i
+        for i, dg in enumerate(sc.dgs)
+        if dg.limits is not None and (dg.limits.current or dg.limits.voltage)
+    ]
+
+
+def limit_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """Limits where the limited path does not run yet, each located at the first limit."""
+    limited = limited_dgs(sc)
+    if not limited:
+        return
+    loc: Loc = ("dgs", limited[0], "limits")
+    reasons = [
+        (sc.simulation.control == "continuous", "continuous control (use 'sampled')"),
+        (bool(constant_power_buses(sc)), "constant-power loads"),
+        (uses_sparse_engine(sc), "the sparse engine (use simulation.engine 'dense')"),
+        (bool(sc.controllers), "controller groups (one controller on every DG)"),
+        (any(link_delays(sc).values()), "link delays on the primary consensus term"),
+        (bool(lossy_directions(sc)), "packet loss on the primary consensus term"),
+    ]
+    for applies, what in reasons:
+        if applies:
+            yield loc, f"inverter limits are not modelled with {what} yet"

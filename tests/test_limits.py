@@ -1,0 +1,180 @@
+"""Inverter limits (dgs[].limits): the limited law written out per DG, against the engine.
+
+References written here: the cascaded PI per DG with its current reference scaled down to
+the limit (the outer integrator held while limited) and its voltage scaled down to its
+limit, the plant integrated by Radau restarted at every sample with that voltage held; the
+FBL law per DG (eqs (14)/(17), backward difference of the limited reference) on the run's
+own states. Limits that never act leave the run as it was; an operating point beyond a
+limit at the start is refused with a message.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from support import (
+    FBL,
+    PI,
+    addresses,
+    fake_secondary,
+    fbl_inverter_voltage,
+    fbl_reference_current,
+    load_current,
+    plant_rhs,
+    scenario,
+)
+
+from mgsim.assembly import build_model
+from mgsim.engine.run import SimulationError, simulate
+from mgsim.scenario.errors import InputError
+from mgsim.scenario.loader import load_scenario
+from mgsim.scenario.scenario import Scenario
+
+STEP = "[{kind: load_step, time: 2 ms, bus: B1, P: 1.5}]"
+"""A load step at B1 that drives DG1's current past 3.3 pu (it starts at 3.1 pu: the stand-in
+secondary's angles drive currents between the DGs) and the inverter voltages past 1.3 pu."""
+
+
+def _limited(sc: Scenario, current: float | None, voltage: float | None) -> Scenario:
+    limits = {"current": current, "voltage": voltage}
+    dgs = tuple(dg.model_copy(update={"limits": dg.limits or None}) for dg in sc.dgs)
+    data = sc.model_dump(by_alias=True)
+    data["dgs"] = [{**d.model_dump(by_alias=True), "limits": limits} for d in dgs]
+    return Scenario.model_validate(data)
+
+
+def _clip(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
+    mag = float(np.hypot(*v))
+    return (v * limit / mag, True) if mag > limit else (v, False)
+
+
+def _pi_limited(
+    sc: Scenario, x: np.ndarray, iL: np.ndarray, ref: np.ndarray, zv: np.ndarray,
+    zi: np.ndarray, i_max: float, v_max: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """One sample of the limited PI per DG (the support module's PI, with the limiters)."""
+    n, w, ctl, T_s = len(sc.dgs), 2 * np.pi * sc.base.f_nominal, sc.controller, 1e-4
+    assert ctl.kind == "pi"
+    vb = np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms
+    ib = 2.0 * sc.base.s_base / (3.0 * vb)
+    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
+    at = addresses(sc)
+    out_l = np.zeros(2 * n)
+    for j, ln in enumerate(sc.lines):
+        for axis, name in enumerate(("i_ld", "i_lq")):
+            out_l[axis * n + bus[ln.from_bus]] += x[at[name][j]]
+            out_l[axis * n + bus[ln.to]] -= x[at[name][j]]
+    va, zv1, zi1 = np.zeros(2 * n), zv.copy(), zi.copy()
+    for k, dg in enumerate(sc.dgs):
+        C, L = dg.filter.C, dg.filter.L
+        ia = np.array([x[at["i_ad"][k]], x[at["i_aq"][k]]])
+        vo = np.array([x[at["v_od"][k]], x[at["v_oq"][k]]])
+        ev = np.array([ref[k], ref[n + k]]) - vo
+        zvk, zik = np.array([zv[k], zv[n + k]]), np.array([zi[k], zi[n + k]])
+        ff = ctl.feedforward * (np.array([out_l[k], out_l[n + k]]) + np.array([iL[k], iL[n + k]]))
+        dec_v = np.array([-w * C * vo[1], w * C * vo[0]])
+        i_star, limited = _clip(
+            (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v, i_max * ib
+        )
+        ei = i_star - ia
+        dec_i = np.array([-w * L * ia[1], w * L * ia[0]])
+        v = (ctl.current.kp * ei + ctl.current.ki * zik) * vb / ib + ctl.feedforward * vo + dec_i
+        v, _ = _clip(v, v_max * vb)
+        va[k], va[n + k] = v
+        zv_next = zvk if limited else zvk + T_s * ev  # the outer integrator holds
+        zv1[k], zv1[n + k] = zv_next
+        zi1[k], zi1[n + k] = zik + T_s * ei
+    return va, zv1, zi1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("i_max", "v_max"), [(3.3, 10.0), (10.0, 1.3), (3.3, 1.3)])
+def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
+    sc = _limited(scenario(PI, events=STEP, horizon=0.008), i_max, v_max)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    f, lay, pl = plant_rhs(sc), model.layout, model.plant
+    nx = pl.nx
+    x = res.x[0].copy()
+    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
+    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
+    q, worst, hits = np.zeros(3), 0.0, 0
+    for k in range(model.n_samples):
+        p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
+        ref = model.references(np.array([k]))[0]
+        va, zv_next, zi = _pi_limited(sc, x, load_current(sc, x, p, q), ref, zv, zi, i_max, v_max)
+        hits += int(np.any(zv_next == zv))
+        zv = zv_next
+        np.testing.assert_allclose(va, res.u[k], rtol=0, atol=1e-7 * pl.pu.v_base)
+
+        def g(t: float, y: np.ndarray, va: np.ndarray = va, p: np.ndarray = p) -> np.ndarray:
+            return f(y, va, load_current(sc, y, p, q))
+
+        sol = solve_ivp(g, (0.0, model.T_s), x, method="Radau", rtol=1e-11, atol=1e-11 * pl.scale)
+        x = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    assert worst < 1e-8, worst
+    plain = simulate(
+        build_model(scenario(PI, events=STEP, horizon=0.008), secondary=fake_secondary())
+    )
+    assert np.max(np.abs(plain.u - res.u)) > 1e-3 * pl.pu.v_base  # the limits do act
+    if i_max < 10:
+        assert hits > 0  # the outer integrator held on some samples
+
+
+def test_limited_fbl_law_matches_the_per_dg_equations() -> None:
+    sc = _limited(scenario(FBL, events=STEP, horizon=0.008), 3.3, 1.3)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    refs = model.references(np.arange(len(res.x)))
+    a = (np.ones((3, 3)) - np.eye(3)) * 0.7 * sc.controller.K_v  # type: ignore[union-attr]
+    vb, ib = model.plant.pu.v_base, model.plant.pu.i_base
+    prev, limited = None, 0
+    for k in range(model.n_samples):
+        x = res.x[k]
+        p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
+        i_star = fbl_reference_current(sc, x, load_current(sc, x, p, np.zeros(3)), refs[k], a)
+        for i in range(3):
+            clipped, hit = _clip(np.array([i_star[i], i_star[3 + i]]), 3.3 * ib)
+            i_star[i], i_star[3 + i] = clipped
+            limited += hit
+        rate = np.zeros(6) if prev is None else (i_star - prev) / model.T_s
+        prev = i_star
+        v = fbl_inverter_voltage(sc, x, i_star, rate)
+        for i in range(3):
+            v[i], v[3 + i] = _clip(np.array([v[i], v[3 + i]]), 1.3 * vb)[0]
+        np.testing.assert_allclose(v, res.u[k], rtol=0, atol=1e-9 * vb)
+    assert limited > 10
+
+
+def test_limits_that_never_act_leave_the_run_alone() -> None:
+    plain = simulate(
+        build_model(scenario(FBL, events=STEP, horizon=0.01), secondary=fake_secondary())
+    )
+    sc = _limited(scenario(FBL, events=STEP, horizon=0.01), 50.0, 50.0)
+    res = simulate(build_model(sc, secondary=fake_secondary()))
+    scale = np.max(np.abs(plain.x), axis=0) + 1e-30
+    assert np.max(np.abs(res.x - plain.x) / scale) < 1e-12
+
+
+def test_a_start_beyond_a_limit_is_refused() -> None:
+    sc = _limited(scenario(FBL, horizon=0.01), 0.1, None)
+    with pytest.raises(
+        SimulationError, match="initial operating point is beyond an inverter limit"
+    ):
+        simulate(build_model(sc, secondary=fake_secondary()))
+
+
+def test_limits_where_they_are_not_modelled_are_refused() -> None:
+    text = scenario(FBL).model_dump_json()
+    del text  # the YAML route: a located message
+    from support import THREE_DG
+
+    base = THREE_DG.format(
+        horizon=0.01, stride=1, controller=FBL, events="[]",
+        m1="constant_power", m2="constant_impedance", m3="constant_impedance", q1=0.0, q3=0.0,
+    ).replace("P_max: 0.9,", "P_max: 0.9, limits: {current: 1.5},")  # fmt: skip
+    with pytest.raises(InputError) as err:
+        load_scenario("limits.yaml", base)
+    assert "dgs[0].limits" in str(err.value) and "constant-power loads" in str(err.value)
