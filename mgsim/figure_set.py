@@ -28,8 +28,8 @@ class FigureSet(dict[str, Figure]):
 def draw_figures(stored: StoredResults, kinds: Sequence[str]) -> tuple[FigureSet, list[str]]:
     """Draw the requested figures; return them by file stem and notes on those skipped.
 
-    ``frequency`` (like Fig 9) needs a model with frequency dynamics; the averaged model
-    turns in a fixed 60 Hz frame, so it is skipped with a note.
+    ``frequency`` (like Fig 9 (a)) draws the PLL frequency of every bus (``/bus/f``); a file
+    without it gets a note.
     """
     name = str(stored.attrs["scenario_name"])
     figures: dict[str, Figure] = {}
@@ -43,10 +43,12 @@ def draw_figures(stored: StoredResults, kinds: Sequence[str]) -> tuple[FigureSet
             from mgsim.protection_plot import protection_figure
 
             figures[f"{name}_protection"] = protection_figure(stored)
+        elif kind == "frequency" and stored.bus_f is not None:
+            figures[f"{name}_frequency"] = frequency_figure(stored)
         elif kind == "frequency":
             notes.append(
-                "figure 'frequency' skipped: the averaged model runs in a fixed-frequency dq "
-                "frame, so there is no frequency signal to draw"
+                "figure 'frequency' skipped: the file has no /bus/f (written before the PLL, "
+                "or by a streamed run)"
             )
         else:
             notes.append(f"figure {kind!r} is unknown; choose from {', '.join(FIGURE_KINDS)}")
@@ -147,3 +149,35 @@ def save_figures(
         )
         for stem, fig in figures.items()
     ]
+
+
+def frequency_figure(stored: StoredResults) -> Figure:
+    """The PLL frequency of every bus [Hz] (like Fig 9 (a)), the events marked, the nadir,
+    peak and RoCoF of the run in the title."""
+    assert stored.bus_f is not None
+    data, attrs = stored.overview, stored.attrs
+    fig = Figure(figsize=(10, 3.8), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    drawn = draw_components(ax, data.time, data.bus_names, [Family(stored.bus_f, "")])
+    for t in data.event_times:
+        ax.axvline(t, color="0.3", linestyle=":", linewidth=0.9)
+    nadir, peak = attrs.get("frequency_nadir_value"), attrs.get("frequency_peak_value")
+    rocof, window = attrs.get("frequency_rocof_value"), attrs.get("frequency_rocof_window_s")
+    facts = ""
+    if nadir is not None and peak is not None and rocof is not None and window is not None:
+        facts = (
+            f": nadir {float(nadir):.4f} Hz, peak {float(peak):.4f} Hz, "
+            f"RoCoF {float(rocof):.3g} Hz/s over {1e3 * float(window):g} ms"
+        )
+    bw = attrs.get("frequency_pll_bandwidth_hz")
+    pll = f" (SRF-PLL, {float(bw):g} Hz)" if bw is not None else ""
+    note = f"; {drawn.note}" if drawn.note else ""
+    ax.set_title(f"Bus frequency{pll}{facts}{note}", loc="left", fontsize=10)
+    ax.set_ylabel("frequency [Hz]")
+    ax.set_xlabel("time [s]")
+    ax.set_xlim(float(data.time[0]), float(data.time[-1]))
+    ax.grid(True, linewidth=0.4, alpha=0.6)
+    legend(ax, drawn.entries, bool(drawn.note), fontsize=7, ncol=3, framealpha=0.8)
+    fig.suptitle(data.title)
+    return fig

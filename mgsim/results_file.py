@@ -11,6 +11,7 @@ so each group opens as an xarray Dataset with named dimensions:
                                   loads back with mgsim.api.load_scenario
     /bus    v_dq, v_ref_dq        pu     (time, bus, axis)      axis = d, q
             v_mag                 pu     (time, bus)
+            f                     Hz     (time, bus)    PLL frequency (mgsim run; not streamed)
     /line   i_dq                  pu     (time, line, axis)
             i_mag                 pu     (time, line)
     /dg     i_a_dq, v_a_dq        pu     (time, dg, axis)       v_a: the control input
@@ -55,6 +56,7 @@ from numpy.typing import NDArray
 
 from mgsim import __version__
 from mgsim.atomic import atomic_hdf5
+from mgsim.frequency import write_frequency
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.results import Discarded, Results
@@ -376,6 +378,7 @@ def write_results(
     with atomic_hdf5(target) as f:  # HDF5 in memory: a full disk is one OSError
         w = write_header(f, res.model, res.scenario_text, provenance, res.engine_path, res.time)
         _write_series(w, res)
+        write_frequency(w, f, res)
         write_secondary(w, res.model)
         write_metrics(w, res.model, report)
         write_resets(w, res.discarded)

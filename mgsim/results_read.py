@@ -63,6 +63,8 @@ class StoredResults:
     fault_names: tuple[str, ...] = ()
     limiters: tuple[str, ...] = ()
     """Per DG and limiter that acts: when, in words (from ``/dg/*_limited``)."""
+    bus_f: Array | None = None
+    """PLL frequency of each bus [Hz], ``(time, bus)`` (None in files without ``/bus/f``)."""
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -154,6 +156,7 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
     return StoredResults(
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
         trips, relays, margins, _resets(f), *_faults(f, every), _limiters(f),
+        f["bus/f"][every] if "bus/f" in f else None,
     )  # fmt: skip
 
 

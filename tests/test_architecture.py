@@ -23,7 +23,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("control", "secondary"),
     ("assembly",),
     ("series", "metrics", "protection"),
-    ("results",),
+    ("results", "frequency"),
     ("engine", "resources"),
     (
         "results_file",

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 
 from mgsim.analysis.eigen import Spectrum
 from mgsim.atomic import atomic_path
+from mgsim.frequency import frequency_report
 from mgsim.physics.power import magnitude
 from mgsim.plot_rules import (
     Entry,
@@ -111,29 +112,21 @@ def line_zoom(
 def six_dg_figure(runs: Sequence[tuple[str, Results]]) -> Figure:
     """Like Fig 9: (a) frequency, (b) bus-voltage magnitudes, (c) current of line L12.
 
-    The averaged model's dq frame turns at a fixed 60 Hz and has no PLL, so panel (a) is
-    the constant frame frequency, drawn for completeness.
+    Panel (a) is the mean of the bus PLL frequencies of each run (:mod:`mgsim.frequency`):
+    in this inverter-only averaged model the frequency is what the PLLs read of the phase
+    transients, not the speed of a machine.
     """
     fig = Figure(figsize=(9, 7), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 1, sharex=True, height_ratios=(0.6, 1.2, 1.2))
-    res0 = runs[0][1]
-    f0 = res0.model.scenario.base.f_nominal
-    axes[0].plot(res0.time, np.full(len(res0.time), f0), color="k", linewidth=1.0)
+    axes = fig.subplots(3, 1, sharex=True, height_ratios=(0.8, 1.2, 1.2))
+    for (label, res), style in zip(runs, RUN_STYLES, strict=False):
+        report = frequency_report(res)
+        axes[0].plot(report.time, report.f.mean(axis=1), "k", linestyle=style, linewidth=1.0,
+                     label=label)  # fmt: skip
+    bw = runs[0][1].model.scenario.metrics.pll.bandwidth
     axes[0].set_ylabel("f [Hz]")
-    axes[0].set_title("(a) frequency: not modelled", loc="left")
-    axes[0].text(
-        0.5,
-        0.25,
-        f"the averaged model runs in one dq frame at a fixed {f0:g} Hz (no PLL, no machine):\n"
-        "f is constant by construction, not a result (the paper's Fig 9(a) is from its "
-        "switch-level model)",
-        transform=axes[0].transAxes,
-        ha="center",
-        va="center",
-        fontsize=8,
-        bbox={"facecolor": "white", "edgecolor": "0.6"},
-    )
+    axes[0].set_title(f"(a) frequency: mean of the bus PLLs ({bw:g} Hz SRF-PLL)", loc="left")
+    axes[0].legend(fontsize=7)
     _six_dg_panels(axes[1], axes[2], runs)
     axes[2].set_xlabel("time [s]")
     for ax in axes:

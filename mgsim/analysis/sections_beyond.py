@@ -46,11 +46,12 @@ def six_dg(st: Study) -> str:
 
 ![6-DG case, like Fig 9](figures/fig9_six_dg.png)
 
-Fig 9(a) of the paper shows the system frequency; the averaged model runs in one dq frame at
-a fixed 60 Hz without a PLL, so it has no frequency to show: our panel (a) draws the constant
-frame frequency and is marked "not modelled"; it is not a result. DG6 is a synchronous
-generator in the paper and an inverter here (no machine model); loads 3-6 and the filters of
-DG4-DG6 are not in the paper (flagged in `six_dg.yaml`).
+Fig 9(a) of the paper shows the system frequency, with DG6 a synchronous generator. Here DG6 is
+an inverter (no machine model yet), and the averaged model turns in one dq frame at a fixed
+60 Hz. Our panel (a) is the mean of the bus frequencies that a 20 Hz SRF-PLL reads at every
+bus: what a measurement sees of the phase transients. It is not the speed of a machine, so
+it is not comparable with the paper's panel. Loads 3-6 and the filters of DG4-DG6 are not in
+the paper (flagged in `six_dg.yaml`).
 """
 
 

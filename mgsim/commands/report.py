@@ -163,6 +163,21 @@ def consensus_line(stored: StoredResults) -> str | None:
     return f"{line}; without losses the disagreement shrinks by |z| = {slow:.4g} per iteration"
 
 
+def frequency_line(stored: StoredResults) -> str | None:
+    """One line on the bus frequencies (PLL, every control sample): nadir, peak, RoCoF."""
+    a = stored.attrs
+    if "frequency_nadir_value" not in a:
+        return None
+    return (
+        f"frequency (PLL {float(a['frequency_pll_bandwidth_hz']):g} Hz, every sample): nadir "
+        f"{float(a['frequency_nadir_value']):.4f} Hz at {a['frequency_nadir_bus']} "
+        f"{float(a['frequency_nadir_time']):.4f} s, peak {float(a['frequency_peak_value']):.4f}"
+        f" Hz at {a['frequency_peak_bus']} {float(a['frequency_peak_time']):.4f} s, RoCoF "
+        f"{float(a['frequency_rocof_value']):.3g} Hz/s over "
+        f"{1e3 * float(a['frequency_rocof_window_s']):g} ms"
+    )
+
+
 def print_metrics(stored: StoredResults, console: Console) -> None:
     """Print the metrics table (fitted to the console's width) and the protection check."""
     for text in metrics_lines(stored, console.width):
@@ -173,6 +188,9 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
         console.print(consensus, soft_wrap=True)
     for text in stored.limiters:
         console.print(f"limiter: {text}", soft_wrap=True)
+    frequency = frequency_line(stored)
+    if frequency is not None:
+        console.print(frequency, soft_wrap=True)
     for text in relay_lines(stored):
         console.print(text, soft_wrap=True)
     for d in stored.resets:

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, ValidationInfo, model_validator
 
-from mgsim.scenario.base import StrictModel, Time
+from mgsim.scenario.base import Frequency, StrictModel, Time
 from mgsim.scenario.components import DG, Bus, Communication, Line, PerUnitBase
 from mgsim.scenario.control import ControllerGroup, PrimaryControl, SecondaryControl
 from mgsim.scenario.events import Event
@@ -123,6 +123,32 @@ class Outputs(StrictModel):
     ] = "auto"
 
 
+class PllSettings(StrictModel):
+    """The synchronous-reference-frame PLL that measures each bus's frequency (``/bus/f``)."""
+
+    bandwidth: Annotated[
+        Frequency,
+        Field(
+            gt=0,
+            le=1000,
+            description="Natural frequency of the PLL loop [Hz] (K_i = (2 pi bw)^2). Default "
+            "20 Hz: NOT from the paper, a common choice for grid-following inverters.",
+        ),
+    ] = 20.0
+    damping: Annotated[
+        float, Field(gt=0, le=10, description="Damping of the PLL loop [-] (K_p = 2 zeta wc).")
+    ] = 0.707
+    rocof_window: Annotated[
+        Time,
+        Field(
+            gt=0,
+            le=10,
+            description="Window of the rate of change of frequency, |f(t) - f(t - w)| / w [s]. "
+            "Default 0.1 s (NOT from the paper; grid codes use 0.1 to 0.5 s).",
+        ),
+    ] = 0.1
+
+
 class MetricsSettings(StrictModel):
     """Settings of the transient metrics (Table III and beyond)."""
 
@@ -155,6 +181,9 @@ class MetricsSettings(StrictModel):
             "with the square of the state size); true / false force it.",
         ),
     ] = "auto"
+    pll: Annotated[PllSettings, Field(description="The PLL that measures the bus frequencies.")] = (
+        PllSettings()
+    )
 
 
 class Scenario(StrictModel):

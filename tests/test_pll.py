@@ -1,0 +1,80 @@
+"""The SRF-PLL (mgsim/physics/pll.py) and the bus frequencies of a run.
+
+References written here: a constant voltage reads f_n (to round-off); a frequency step is tracked
+without steady error (type 2) along the continuous closed form of (K_p s + K_i) / (s^2 +
+K_p s + K_i) (the loop is sampled at 10 kHz, about 80 times its natural frequency); after a
+phase jump the frequency deviation integrates to the jump; a run's nadir, peak and RoCoF do
+not depend on the stored stride.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from scipy import signal
+
+from mgsim.api import Provenance, build_model, results_metrics, simulate, write_results
+from mgsim.physics.pll import Pll, bus_frequency, pll_gains
+from mgsim.scenario.loader import load_scenario, parse_override
+
+ROOT = Path(__file__).resolve().parent.parent
+T_S, F_N = 1e-4, 60.0
+
+
+def _rotating(dw: float, phase: float, samples: int, amplitude: float = 1.0) -> np.ndarray:
+    t = np.arange(samples) * T_S
+    angle = phase + dw * t
+    return amplitude * np.stack([np.cos(angle), np.sin(angle)], axis=-1)[:, None, :]
+
+
+def test_a_constant_voltage_reads_the_nominal_frequency() -> None:
+    f = bus_frequency(_rotating(0.0, 0.4, 2000, 311.0), T_S, F_N, 20.0, 0.707)
+    assert np.max(np.abs(f - F_N)) < 1e-12  # locked from the first sample: round-off only
+
+
+def test_a_frequency_step_follows_the_second_order_closed_form() -> None:
+    dw = 2 * np.pi * 0.5  # the voltage turns 0.5 Hz faster than the frame
+    K_p, K_i = pll_gains(20.0, 0.707)
+    f = bus_frequency(_rotating(dw, 0.2, 4000), T_S, F_N, 20.0, 0.707)[:, 0]
+    t = np.arange(4000) * T_S
+    _, expected = signal.step(([K_p, K_i], [1.0, K_p, K_i]), T=t)
+    assert np.max(np.abs((f - F_N) - 0.5 * expected)) < 0.02 * 0.5  # sampled vs continuous
+    assert abs(f[-1] - F_N - 0.5) < 1e-9  # type 2: no steady error
+
+
+def test_after_a_phase_jump_the_frequency_deviation_integrates_to_the_jump() -> None:
+    v = np.concatenate([_rotating(0.0, 0.1, 500), _rotating(0.0, 0.1 + 0.3, 5000)])
+    pll = Pll(*pll_gains(20.0, 0.707), T_S, F_N)
+    f = pll.advance(v)[:, 0]
+    moved = np.sum(2 * np.pi * (f - F_N)) * T_S
+    assert moved == pytest.approx(0.3, abs=1e-9)
+    assert abs(f[-1] - F_N) < 1e-9
+
+
+def test_chunks_do_not_change_the_pll() -> None:
+    v = _rotating(3.0, 0.0, 1000)
+    whole = bus_frequency(v, T_S, F_N, 20.0, 0.707)
+    pll = Pll(*pll_gains(20.0, 0.707), T_S, F_N)
+    parts = np.concatenate([pll.advance(v[a : a + 137]) for a in range(0, 1000, 137)])
+    np.testing.assert_array_equal(parts, whole)
+
+
+def test_the_run_frequency_extremes_do_not_depend_on_the_stride(tmp_path: Path) -> None:
+    attrs = []
+    for stride in (1, 25):
+        sets = ("simulation.horizon=0.8", f"simulation.output_stride={stride}")
+        sc = load_scenario(
+            ROOT / "scenarios" / "three_dg.yaml", overrides=tuple(map(parse_override, sets))
+        )
+        res = simulate(build_model(sc))
+        path = write_results(res, results_metrics(res), tmp_path / str(stride), Provenance("t"))
+        with h5py.File(path, "r") as f:
+            attrs.append({k: v for k, v in f.attrs.items() if k.startswith("frequency_")})
+            assert f["bus/f"].shape == (len(res.sample), 3)
+            assert f["bus/f"].attrs["units"] in (b"Hz", "Hz")
+    assert attrs[0] == attrs[1]
+    assert attrs[0]["frequency_nadir_value"] < F_N < attrs[0]["frequency_peak_value"]
+    assert 0.4 < attrs[0]["frequency_nadir_time"] < 0.7  # around the load step at 0.5 s
