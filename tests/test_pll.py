@@ -27,7 +27,8 @@ T_S, F_N = 1e-4, 60.0
 def _rotating(dw: float, phase: float, samples: int, amplitude: float = 1.0) -> np.ndarray:
     t = np.arange(samples) * T_S
     angle = phase + dw * t
-    return amplitude * np.stack([np.cos(angle), np.sin(angle)], axis=-1)[:, None, :]
+    out: np.ndarray = amplitude * np.stack([np.cos(angle), np.sin(angle)], axis=-1)[:, None, :]
+    return out
 
 
 def test_a_constant_voltage_reads_the_nominal_frequency() -> None:
@@ -78,3 +79,31 @@ def test_the_run_frequency_extremes_do_not_depend_on_the_stride(tmp_path: Path) 
     assert attrs[0] == attrs[1]
     assert attrs[0]["frequency_nadir_value"] < F_N < attrs[0]["frequency_peak_value"]
     assert 0.4 < attrs[0]["frequency_nadir_time"] < 0.7  # around the load step at 0.5 s
+
+
+def test_a_frequency_ride_through_band_trips_on_the_pll_frequency(tmp_path: Path) -> None:
+    from mgsim.acting import acted_scenario, relay_trips
+
+    band = "[{side: over, threshold: 60.1, duration: 0.002}]"
+    sets = (
+        "simulation.horizon=0.8",
+        "simulation.output_stride=1",
+        f"protection.relays=[{{kind: frequency_ride_through, dg: DG1, bands: {band}}}]",
+    )
+    sc = load_scenario(
+        ROOT / "scenarios" / "three_dg.yaml", overrides=tuple(map(parse_override, sets))
+    )
+    (trip,) = relay_trips(sc)
+    res = simulate(build_model(sc))
+    path = write_results(res, results_metrics(res), tmp_path, Provenance("t"))
+    with h5py.File(path, "r") as f:
+        hz = f["bus/f"][:, 0]
+        t = f["time"][()]
+    first = t[np.argmax(hz > 60.1)]
+    assert trip.relay == "FRT-DG1" and trip.pickup_time == pytest.approx(first, abs=1e-9)
+    assert 0.002 - 1e-9 <= trip.time - trip.pickup_time < 0.002 + T_S
+    assert trip.value == pytest.approx(hz[round(trip.time / T_S)], abs=1e-9)
+    acting = sc.model_copy(update={"protection": sc.protection.model_copy(update={"act": True})})
+    acted, actions = acted_scenario(acting)
+    assert [e.dg for e in acted.events if e.kind == "dg_trip"] == ["DG1"]
+    assert actions[0].opens == pytest.approx(trip.time + 0.05)

@@ -204,12 +204,13 @@ def _closest(stored: StoredResults) -> list[str]:
     from mgsim.protection import nearest_margin
 
     out = []
-    for prefix in ("OC-", "RT-"):
+    for prefix in ("OC-", "RT-", "FRT-", "UVLS-"):
         m = nearest_margin(stored.margins, prefix)
         if m is not None:
+            unit = "Hz" if prefix == "FRT-" else "pu"
             out.append(
                 f"{m.relay} {m.element}: {100 * m.progress:.3g} % of its operate time, "
-                f"measured {m.extreme:.4g} pu against {m.threshold:g} pu"
+                f"measured {m.extreme:.4g} {unit} against {m.threshold:g} {unit}"
             )
     return out
 

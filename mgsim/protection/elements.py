@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from mgsim.model.topology import Topology
 from mgsim.protection.curves import inverse_time
 from mgsim.scenario.protection import (
+    FrequencyRideThrough,
     OvercurrentRelay,
     UnderVoltageLoadShedding,
     VoltageRideThrough,
@@ -40,7 +41,7 @@ class Element:
     over
         True: beyond when the value exceeds ``threshold``; False: when below it.
     threshold
-        Pickup [pu].
+        Pickup [pu; Hz for a frequency element].
     curve, tms
         Inverse-time curve (``""``: definite time) and its time multiplier [-].
     delay
@@ -134,11 +135,27 @@ def _load_shedding(relay: UnderVoltageLoadShedding, bus: str, column: int) -> li
     ]
 
 
+def _frequency(relay: FrequencyRideThrough, dg: str, column: int) -> list[Element]:
+    return [
+        Element(
+            f"FRT-{dg}",
+            f"DG {dg}",
+            f"{band.side} {band.threshold:g} Hz {band.duration:g} s",
+            column,
+            band.side == "over",
+            band.threshold,
+            delay=band.duration,
+        )
+        for band in relay.bands
+    ]
+
+
 def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
-    """Every element of the scenario's relays, columns on ``(lines..., DGs...)``; a bus's
-    voltage is the column of the DG at that bus."""
+    """Every element of the scenario's relays, columns on ``(lines..., DGs..., DG
+    frequencies...)``; a bus's voltage is the column of the DG at that bus."""
     lines = {ident: k for k, ident in enumerate(topo.line_ids)}
     dgs = {ident: len(lines) + k for k, ident in enumerate(topo.dg_ids)}
+    hz = {ident: len(lines) + len(dgs) + k for k, ident in enumerate(topo.dg_ids)}
     buses = {ident: len(lines) + k for k, ident in enumerate(topo.bus_ids)}
     out: list[Element] = []
     for relay in sc.protection.relays:
@@ -148,6 +165,9 @@ def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
         elif isinstance(relay, UnderVoltageLoadShedding):
             for bus in topo.bus_ids if relay.bus == "all" else (relay.bus,):
                 out += _load_shedding(relay, bus, buses[bus])
+        elif isinstance(relay, FrequencyRideThrough):
+            for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
+                out += _frequency(relay, dg, hz[dg])
         else:
             for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
                 out += _ride_through(relay, dg, dgs[dg])

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.physics.pll import Pll
 from mgsim.physics.power import magnitude
 from mgsim.protection.elements import Element
 
@@ -63,10 +64,11 @@ class Trip:
 
     def describe(self) -> str:
         """One line of the trip log."""
+        unit = "Hz" if self.relay.startswith("FRT-") else "pu"
         return (
             f"{self.relay} ({self.device}) would trip at {self.time:.4f} s: {self.element} "
-            f"element (threshold {self.threshold:g} pu, picked up at {self.pickup_time:.4f} s, "
-            f"{self.value:.3f} pu at the trip)"
+            f"element (threshold {self.threshold:g} {unit}, picked up at "
+            f"{self.pickup_time:.4f} s, {self.value:.3f} {unit} at the trip)"
         )
 
 
@@ -122,10 +124,17 @@ class ProtectionScan:
         Bus index of each DG (its voltage is the ride-through's measurement).
     """
 
-    def __init__(self, elements: tuple[Element, ...], T_s: float, dg_bus: NDArray[np.intp]):
+    def __init__(
+        self,
+        elements: tuple[Element, ...],
+        T_s: float,
+        dg_bus: NDArray[np.intp],
+        pll: Pll | None = None,
+    ):
         self.elements = elements
         self.T_s = T_s
         self.dg_bus = dg_bus
+        self.pll = pll  # the bus PLLs of the frequency elements (None: no such element)
         self.columns = np.array([e.signal for e in elements], dtype=np.intp)
         self.threshold = np.array([e.threshold for e in elements])
         self.over = np.array([e.over for e in elements], dtype=bool)
@@ -141,10 +150,14 @@ class ProtectionScan:
         self.extreme = np.full(count, np.nan)  # the largest (over) or smallest (under) value
 
     def measurements(self, line_i_mag: Array, bus_v_dq: Array) -> Array:
-        """``(K, lines + DGs)``: line-current magnitudes, then each DG's bus-voltage
-        magnitude [pu]."""
+        """``(K, lines + DGs [+ DGs])``: line-current magnitudes, each DG's bus-voltage
+        magnitude [pu], then (with frequency elements) each DG's bus frequency [Hz] from
+        the bus PLLs, which keep their state from chunk to chunk."""
         v = magnitude(bus_v_dq[:, self.dg_bus, 0], bus_v_dq[:, self.dg_bus, 1])
-        return np.concatenate([line_i_mag, v], axis=1)
+        if self.pll is None:
+            return np.concatenate([line_i_mag, v], axis=1)
+        f = self.pll.advance(bus_v_dq[:, self.dg_bus])
+        return np.concatenate([line_i_mag, v, f], axis=1)
 
     def advance(self, line_i_mag: Array, bus_v_dq: Array) -> None:
         """Take the next samples: line-current magnitudes ``(K, line)`` and bus voltages

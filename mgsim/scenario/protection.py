@@ -118,6 +118,53 @@ class VoltageRideThrough(StrictModel):
         return "DG", self.dg
 
 
+class FrequencyBand(StrictModel):
+    """One must-trip frequency band: beyond ``threshold`` for longer than ``duration``."""
+
+    side: Annotated[
+        Literal["under", "over"],
+        Field(description="under: trips below the threshold; over: above it."),
+    ]
+    threshold: Annotated[float, Field(gt=0, le=1000, description="Frequency threshold [Hz].")]
+    duration: Annotated[
+        Time,
+        Field(ge=0, le=3600, description="Time beyond the threshold before it trips [s]."),
+    ]
+
+
+IEEE_1547_FREQUENCY_II: tuple[FrequencyBand, ...] = (
+    FrequencyBand(side="over", threshold=62.0, duration=0.16),
+    FrequencyBand(side="over", threshold=61.2, duration=300.0),
+    FrequencyBand(side="under", threshold=58.5, duration=300.0),
+    FrequencyBand(side="under", threshold=56.5, duration=0.16),
+)
+"""The default frequency trip settings of IEEE Std 1547-2018 (OF2, OF1, UF1, UF2), for a
+60 Hz system."""
+
+
+class FrequencyRideThrough(StrictModel):
+    """Frequency ride-through of a DG: trips when the frequency of its bus, as the bus PLL
+    measures it (``metrics.pll``), stays outside a band for longer than the band's duration
+    (latched)."""
+
+    kind: Literal["frequency_ride_through"]
+    dg: Annotated[Identifier, Field(description="The DG, or 'all': one on every DG.")]
+    bands: Annotated[
+        tuple[FrequencyBand, ...],
+        Field(
+            strict=False,
+            min_length=1,
+            max_length=16,
+            description="Must-trip bands; default: IEEE Std 1547-2018 for 60 Hz (over 62.0 Hz "
+            "0.16 s, over 61.2 Hz 300 s, under 58.5 Hz 300 s, under 56.5 Hz 0.16 s).",
+        ),
+    ] = IEEE_1547_FREQUENCY_II
+
+    def target(self) -> tuple[str, str]:
+        """``("DG", id)``."""
+        return "DG", self.dg
+
+
 class SheddingStage(StrictModel):
     """One stage of under-voltage load shedding: below ``threshold`` for ``delay``, shed
     ``fraction`` of the load the bus has then."""
@@ -153,7 +200,8 @@ class UnderVoltageLoadShedding(StrictModel):
 
 
 Relay = Annotated[
-    OvercurrentRelay | VoltageRideThrough | UnderVoltageLoadShedding, Field(discriminator="kind")
+    OvercurrentRelay | VoltageRideThrough | FrequencyRideThrough | UnderVoltageLoadShedding,
+    Field(discriminator="kind"),
 ]
 """A relay, chosen by ``kind``."""
 
