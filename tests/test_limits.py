@@ -158,12 +158,62 @@ def test_limits_that_never_act_leave_the_run_alone() -> None:
     assert np.max(np.abs(res.x - plain.x) / scale) < 1e-12
 
 
-def test_a_start_beyond_a_limit_is_refused() -> None:
-    sc = _limited(scenario(FBL, horizon=0.01), 0.1, None)
-    with pytest.raises(
-        SimulationError, match="initial operating point is beyond an inverter limit"
-    ):
-        simulate(build_model(sc, secondary=fake_secondary()))
+def test_the_limited_fixed_point_solves_the_limited_equilibrium() -> None:
+    """A start beyond the limit: the run starts at the fixed point of the limited loop. The
+    reference: the plant's equilibrium f(x, v_a(x)) = 0 with the FBL law written per DG, its
+    current references clipped."""
+    sc = _limited(scenario(FBL, horizon=0.01), 2.5, None)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    plain = simulate(build_model(scenario(FBL, horizon=0.01), secondary=fake_secondary()))
+    f, pl = plant_rhs(sc), model.plant
+    ref = model.references(np.array([0]))[0]
+    a = (np.ones((3, 3)) - np.eye(3)) * 0.7 * sc.controller.K_v  # type: ignore[union-attr]
+    p = np.array([0.51, 0.51, 0.6])
+    i_max = 2.5 * pl.pu.i_base
+
+    def law(x: np.ndarray) -> np.ndarray:
+        i_star = fbl_reference_current(sc, x, load_current(sc, x, p, np.zeros(3)), ref, a)
+        for i in range(3):
+            i_star[i], i_star[3 + i] = _clip(np.array([i_star[i], i_star[3 + i]]), i_max)[0]
+        return i_star
+
+    def gap(s: np.ndarray) -> np.ndarray:
+        x = s * pl.scale
+        va = fbl_inverter_voltage(sc, x, law(x), np.zeros(6))
+        out: np.ndarray = f(x, va, load_current(sc, x, p, np.zeros(3))) * model.T_s / pl.scale
+        return out
+
+    # the run's start solves the limited equilibrium written out here (the residual over one
+    # sample, in pu); the unlimited operating point does not
+    assert np.max(np.abs(gap(res.x[0] / pl.scale))) < 1e-10
+    assert np.max(np.abs(gap(plain.x[0] / pl.scale))) > 1e-3
+    direct = res.x[0]
+    ia = np.hypot(res.dg_i_a_dq[0, :, 0], res.dg_i_a_dq[0, :, 1])
+    assert ia[0] == pytest.approx(2.5, rel=1e-9) and ia[2] < 2.5  # DG1 (and DG2) limited
+    assert np.max(np.abs(res.x - res.x[0]) / pl.scale) < 1e-9  # and it stays there
+    np.testing.assert_allclose(res.z[0], law(direct), rtol=0, atol=1e-9 * pl.pu.i_base)
+
+
+def test_a_limited_pi_start_stays_put_with_its_held_integrators() -> None:
+    sc = _limited(scenario(PI, horizon=0.01), 2.5, None)
+    res = simulate(build_model(sc, secondary=fake_secondary()))
+    states = np.hstack([res.x, res.z])
+    assert np.max(np.abs(states - states[:1]) / res.model.scale) < 1e-9
+    ia = np.hypot(res.dg_i_a_dq[0, :, 0], res.dg_i_a_dq[0, :, 1])
+    assert ia[:2] == pytest.approx([2.5, 2.5], rel=1e-9)
+
+
+def test_a_start_beyond_a_limit_without_a_fixed_point_is_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from mgsim.engine import limited
+
+    sc = _limited(scenario(PI, horizon=0.01), 2.5, None)
+    model = build_model(sc, secondary=fake_secondary())
+    monkeypatch.setattr(limited, "_solve", lambda *args: (np.zeros(model.size), False))
+    with pytest.raises(SimulationError, match="no limited fixed point was found"):
+        simulate(model)
 
 
 def test_limits_where_they_are_not_modelled_are_refused() -> None:

@@ -66,6 +66,97 @@ def limiter_flags(
     return current, voltage
 
 
+def limited_step(
+    model: Model, si: Array, k: int, cache: dict[bytes, PlantTerms] | None = None
+) -> Array:
+    """One exact limited sample ``[x; z]`` [SI] -> the next, at sample ``k`` (its loads and
+    references); ``cache`` keeps the plant terms of each load setting."""
+    nx = model.plant.nx
+    ks = np.array([k], dtype=np.int64)
+    p, q = model.loads.powers(ks)
+    ref = model.references(ks)
+    y = measure(model, si[None, :nx], p, q, ref)
+    out = limited_output(model, y, si[None, nx:])
+    z1 = limited_update(model, y, si[None, nx:], out)[0]
+    key = p.tobytes() + q.tobytes() + ref.tobytes()
+    terms = None if cache is None else cache.get(key)
+    if terms is None:
+        Y, i0 = model.loads.linear_terms(p[0], q[0], ref_angle(model, ref[0]))
+        terms = plant_terms(model, Y, i0, ref[0])
+        if cache is not None:
+            cache[key] = terms
+    Ad, Bu, bd, _, _ = terms
+    x1 = Ad @ si[:nx] + Bu @ out.u[0] + bd
+    return np.concatenate([x1, z1])
+
+
+def limited_fixed_point(model: Model, X: Array) -> Array:
+    """The fixed point ``[x; z]`` [SI] of the limited sampled loop at sample 0, from the
+    linear one ``X`` when a limiter acts there (else ``X`` itself).
+
+    The states that a limited DG holds (its outer integrator) keep their values of the
+    start: with the limiter active they do not move, so they are not unknowns. The others
+    solve ``step(X) = X`` (scipy ``root``, in per-unit scaled states). When a solve fails,
+    or ends with other limiters active than it started with, the limited loop itself runs
+    :data:`RELAX_SAMPLES` samples from the start and the solve starts again from there.
+
+    Raises
+    ------
+    LimitedStartError
+        When no fixed point is found, or the limiters active there are not those it
+        assumed.
+    """
+    ks = np.zeros(1, dtype=np.int64)
+    if not active(model, ks, X[None])[0]:
+        return X
+    stage = model.law.stage
+    assert stage is not None
+    nx = model.plant.nx
+    cache: dict[bytes, PlantTerms] = {}
+    start = X
+    for _ in range(MAX_ATTEMPTS):
+        limited = limiter_flags(model, ks, start[None])[0][0]
+        held = np.zeros(len(X), dtype=bool)
+        held[nx:] = (stage.windup >= 0) & limited[np.maximum(stage.windup, 0)]
+        fixed, ok = _solve(model, start, ~held, cache)
+        again = limiter_flags(model, ks, fixed[None])[0][0]
+        if ok and np.array_equal(again, limited):
+            return fixed
+        for _ in range(RELAX_SAMPLES):  # not there: let the limited loop itself move closer
+            start = limited_step(model, start, 0, cache)
+    raise LimitedStartError(
+        "the initial operating point is beyond an inverter limit and no limited fixed point "
+        "was found: raise the limit or lower the load"
+    )
+
+
+MAX_ATTEMPTS = 6
+"""Root solves tried for the limited fixed point."""
+RELAX_SAMPLES = 1000
+"""Limited samples run from one failed solve's start to the next start."""
+
+
+def _solve(
+    model: Model, X: Array, free: NDArray[np.bool_], cache: dict[bytes, PlantTerms]
+) -> tuple[Array, bool]:
+    """``step(X) = X`` for the ``free`` states from ``X`` (the others kept); the solution and
+    whether it holds to 1e-10 in per-unit scaled states."""
+    from scipy.optimize import root
+
+    scale = model.scale
+
+    def gap(s: Array) -> Array:
+        si = X.copy()
+        si[free] = s * scale[free]
+        out: Array = (limited_step(model, si, 0, cache) - si)[free] / scale[free]
+        return out
+
+    sol = root(gap, X[free] / scale[free], method="hybr", options={"xtol": 1e-14})
+    fixed = X.copy()
+    fixed[free] = sol.x * scale[free]
+    return fixed, bool(np.max(np.abs(gap(sol.x))) < 1e-10)
+
+
 class LimitedPath:
     """The limited path of one network: the linear maps where no limiter acts, exact
     limited samples where one does (see the module docstring)."""
@@ -78,22 +169,8 @@ class LimitedPath:
 
     def _step(self, X: Array, k: int) -> Array:
         """One limited sample from the scaled homogeneous state ``X`` at sample ``k``."""
-        model, nx = self.model, self.model.plant.nx
-        si = X[:-1] * model.scale
-        ks = np.array([k], dtype=np.int64)
-        p, q = model.loads.powers(ks)
-        ref = model.references(ks)
-        y = measure(model, si[None, :nx], p, q, ref)
-        out = limited_output(model, y, si[None, nx:])
-        z1 = limited_update(model, y, si[None, nx:], out)[0]
-        key = p.tobytes() + q.tobytes() + ref.tobytes()
-        terms = self.terms.get(key)
-        if terms is None:
-            Y, i0 = model.loads.linear_terms(p[0], q[0], ref_angle(model, ref[0]))
-            terms = self.terms[key] = plant_terms(model, Y, i0, ref[0])
-        Ad, Bu, bd, _, _ = terms
-        x1 = Ad @ si[:nx] + Bu @ out.u[0] + bd
-        X1: Array = np.append(np.concatenate([x1, z1]), 1.0) / self.scale
+        si = limited_step(self.model, X[:-1] * self.model.scale, k, self.terms)
+        X1: Array = np.append(si, 1.0) / self.scale
         return X1
 
     def _active(self, k: int, X: Array) -> bool:
@@ -105,11 +182,6 @@ class LimitedPath:
         """Advance the scaled homogeneous state through ``seg``; the states at the samples of
         ``stored`` inside it, and the state at its end."""
         k, k1 = seg.first, seg.last
-        if k == 0 and self._active(0, X):
-            raise LimitedStartError(
-                "the initial operating point is beyond an inverter limit (its limited fixed "
-                "point is not computed): raise the limit or lower the load"
-            )
         rows: list[Array] = []
         keep = set(int(s) for s in stored[(stored > k) & (stored <= k1)])
         while k < k1:

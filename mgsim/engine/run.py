@@ -228,7 +228,10 @@ def _propagate(
     """The scaled states at every sample (None with a ``sink``)."""
     stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
-    X0 = steady_state(model)
+    try:
+        X0 = steady_state(model)
+    except LimitedStartError as exc:
+        raise SimulationError(str(exc), 0.0, "limits") from None
     path = engine_path(model)
     segment_map = continuous_scaled_map if path == "continuous" else scaled_map
     # continuous control: constant segments whole (the numbers of single-segment stepping)

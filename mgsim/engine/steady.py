@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
+from mgsim.engine.limited import limited_fixed_point
 from mgsim.engine.linear import scaled_map
 
 Array = NDArray[np.float64]
@@ -42,7 +43,10 @@ def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
     """
     ref = model.references(np.array([0]))[0]
     if not model.loads.nonlinear:
-        return _linear_fixed_point(model, ref)
+        X0 = _linear_fixed_point(model, ref)
+        if model.limits is not None and model.law.stage is not None:
+            return limited_fixed_point(model, X0)
+        return X0
     linear = dataclasses.replace(
         model,
         loads=dataclasses.replace(
