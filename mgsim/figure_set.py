@@ -47,8 +47,8 @@ def draw_figures(stored: StoredResults, kinds: Sequence[str]) -> tuple[FigureSet
             figures[f"{name}_frequency"] = frequency_figure(stored)
         elif kind == "frequency":
             notes.append(
-                "figure 'frequency' skipped: the file has no /bus/f (written before the PLL, "
-                "or by a streamed run)"
+                "figure 'frequency' skipped: the file has no /bus/f (written by an mgsim "
+                "before the bus PLLs)"
             )
         else:
             notes.append(f"figure {kind!r} is unknown; choose from {', '.join(FIGURE_KINDS)}")

@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 
 from mgsim import __version__
 from mgsim.atomic import atomic_hdf5
-from mgsim.frequency import write_frequency
+from mgsim.frequency import frequency_of_results
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.results import Discarded, Results
@@ -378,7 +378,7 @@ def write_results(
     with atomic_hdf5(target) as f:  # HDF5 in memory: a full disk is one OSError
         w = write_header(f, res.model, res.scenario_text, provenance, res.engine_path, res.time)
         _write_series(w, res)
-        write_frequency(w, f, res)
+        frequency_of_results(w, f, res)
         write_secondary(w, res.model)
         write_metrics(w, res.model, report)
         write_resets(w, res.discarded)

@@ -189,7 +189,7 @@ def test_plot_redraws_from_the_file_alone(three_dg_file: Path, tmp_path: Path) -
     )
     assert result.exit_code == 0 and (tmp_path / "three_dg_signals.png").exists()
     result = runner.invoke(app, ["plot", str(three_dg_file), "--signals", "line/nope"])
-    assert result.exit_code == 2 and "available: bus/v_dq" in result.stderr
+    assert result.exit_code == 2 and "available: bus/f, bus/v_dq" in result.stderr
 
 
 def test_signals_figure_has_one_panel_per_signal(three_dg_file: Path) -> None:
@@ -202,7 +202,7 @@ def test_signals_figure_has_one_panel_per_signal(three_dg_file: Path) -> None:
 
 
 @pytest.mark.slow
-def test_frequency_figure_is_skipped_with_a_reason(tmp_path: Path) -> None:
+def test_frequency_figure_is_drawn_from_the_bus_plls(tmp_path: Path) -> None:
     result = runner.invoke(
         app,
         [
@@ -217,9 +217,12 @@ def test_frequency_figure_is_skipped_with_a_reason(tmp_path: Path) -> None:
         ],
     )
     assert result.exit_code == 0, result.output
-    assert "figure 'frequency' skipped" in result.stdout
+    assert "figure 'frequency' skipped" not in result.stdout
+    assert (tmp_path / "six_dg_frequency.png").stat().st_size > 10_000
+    assert "frequency (PLL 20 Hz, every sample): nadir" in result.stdout
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "six_dg.h5",
+        "six_dg_frequency.png",
         "six_dg_overview.png",
         "six_dg_secondary.png",
     ]

@@ -17,6 +17,7 @@ from mgsim.assembly import Model
 from mgsim.atomic import DiskError, atomic_path, disk_error, hdf5_write_errors_quiet, leave_open
 from mgsim.divergence import Verdict, verdict_of
 from mgsim.engine.run import BOUND_PU, engine_path, propagate_into, stored_samples
+from mgsim.frequency import write_frequency
 from mgsim.metrics import MetricsReport
 from mgsim.results_file import (
     Provenance,
@@ -33,6 +34,9 @@ from mgsim.stream.sink import StreamSink
 from mgsim.threads import blas_limited
 
 Array = NDArray[np.float64]
+
+FREQUENCY_BUSES = 64
+"""Buses whose voltages at every sample are read at once for their PLLs."""
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,10 @@ def stream_run(
                 scan = sink.protection
                 report = dataclasses.replace(report, trips=scan.trips(), margins=scan.margins())
                 verdict = verdict_of(model, *sink.growth.result())
+                n_bus, group = model.plant.n, FREQUENCY_BUSES
+                blocks = ((b, scratch.read("bus_v_dq", slice(b, b + group)))
+                          for b in range(0, n_bus, group))  # fmt: skip
+                write_frequency(w, f, model, blocks, every, stored)
                 write_secondary(w, model)
                 write_metrics(w, model, report)
                 write_resets(w, tuple(sink.discarded))
