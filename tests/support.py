@@ -300,10 +300,26 @@ def fbl_inverter_voltage(sc: Scenario, x: Array, i_star: Array, di_star: Array) 
     return out
 
 
+def _clip(v: Array, limit: float) -> tuple[Array, bool]:
+    """``v`` scaled down to the magnitude ``limit``, and whether it was."""
+    mag = float(np.hypot(*v))
+    return (v * limit / mag, True) if mag > limit else (v, False)
+
+
 def pi_step(
-    sc: Scenario, x: Array, iL: Array, ref: Array, zv: Array, zi: Array, T_s: float
+    sc: Scenario,
+    x: Array,
+    iL: Array,
+    ref: Array,
+    zv: Array,
+    zi: Array,
+    T_s: float,
+    i_max: float = np.inf,
+    v_max: float = np.inf,
 ) -> tuple[Array, Array, Array]:
-    """One sample of the cascaded PI written out per DG: ``(v_a, z_v next, z_i next)``."""
+    """One sample of the cascaded PI written out per DG: ``(v_a, z_v next, z_i next)``;
+    with limits [pu], the current reference and the voltage are scaled down to them and a
+    DG whose reference is limited holds its voltage integrator."""
     n = len(sc.dgs)
     w = 2 * np.pi * sc.base.f_nominal
     ctl = sc.controller
@@ -327,12 +343,14 @@ def pi_step(
         zik = np.array([zi[k], zi[n + k]])
         ff = ctl.feedforward * (np.array([out_l[k], out_l[n + k]]) + np.array([iL[k], iL[n + k]]))
         dec_v = np.array([-w * C * vo[1], w * C * vo[0]])
-        i_star = (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v
+        i_star, limited = _clip(
+            (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v, i_max * ib
+        )
         ei = i_star - ia
         dec_i = np.array([-w * L * ia[1], w * L * ia[0]])
         v = (ctl.current.kp * ei + ctl.current.ki * zik) * vb / ib + ctl.feedforward * vo + dec_i
-        va[k], va[n + k] = v
-        zv1[k], zv1[n + k] = zvk + T_s * ev
+        va[k], va[n + k] = _clip(v, v_max * vb)[0]
+        zv1[k], zv1[n + k] = zvk if limited else zvk + T_s * ev
         zi1[k], zi1[n + k] = zik + T_s * ei
     return va, zv1, zi1
 

@@ -16,11 +16,11 @@ from scipy.integrate import solve_ivp
 from support import (
     FBL,
     PI,
-    addresses,
     fake_secondary,
     fbl_inverter_voltage,
     fbl_reference_current,
     load_current,
+    pi_step,
     plant_rhs,
     scenario,
 )
@@ -49,45 +49,6 @@ def _clip(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
     return (v * limit / mag, True) if mag > limit else (v, False)
 
 
-def _pi_limited(
-    sc: Scenario, x: np.ndarray, iL: np.ndarray, ref: np.ndarray, zv: np.ndarray,
-    zi: np.ndarray, i_max: float, v_max: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """One sample of the limited PI per DG (the support module's PI, with the limiters)."""
-    n, w, ctl, T_s = len(sc.dgs), 2 * np.pi * sc.base.f_nominal, sc.controller, 1e-4
-    assert ctl.kind == "pi"
-    vb = np.sqrt(2.0 / 3.0) * sc.base.v_ll_rms
-    ib = 2.0 * sc.base.s_base / (3.0 * vb)
-    bus = {dg.bus: k for k, dg in enumerate(sc.dgs)}
-    at = addresses(sc)
-    out_l = np.zeros(2 * n)
-    for j, ln in enumerate(sc.lines):
-        for axis, name in enumerate(("i_ld", "i_lq")):
-            out_l[axis * n + bus[ln.from_bus]] += x[at[name][j]]
-            out_l[axis * n + bus[ln.to]] -= x[at[name][j]]
-    va, zv1, zi1 = np.zeros(2 * n), zv.copy(), zi.copy()
-    for k, dg in enumerate(sc.dgs):
-        C, L = dg.filter.C, dg.filter.L
-        ia = np.array([x[at["i_ad"][k]], x[at["i_aq"][k]]])
-        vo = np.array([x[at["v_od"][k]], x[at["v_oq"][k]]])
-        ev = np.array([ref[k], ref[n + k]]) - vo
-        zvk, zik = np.array([zv[k], zv[n + k]]), np.array([zi[k], zi[n + k]])
-        ff = ctl.feedforward * (np.array([out_l[k], out_l[n + k]]) + np.array([iL[k], iL[n + k]]))
-        dec_v = np.array([-w * C * vo[1], w * C * vo[0]])
-        i_star, limited = _clip(
-            (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v, i_max * ib
-        )
-        ei = i_star - ia
-        dec_i = np.array([-w * L * ia[1], w * L * ia[0]])
-        v = (ctl.current.kp * ei + ctl.current.ki * zik) * vb / ib + ctl.feedforward * vo + dec_i
-        v, _ = _clip(v, v_max * vb)
-        va[k], va[n + k] = v
-        zv_next = zvk if limited else zvk + T_s * ev  # the outer integrator holds
-        zv1[k], zv1[n + k] = zv_next
-        zi1[k], zi1[n + k] = zik + T_s * ei
-    return va, zv1, zi1
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(("i_max", "v_max"), [(3.3, 10.0), (10.0, 1.3), (3.3, 1.3)])
 def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
@@ -103,7 +64,7 @@ def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
     for k in range(model.n_samples):
         p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
         ref = model.references(np.array([k]))[0]
-        va, zv_next, zi = _pi_limited(sc, x, load_current(sc, x, p, q), ref, zv, zi, i_max, v_max)
+        va, zv_next, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, 1e-4, i_max, v_max)
         hits += int(np.any(zv_next == zv))
         zv = zv_next
         np.testing.assert_allclose(va, res.u[k], rtol=0, atol=1e-7 * pl.pu.v_base)

@@ -103,12 +103,16 @@ def _overcurrent(relay: OvercurrentRelay, line: str, column: int) -> list[Elemen
     return out
 
 
-def _ride_through(relay: VoltageRideThrough, dg: str, column: int) -> list[Element]:
+def _ride_through(
+    relay: VoltageRideThrough | FrequencyRideThrough, dg: str, column: int
+) -> list[Element]:
+    """The bands of a voltage (``RT-``, pu) or frequency (``FRT-``, Hz) ride-through relay."""
+    prefix, unit = ("RT", "pu") if isinstance(relay, VoltageRideThrough) else ("FRT", "Hz")
     return [
         Element(
-            f"RT-{dg}",
+            f"{prefix}-{dg}",
             f"DG {dg}",
-            f"{band.side} {band.threshold:g} pu {band.duration:g} s",
+            f"{band.side} {band.threshold:g} {unit} {band.duration:g} s",
             column,
             band.side == "over",
             band.threshold,
@@ -135,21 +139,6 @@ def _load_shedding(relay: UnderVoltageLoadShedding, bus: str, column: int) -> li
     ]
 
 
-def _frequency(relay: FrequencyRideThrough, dg: str, column: int) -> list[Element]:
-    return [
-        Element(
-            f"FRT-{dg}",
-            f"DG {dg}",
-            f"{band.side} {band.threshold:g} Hz {band.duration:g} s",
-            column,
-            band.side == "over",
-            band.threshold,
-            delay=band.duration,
-        )
-        for band in relay.bands
-    ]
-
-
 def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
     """Every element of the scenario's relays, columns on ``(lines..., DGs..., DG
     frequencies...)``; a bus's voltage is the column of the DG at that bus."""
@@ -167,7 +156,7 @@ def build_elements(sc: Scenario, topo: Topology) -> tuple[Element, ...]:
                 out += _load_shedding(relay, bus, buses[bus])
         elif isinstance(relay, FrequencyRideThrough):
             for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
-                out += _frequency(relay, dg, hz[dg])
+                out += _ride_through(relay, dg, hz[dg])
         else:
             for dg in topo.dg_ids if relay.dg == "all" else (relay.dg,):
                 out += _ride_through(relay, dg, dgs[dg])
