@@ -189,3 +189,21 @@ def test_limits_where_they_are_not_modelled_are_refused() -> None:
     with pytest.raises(InputError) as err:
         load_scenario("limits.yaml", base)
     assert "dgs[0].limits" in str(err.value) and "constant-power loads" in str(err.value)
+
+
+@pytest.mark.slow
+def test_the_shipped_limited_fault_scenario_runs_its_story() -> None:
+    """scenarios/three_dg_fault_limited.yaml: limited inverters feed the fault, the relays
+    act (two lines open and reclose, every bus sheds 20 %), the currents stay near 1.5 pu."""
+    from support import bundled
+
+    from mgsim.acting import acted_scenario
+
+    acted, actions = acted_scenario(bundled("three_dg_fault_limited.yaml"))
+    trips = sorted(e.line for e in acted.events if e.kind == "line_trip")
+    sheds = sorted((e.bus, e.fraction) for e in acted.events if e.kind == "load_shed")
+    assert trips == ["L12", "L23"] and sheds == [("B1", 0.2), ("B2", 0.2), ("B3", 0.2)]
+    res = simulate(build_model(acted))
+    ia = np.hypot(res.dg_i_a_dq[..., 0], res.dg_i_a_dq[..., 1])
+    assert ia.max() < 1.6  # the references are held at 1.5 pu; the filter current follows
+    assert np.isfinite(res.x).all() and len(actions) == 5

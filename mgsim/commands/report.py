@@ -227,7 +227,7 @@ def relay_lines(stored: StoredResults) -> list[str]:
     acts = str(stored.attrs.get("protection_actions", ""))
     how = "they watch and report; they do not act"
     if acts:
-        how = "the overcurrent relays act: the line trips they made are in the run's events"
+        how = "the relays act: the trips and sheds they made are in the run's events"
     if not stored.trips:
         return [f"relays: none would operate ({how})"] + [
             f"  closest: {text}" for text in _closest(stored)
