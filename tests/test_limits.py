@@ -207,3 +207,32 @@ def test_the_shipped_limited_fault_scenario_runs_its_story() -> None:
     ia = np.hypot(res.dg_i_a_dq[..., 0], res.dg_i_a_dq[..., 1])
     assert ia.max() < 1.6  # the references are held at 1.5 pu; the filter current follows
     assert np.isfinite(res.x).all() and len(actions) == 5
+
+
+def test_limits_in_controller_groups_equal_the_ungrouped_law() -> None:
+    """Two groups running the same FBL law are the ungrouped law, limits included."""
+    one = _limited(scenario(FBL, events=STEP, horizon=0.008), 3.3, 1.3)
+    data = one.model_dump(by_alias=True)
+    data["controllers"] = [
+        {"name": "east", "dgs": ["DG2", "DG3"], "controller": data["controller"]}
+    ]
+    two = Scenario.model_validate(data)
+    a = simulate(build_model(one, secondary=fake_secondary()))
+    b = simulate(build_model(two, secondary=fake_secondary()))
+    assert len(b.model.scenario.controller_groups()) == 2
+    # the same law, its matrices summed in another order: round-off of the non-normal loop
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-8 * a.model.plant.pu.v_base)
+    plain = simulate(
+        build_model(scenario(FBL, events=STEP, horizon=0.008), secondary=fake_secondary())
+    )
+    assert np.max(np.abs(plain.u - a.u)) > 1e-3 * a.model.plant.pu.v_base  # the limits act
+
+
+def test_the_shipped_mixed_scenario_takes_limits() -> None:
+    from support import bundled
+
+    sets = [f"dgs[{k}].limits={{current: 1.2}}" for k in range(3)]
+    sc = bundled("three_dg_mixed.yaml", "simulation.horizon=0.7", *sets)
+    res = simulate(build_model(sc))
+    ia = np.hypot(res.dg_i_a_dq[..., 0], res.dg_i_a_dq[..., 1])
+    assert np.isfinite(res.x).all() and ia.max() < 1.3

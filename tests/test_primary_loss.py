@@ -63,8 +63,21 @@ def _errors(sc: Scenario, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.stack([x[at["v_od"]] - ref[:3], x[at["v_oq"]] - ref[3:]], axis=-1)
 
 
-def _reference_voltages(sc: Scenario, model: object, xs: np.ndarray, hold: bool) -> np.ndarray:
-    """Eq (17) with backward-difference i* at every sample, per DG and direction."""
+def _clip(v: np.ndarray, limit: float) -> np.ndarray:
+    mag = float(np.hypot(*v))
+    return v * limit / mag if mag > limit else v
+
+
+def _reference_voltages(
+    sc: Scenario,
+    model: object,
+    xs: np.ndarray,
+    hold: bool,
+    i_max: float = np.inf,
+    v_max: float = np.inf,
+) -> np.ndarray:
+    """Eq (17) with backward-difference i* at every sample, per DG and direction; with
+    limits [A, V], i* and v_a of each DG scaled down to them."""
     refs = model.references(np.arange(len(xs)))  # type: ignore[attr-defined]
     T_s = sc.simulation.T_s
     a0 = (np.ones((3, 3)) - np.eye(3)) * 0.7 * sc.controller.K_v  # type: ignore[union-attr]
@@ -87,9 +100,14 @@ def _reference_voltages(sc: Scenario, model: object, xs: np.ndarray, hold: bool)
         p = np.array([0.61 if k >= 30 else 0.51, 0.51, 0.6])
         iL = load_current(sc, xs[k], p, np.zeros(3))
         now = fbl_reference_current(sc, xs[k], iL, refs[k], a, got)
+        for i in range(3):
+            now[i], now[3 + i] = _clip(np.array([now[i], now[3 + i]]), i_max)
         rate = np.zeros(6) if prev is None else (now - prev) / T_s
         prev = now
-        out.append(fbl_inverter_voltage(sc, xs[k], now, rate))
+        v = fbl_inverter_voltage(sc, xs[k], now, rate)
+        for i in range(3):
+            v[i], v[3 + i] = _clip(np.array([v[i], v[3 + i]]), v_max)
+        out.append(v)
     return np.array(out)
 
 
@@ -232,3 +250,23 @@ def test_loss_with_continuous_control_is_refused() -> None:
             + "communication: {loss: {model: bernoulli, p: 0.1}}\n",
         )  # fmt: skip
     assert "communication.loss" in str(err.value) and "continuous" in str(err.value)
+
+
+@pytest.mark.parametrize("on_loss", ["hold", "drop"])
+def test_limits_with_delays_and_loss_match_the_per_dg_equations(on_loss: str) -> None:
+    sc = _scenario(FBL, "{model: bernoulli, p: 0.3}", on_loss)
+    data = sc.model_dump(by_alias=True)
+    for dg in data["dgs"]:
+        dg["limits"] = {"current": 3.15, "voltage": 1.25}
+    sc = Scenario.model_validate(data)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    pu = model.plant.pu
+    ours = _reference_voltages(
+        sc, model, res.x, on_loss == "hold", 3.15 * pu.i_base, 1.25 * pu.v_base
+    )
+    err = np.max(np.abs(ours - res.u[: len(ours)])) / pu.v_base
+    assert err < 1e-9, err
+    free = simulate(build_model(_scenario(FBL, "{model: bernoulli, p: 0.3}", on_loss),
+                                secondary=fake_secondary()))  # fmt: skip
+    assert np.max(np.abs(free.u - res.u)) / pu.v_base > 1e-3  # the limits act

@@ -13,11 +13,12 @@ weights of a link are zero unless both DGs run ``consensus_fbl``
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.control.base import ControlLaw, build_control_law
+from mgsim.control.base import ControlLaw, ReferenceStage, build_control_law
 from mgsim.control.delays import owner_dg
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend
@@ -90,9 +91,55 @@ def restrict(
     if owners:  # keep the blocks (and owners) that still have states
         blocks, units, owners = _kept_blocks(law, set(keep.tolist()))
     part = ControlLaw(
-        law.kind, D, D_z, mx.rows(law.F, keep), mx.sub(law.F_z, keep, keep), blocks, units, owners
-    )
+        law.kind, D, D_z, mx.rows(law.F, keep), mx.sub(law.F_z, keep, keep), blocks, units, owners,
+        _restricted_stage(law, rows, keep),
+    )  # fmt: skip
     return part, rows
+
+
+def _restricted_stage(
+    law: ControlLaw, rows: NDArray[np.intp], keep: NDArray[np.intp]
+) -> ReferenceStage | None:
+    """The reference stage of the members' rows and kept states."""
+    st = law.stage
+    if st is None:
+        return None
+    mx = Backend(law.sparse)
+    return ReferenceStage(
+        mx.keep_rows(st.R, rows),
+        mx.keep_rows(mx.columns(st.R_z, keep), rows),
+        mx.keep_rows(st.D_s, rows),
+        mx.rows(st.F_s, keep),
+        mx.keep_rows(st.D_r, rows),
+        st.windup[keep],
+        None if st.D_r_z is None else mx.keep_rows(mx.columns(st.D_r_z, keep), rows),
+    )
+
+
+def _combined_stage(laws: Sequence[ControlLaw]) -> ReferenceStage | None:
+    """The groups' reference stages as one (None unless every group has one)."""
+    stages = [law.stage for law in laws]
+    if any(st is None for st in stages):
+        return None
+    mx = Backend(laws[0].sparse)
+    parts = [st for st in stages if st is not None]
+    R, D_s, D_r = parts[0].R, parts[0].D_s, parts[0].D_r
+    for st in parts[1:]:  # the groups' rows are disjoint
+        R, D_s, D_r = R + st.R, D_s + st.D_s, D_r + st.D_r
+    return ReferenceStage(
+        R,
+        mx.hstack([st.R_z for st in parts]),
+        D_s,
+        mx.vstack([st.F_s for st in parts]),
+        D_r,
+        np.concatenate([st.windup for st in parts]).astype(np.intp),
+        mx.hstack([_feedforward_z(mx, st) for st in parts]),
+    )
+
+
+def _feedforward_z(mx: Backend, st: ReferenceStage) -> Any:
+    """A stage's ``D_r_z`` (zeros when it has none)."""
+    return mx.zeros(st.D_r.shape[0], st.R_z.shape[1]) if st.D_r_z is None else st.D_r_z
 
 
 def combine(
@@ -148,6 +195,7 @@ def combine(
         tuple(blocks),
         tuple(units),
         tuple(block_owners),
+        _combined_stage(laws),
     )
 
 

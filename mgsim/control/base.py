@@ -66,9 +66,10 @@ class ReferenceStage:
 
     ``i* = R y + R_z z`` [A]; replacing it by a limited ``i*_lim`` changes the output by
     ``D_s (i*_lim - i*)`` and the state update by ``F_s (i*_lim - i*)``. While a DG's
-    reference is limited, the feedforward rows ``D_r y`` of its output are left out (the
-    analytic ``L_f di*/dt``: the limited reference has no such rate), and its states
-    ``windup == DG index`` hold instead of integrating (anti-windup of an outer integrator).
+    reference is limited, the feedforward rows ``D_r y + D_r_z z`` of its output are left
+    out (the analytic ``L_f di*/dt``: the limited reference has no such rate; ``D_r_z``
+    reads received rates from registers), and its states ``windup == DG index`` hold
+    instead of integrating (anti-windup of an outer integrator).
     """
 
     R: Matrix
@@ -77,6 +78,7 @@ class ReferenceStage:
     F_s: Matrix
     D_r: Matrix
     windup: NDArray[np.intp]
+    D_r_z: Matrix | None = None
 
 
 @dataclass(frozen=True)

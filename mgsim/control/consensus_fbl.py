@@ -140,9 +140,9 @@ def _stage(
     F_s: Matrix | None,
     D_r: Matrix,
 ) -> ReferenceStage | None:
-    """The reference stage of the law (None with received messages: not limited yet)."""
-    if links is not None:
-        return None
+    """The reference stage of the law, on ``[y; w]`` with received messages (closed with the
+    registers by :func:`mgsim.control.delays.close_with_registers`)."""
+    del links  # the columns of the received messages are already in K_star and D_r
     m = K_star.shape[0]
     return ReferenceStage(
         K_star,

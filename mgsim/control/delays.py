@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.control.base import ControlLaw, MeasurementIndex
+from mgsim.control.base import ControlLaw, MeasurementIndex, ReferenceStage
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend, Matrix
 
@@ -224,4 +224,28 @@ def close_with_registers(law: ControlLaw, plant: Plant, links: DelayedLinks) -> 
         law.blocks + blocks,
         law.units + ("v",) * components,
         base_owners + (owners,) * components,
+        _closed_stage(mx, law, ny, size, W_y, W_r),
+    )
+
+
+def _closed_stage(
+    mx: Backend, law: ControlLaw, ny: int, size: int, W_y: Matrix, W_r: Matrix
+) -> ReferenceStage | None:
+    """The reference stage on ``[y; w]`` closed like the law: ``w = W_y y + W_r r``."""
+    st = law.stage
+    if st is None:
+        return None
+    wide = np.arange(ny, st.R.shape[1])
+    R_y, R_w = mx.columns(st.R, np.arange(ny)), mx.columns(st.R, wide)
+    Dr_y, Dr_w = mx.columns(st.D_r, np.arange(ny)), mx.columns(st.D_r, wide)
+    m = st.R.shape[0]
+    base_z = mx.zeros(m, law.nz) if st.D_r_z is None else st.D_r_z
+    return ReferenceStage(
+        R_y + R_w @ W_y,
+        mx.hstack([st.R_z, R_w @ W_r]),
+        st.D_s,
+        mx.vstack([st.F_s, mx.zeros(size, m)]),
+        Dr_y + Dr_w @ W_y,
+        np.concatenate([st.windup, np.full(size, -1, dtype=np.intp)]),
+        mx.hstack([base_z, Dr_w @ W_r]),
     )

@@ -49,7 +49,8 @@ def limited_output(model: Model, y: Array, z: Array) -> Limited:
     delta = s * (np.tile(factor, 2) - 1.0)
     u = u + delta @ stage.D_s.T
     if current.any():
-        u = u - np.tile(current, 2) * (y @ stage.D_r.T)
+        ff = y @ stage.D_r.T if stage.D_r_z is None else y @ stage.D_r.T + z @ stage.D_r_z.T
+        u = u - np.tile(current, 2) * ff
     vfactor, voltage = _scale(u, limits.voltage)
     return Limited(u * np.tile(vfactor, 2), delta, current, voltage)
 

@@ -1,9 +1,9 @@
 """The rules of the inverter limiters (``dgs[].limits``): where they are modelled.
 
 A limiter makes the control law piecewise linear; the engine runs it on the per-sample
-limited path (:mod:`mgsim.engine.limited`), which today covers one controller on every DG
-(any ``di_ref_dt``, or the PI), sampled control, linear loads and the dense engine, without
-link delays or packet loss on the primary consensus term.
+limited path (:mod:`mgsim.engine.limited`). It covers the FBL law (any ``di_ref_dt``) and
+the PI, alone or in controller groups, with link delays and packet loss, with sampled
+control, linear loads and the dense engine.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 from mgsim.scenario.base import Loc
-from mgsim.scenario.delays import link_delays, lossy_directions
 from mgsim.scenario.engine_choice import constant_power_buses, uses_sparse_engine
 
 if TYPE_CHECKING:
@@ -38,9 +37,6 @@ def limit_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
         (sc.simulation.control == "continuous", "continuous control (use 'sampled')"),
         (bool(constant_power_buses(sc)), "constant-power loads"),
         (uses_sparse_engine(sc), "the sparse engine (use simulation.engine 'dense')"),
-        (bool(sc.controllers), "controller groups (one controller on every DG)"),
-        (any(link_delays(sc).values()), "link delays on the primary consensus term"),
-        (bool(lossy_directions(sc)), "packet loss on the primary consensus term"),
     ]
     for applies, what in reasons:
         if applies:
