@@ -67,8 +67,9 @@ def _extremes(f: Array, time: Array, lag: int, T_s: float) -> tuple[Extreme, Ext
     return _at(f, time, int(np.argmin(f))), _at(f, time, int(np.argmax(f))), rocof
 
 
-def _lag(sc: object, T_s: float) -> int:
-    return max(1, round(sc.metrics.pll.rocof_window / T_s))  # type: ignore[attr-defined]
+def _lag(window: float, T_s: float) -> int:
+    """Samples of the RoCoF window ``window`` [s] (at least one)."""
+    return max(1, round(window / T_s))
 
 
 def frequency_report(res: Results) -> FrequencyReport:
@@ -80,7 +81,7 @@ def frequency_report(res: Results) -> FrequencyReport:
     time = series.time
     T_s = float(time[1] - time[0]) if len(time) > 1 else res.model.T_s
     f = bus_frequency(series.bus_v_dq, T_s, sc.base.f_nominal, settings.bandwidth, settings.damping)
-    lag = _lag(sc, T_s)
+    lag = _lag(settings.rocof_window, T_s)
     return FrequencyReport(time, f, *_extremes(f, time, lag, T_s), lag * T_s)
 
 
@@ -97,7 +98,7 @@ def blocked_frequency(
     sc = model.scenario
     settings = sc.metrics.pll
     T_s = float(time[1] - time[0]) if len(time) > 1 else model.T_s
-    lag = _lag(sc, T_s)
+    lag = _lag(settings.rocof_window, T_s)
     out = np.empty((len(stored), model.plant.n))
     nadir, peak, rocof = (np.inf, 0, 0.0), (-np.inf, 0, 0.0), (-np.inf, 0, 0.0)
     for first, v in blocks:

@@ -300,7 +300,7 @@ def fbl_inverter_voltage(sc: Scenario, x: Array, i_star: Array, di_star: Array) 
     return out
 
 
-def _clip(v: Array, limit: float) -> tuple[Array, bool]:
+def clip_magnitude(v: Array, limit: float) -> tuple[Array, bool]:
     """``v`` scaled down to the magnitude ``limit``, and whether it was."""
     mag = float(np.hypot(*v))
     return (v * limit / mag, True) if mag > limit else (v, False)
@@ -343,13 +343,13 @@ def pi_step(
         zik = np.array([zi[k], zi[n + k]])
         ff = ctl.feedforward * (np.array([out_l[k], out_l[n + k]]) + np.array([iL[k], iL[n + k]]))
         dec_v = np.array([-w * C * vo[1], w * C * vo[0]])
-        i_star, limited = _clip(
+        i_star, limited = clip_magnitude(
             (ctl.voltage.kp * ev + ctl.voltage.ki * zvk) * ib / vb + ff + dec_v, i_max * ib
         )
         ei = i_star - ia
         dec_i = np.array([-w * L * ia[1], w * L * ia[0]])
         v = (ctl.current.kp * ei + ctl.current.ki * zik) * vb / ib + ctl.feedforward * vo + dec_i
-        va[k], va[n + k] = _clip(v, v_max * vb)[0]
+        va[k], va[n + k] = clip_magnitude(v, v_max * vb)[0]
         zv1[k], zv1[n + k] = zvk if limited else zvk + T_s * ev
         zi1[k], zi1[n + k] = zik + T_s * ei
     return va, zv1, zi1

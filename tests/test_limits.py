@@ -16,6 +16,7 @@ from scipy.integrate import solve_ivp
 from support import (
     FBL,
     PI,
+    clip_magnitude,
     fake_secondary,
     fbl_inverter_voltage,
     fbl_reference_current,
@@ -42,11 +43,6 @@ def _limited(sc: Scenario, current: float | None, voltage: float | None) -> Scen
     data = sc.model_dump(by_alias=True)
     data["dgs"] = [{**d.model_dump(by_alias=True), "limits": limits} for d in dgs]
     return Scenario.model_validate(data)
-
-
-def _clip(v: np.ndarray, limit: float) -> tuple[np.ndarray, bool]:
-    mag = float(np.hypot(*v))
-    return (v * limit / mag, True) if mag > limit else (v, False)
 
 
 @pytest.mark.slow
@@ -97,14 +93,14 @@ def test_limited_fbl_law_matches_the_per_dg_equations() -> None:
         p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
         i_star = fbl_reference_current(sc, x, load_current(sc, x, p, np.zeros(3)), refs[k], a)
         for i in range(3):
-            clipped, hit = _clip(np.array([i_star[i], i_star[3 + i]]), 3.3 * ib)
+            clipped, hit = clip_magnitude(np.array([i_star[i], i_star[3 + i]]), 3.3 * ib)
             i_star[i], i_star[3 + i] = clipped
             limited += hit
         rate = np.zeros(6) if prev is None else (i_star - prev) / model.T_s
         prev = i_star
         v = fbl_inverter_voltage(sc, x, i_star, rate)
         for i in range(3):
-            v[i], v[3 + i] = _clip(np.array([v[i], v[3 + i]]), 1.3 * vb)[0]
+            v[i], v[3 + i] = clip_magnitude(np.array([v[i], v[3 + i]]), 1.3 * vb)[0]
         np.testing.assert_allclose(v, res.u[k], rtol=0, atol=1e-9 * vb)
     assert limited > 10
 
@@ -136,7 +132,9 @@ def test_the_limited_fixed_point_solves_the_limited_equilibrium() -> None:
     def law(x: np.ndarray) -> np.ndarray:
         i_star = fbl_reference_current(sc, x, load_current(sc, x, p, np.zeros(3)), ref, a)
         for i in range(3):
-            i_star[i], i_star[3 + i] = _clip(np.array([i_star[i], i_star[3 + i]]), i_max)[0]
+            i_star[i], i_star[3 + i] = clip_magnitude(np.array([i_star[i], i_star[3 + i]]), i_max)[
+                0
+            ]
         return i_star
 
     def gap(s: np.ndarray) -> np.ndarray:

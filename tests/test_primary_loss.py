@@ -16,6 +16,7 @@ from support import (
     FBL,
     THREE_DG,
     addresses,
+    clip_magnitude,
     fake_secondary,
     fbl_inverter_voltage,
     fbl_reference_current,
@@ -63,11 +64,6 @@ def _errors(sc: Scenario, x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.stack([x[at["v_od"]] - ref[:3], x[at["v_oq"]] - ref[3:]], axis=-1)
 
 
-def _clip(v: np.ndarray, limit: float) -> np.ndarray:
-    mag = float(np.hypot(*v))
-    return v * limit / mag if mag > limit else v
-
-
 def _reference_voltages(
     sc: Scenario,
     model: object,
@@ -101,12 +97,12 @@ def _reference_voltages(
         iL = load_current(sc, xs[k], p, np.zeros(3))
         now = fbl_reference_current(sc, xs[k], iL, refs[k], a, got)
         for i in range(3):
-            now[i], now[3 + i] = _clip(np.array([now[i], now[3 + i]]), i_max)
+            now[i], now[3 + i] = clip_magnitude(np.array([now[i], now[3 + i]]), i_max)[0]
         rate = np.zeros(6) if prev is None else (now - prev) / T_s
         prev = now
         v = fbl_inverter_voltage(sc, xs[k], now, rate)
         for i in range(3):
-            v[i], v[3 + i] = _clip(np.array([v[i], v[3 + i]]), v_max)
+            v[i], v[3 + i] = clip_magnitude(np.array([v[i], v[3 + i]]), v_max)[0]
         out.append(v)
     return np.array(out)
 

@@ -66,3 +66,21 @@ def is_connected(nodes: set[N], edges: Iterable[tuple[N, N]]) -> bool:
             seen.add(nxt)
             stack.append(nxt)
     return seen == nodes
+
+
+def islands(n: int, line_from: NDArray[np.intp], line_to: NDArray[np.intp]) -> NDArray[np.intp]:
+    """The island of each of ``n`` buses joined by the lines ``line_from -> line_to``: the
+    smallest bus index of its connected part."""
+    part = np.arange(n)
+
+    def root(k: int) -> int:
+        while part[k] != k:
+            part[k] = part[part[k]]
+            k = int(part[k])
+        return k
+
+    for a, b in zip(line_from.tolist(), line_to.tolist(), strict=True):
+        ra, rb = root(a), root(b)
+        part[max(ra, rb)] = min(ra, rb)
+    out: NDArray[np.intp] = np.array([root(k) for k in range(n)], dtype=np.intp)
+    return out

@@ -46,12 +46,6 @@ class LossChains:
         )
         return out
 
-    def loss_rate(self) -> NDArray[np.float64]:
-        """Long-run fraction of lost packets per link [-]."""
-        bad = self.stationary_bad()
-        out: NDArray[np.float64] = (1 - bad) * self.loss_good + bad * self.loss_bad
-        return out
-
 
 def delivered(chains: LossChains, packets: int, rng: np.random.Generator) -> NDArray[np.bool_]:
     """Which of ``packets`` consecutive packets of every link arrive.

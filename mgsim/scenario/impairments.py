@@ -65,11 +65,12 @@ class SecondaryLink(StrictModel):
     ] = None
 
 
-def loss_rate(model: Bernoulli | GilbertElliott | None) -> float:
-    """The long-run fraction of packets a loss model loses [-] (0 without a model)."""
+def chain_parameters(model: Bernoulli | GilbertElliott | None) -> tuple[float, float, float, float]:
+    """``(p_gb, p_bg, loss_good, loss_bad)`` of the two-state chain of a loss model
+    (:class:`mgsim.physics.packet_loss.LossChains`): Bernoulli loss is the chain that stays
+    good and loses with ``p``; no model loses nothing."""
     if model is None:
-        return 0.0
+        return (0.0, 1.0, 0.0, 0.0)
     if isinstance(model, Bernoulli):
-        return model.p
-    total = model.p_gb + model.p_bg
-    return (model.p_bg * model.loss_good + model.p_gb * model.loss_bad) / total
+        return (0.0, 1.0, model.p, model.p)
+    return (model.p_gb, model.p_bg, model.loss_good, model.loss_bad)

@@ -15,19 +15,13 @@ import numpy as np
 
 from mgsim.physics.packet_loss import LossChains, delivered
 from mgsim.scenario.delays import lossy_directions
-from mgsim.scenario.impairments import Bernoulli, GilbertElliott
+from mgsim.scenario.impairments import Bernoulli, GilbertElliott, chain_parameters
 from mgsim.scenario.scenario import Scenario
 from mgsim.schedule.network import LossSwitch
 
 
 def _chains(models: list[Bernoulli | GilbertElliott]) -> LossChains:
-    rows = [
-        (0.0, 1.0, m.p, m.p)
-        if isinstance(m, Bernoulli)
-        else (m.p_gb, m.p_bg, m.loss_good, m.loss_bad)
-        for m in models
-    ]
-    p = np.array(rows, dtype=float).reshape(-1, 4)
+    p = np.array([chain_parameters(m) for m in models], dtype=float).reshape(-1, 4)
     return LossChains(p[:, 0], p[:, 1], p[:, 2], p[:, 3])
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.model.topology import Topology, build_topology
+from mgsim.physics.graph import islands
 from mgsim.scenario import Scenario
 from mgsim.scenario.control import Periodic
 from mgsim.scenario.switching import (
@@ -167,6 +168,7 @@ class SecondaryController:
         self._delay = settings.delay
         self._loss_estimate = settings.loss_estimate
         self.explicit = ExplicitConsensus.of(scenario, self.topology)
+        self._rates: dict[bytes, float] = {}
 
     def update(self, time: float, p_load: NDArray[np.float64]) -> SecondaryUpdate:
         """Compute new references from the present loads.
@@ -223,8 +225,18 @@ class SecondaryController:
             consensus_error=float(np.max(np.abs(k_u - exact))) if n else 0.0,
             K_u_iterations=None if path is None else _ratio(path[..., 0], path[..., 1]),
             iteration_period=0.0 if self.explicit is None else self.explicit.period,
-            consensus_rate=float("nan") if self.explicit is None else self.explicit.rate(weights),
+            consensus_rate=self._rate(weights),
         )
+
+    def _rate(self, weights: NDArray[np.float64]) -> float:
+        """The timed consensus's lossless convergence factor on ``weights``, once per set of
+        weights (nan when not explicit in time)."""
+        if self.explicit is None:
+            return float("nan")
+        key = weights.tobytes()
+        if key not in self._rates:
+            self._rates[key] = self.explicit.rate(weights)
+        return self._rates[key]
 
     def _consensus(
         self, time: float, local: NDArray[np.float64], weights: NDArray[np.float64]
@@ -320,24 +332,6 @@ def _part_means(values: NDArray[np.float64], weights: NDArray[np.float64]) -> ND
     sums = np.bincount(part, weights=values, minlength=n)
     counts = np.bincount(part, minlength=n)
     out: NDArray[np.float64] = sums[part] / counts[part]
-    return out
-
-
-def islands(n: int, line_from: NDArray[np.intp], line_to: NDArray[np.intp]) -> NDArray[np.intp]:
-    """The island of each of ``n`` buses joined by the lines ``line_from -> line_to``: the
-    smallest bus index of its connected part."""
-    part = np.arange(n)
-
-    def root(k: int) -> int:
-        while part[k] != k:
-            part[k] = part[part[k]]
-            k = int(part[k])
-        return k
-
-    for a, b in zip(line_from.tolist(), line_to.tolist(), strict=True):
-        ra, rb = root(a), root(b)
-        part[max(ra, rb)] = min(ra, rb)
-    out: NDArray[np.intp] = np.array([root(k) for k in range(n)], dtype=np.intp)
     return out
 
 

@@ -18,7 +18,7 @@ from mgsim.model.topology import Topology
 from mgsim.physics.packet_loss import LossChains, delivered
 from mgsim.scenario import Scenario
 from mgsim.scenario.consensus_timing import delay_iterations, iteration_count, secondary_links
-from mgsim.scenario.impairments import Bernoulli, GilbertElliott
+from mgsim.scenario.impairments import chain_parameters
 from mgsim.secondary.timed import (
     TimedConsensus,
     directed_links,
@@ -26,22 +26,11 @@ from mgsim.secondary.timed import (
     timed_consensus,
 )
 
-_NO_LOSS = (0.0, 1.0, 0.0, 0.0)
-
 
 def secondary_stream(seed: int, time: float) -> np.random.SeedSequence:
     """The seed sequence of the secondary update that starts at ``time`` [s]: ``seed`` with
     spawn key ``(1, time in ns)`` (the primary term's losses draw from key ``(0,)``)."""
     return np.random.SeedSequence(seed, spawn_key=(1, round(time * 1e9)))
-
-
-def _chain_parameters(model: Bernoulli | GilbertElliott | None) -> tuple[float, ...]:
-    """``(p_gb, p_bg, loss_good, loss_bad)`` of a loss model."""
-    if model is None:
-        return _NO_LOSS
-    if isinstance(model, Bernoulli):
-        return (0.0, 1.0, model.p, model.p)
-    return (model.p_gb, model.p_bg, model.loss_good, model.loss_bad)
 
 
 @dataclass(frozen=True)
@@ -86,11 +75,11 @@ class ExplicitConsensus:
         n = len(topology.dg_ids)
         index = {d: k for k, d in enumerate(topology.dg_ids)}
         delay = np.zeros((n, n), dtype=np.int64)
-        chain = np.tile(np.array(_NO_LOSS), (n, n, 1))
+        chain = np.tile(np.array(chain_parameters(None)), (n, n, 1))
         for name, (seconds, loss) in secondary_links(sc).items():
             i, j = (index[d] for d in name.split("-"))
             delay[i, j] = delay[j, i] = delay_iterations(seconds, cons.iteration_period)
-            chain[i, j] = chain[j, i] = _chain_parameters(loss)
+            chain[i, j] = chain[j, i] = chain_parameters(loss)
         return cls(
             period=cons.iteration_period,
             iterations=iteration_count(sc),

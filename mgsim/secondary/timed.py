@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.physics.graph import islands
+
 
 @dataclass(frozen=True)
 class TimedConsensus:
@@ -146,27 +148,8 @@ def disagreement_rate(weights: NDArray[np.float64], delay: NDArray[np.int64]) ->
     M = iteration_matrix(w, delay)
     if M.shape[0] > MAX_RATE_STATES:
         return float("nan")
-    parts = _parts(w)
+    rows, cols = np.nonzero(w > 0)
+    parts = len(np.unique(islands(w.shape[0], rows.astype(np.intp), cols.astype(np.intp))))
     z = np.linalg.eigvals(M)
     rest = np.sort(np.abs(z[np.argsort(np.abs(z - 1.0))[parts:]]))
     return float(rest[-1]) if rest.size else 0.0
-
-
-def _parts(w: NDArray[np.float64]) -> int:
-    """Connected parts of the graph of the off-diagonal weights."""
-    n = w.shape[0]
-    seen = np.zeros(n, dtype=bool)
-    count = 0
-    for start in range(n):
-        if seen[start]:
-            continue
-        count += 1
-        stack = [start]
-        seen[start] = True
-        while stack:
-            k = stack.pop()
-            for j in np.flatnonzero((w[k] > 0) | (w[:, k] > 0)):
-                if j != k and not seen[j]:
-                    seen[j] = True
-                    stack.append(int(j))
-    return count
