@@ -107,3 +107,14 @@ def test_a_frequency_ride_through_band_trips_on_the_pll_frequency(tmp_path: Path
     acted, actions = acted_scenario(acting)
     assert [e.dg for e in acted.events if e.kind == "dg_trip"] == ["DG1"]
     assert actions[0].opens == pytest.approx(trip.time + 0.05)
+
+
+def test_the_rocof_is_the_slope_of_a_frequency_ramp() -> None:
+    from mgsim.frequency import _extremes
+
+    t = np.arange(5000, dtype=np.float64) * T_S
+    f = np.column_stack([F_N + 0.3 * t, F_N - 0.8 * np.maximum(t - 0.2, 0.0)])
+    nadir, peak, rocof = _extremes(f, t, round(0.1 / T_S), T_S)
+    assert rocof[0] == pytest.approx(0.8, rel=1e-9) and rocof[1] == 1  # the steeper bus
+    assert nadir[0] == pytest.approx(F_N - 0.8 * (t[-1] - 0.2)) and nadir[1:] == (1, t[-1])
+    assert peak[0] == pytest.approx(F_N + 0.3 * t[-1]) and peak[1:] == (0, t[-1])

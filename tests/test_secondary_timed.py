@@ -399,3 +399,15 @@ def test_a_run_warns_when_the_delayed_consensus_cannot_converge(tmp_path: Path) 
     res = CliRunner().invoke(app, ["run", str(scenario), "-o", str(tmp_path / "out")])
     assert res.exit_code == 0, res.output
     assert "the delayed secondary consensus does not converge" in res.output
+
+
+def test_the_rate_of_a_split_graph_is_its_slowest_part() -> None:
+    """One consensus mode per part is left out: two rings apart converge at the slower
+    ring's rate (each part's rate from the same closed form on its own)."""
+    a = np.eye(4) - 0.3 * (np.eye(4) - consensus_weights(RING4, "metropolis"))
+    b = np.eye(4) - 0.6 * (np.eye(4) - consensus_weights(RING4, "metropolis"))
+    w = np.block([[a, np.zeros((4, 4))], [np.zeros((4, 4)), b]])
+    d = 1
+    mus = [step * m for step in (0.3, 0.6) for m in (2 / 3, 4 / 3)]
+    expected = max(_growth(d, mu) for mu in mus)
+    assert disagreement_rate(w, np.full((8, 8), d)) == pytest.approx(expected, abs=1e-10)
