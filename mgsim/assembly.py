@@ -147,6 +147,11 @@ class Model:
         """The model in effect at sample ``k``: its network (:meth:`in_network`)."""
         return self.in_network(self.schedule.network(k))
 
+    @property
+    def switching(self) -> bool:
+        """Whether the inverters are PWM bridges (``simulation.model: switching``)."""
+        return self.scenario.simulation.model == "switching"
+
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:
         constant-power loads today) rather than the exact linear maps."""
@@ -215,6 +220,7 @@ def build_model(
         updates=tuple(updates[i] for i in order),
         control=sc.simulation.control,
         between_samples=not plant.sparse
+        and sc.simulation.model == "averaged"
         and _between_samples(sc.metrics.between_samples, layout.size),
         limits=build_limits(sc, plant.pu),
     )

@@ -16,6 +16,7 @@ from mgsim.metrics import MetricsReport, compute_metrics
 from mgsim.physics.power import active_power, magnitude, reactive_power
 from mgsim.protection import ProtectionScan, protection_scan
 from mgsim.series import IntersamplePeaks, MetricSeries
+from mgsim.switching_report import SwitchingReport
 
 if TYPE_CHECKING:
     from mgsim.assembly import Model
@@ -114,6 +115,8 @@ class Results:
     engine_path: str = ""
     series: MetricSeries | None = None
     discarded: tuple[Discarded, ...] = ()
+    switching: SwitchingReport | None = None
+    """The switch-level model's report (over-modulation, waveform windows); None: averaged."""
 
     @property
     def time(self) -> Array:

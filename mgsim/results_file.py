@@ -61,6 +61,7 @@ from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.results import Discarded, Results
 from mgsim.results_secondary import write_secondary
+from mgsim.results_switching import write_switching
 from mgsim.scenario.dump import scenario_yaml
 from mgsim.scenario.scenario import Outputs
 
@@ -380,6 +381,7 @@ def write_results(
         _write_series(w, res)
         frequency_of_results(w, f, res)
         write_secondary(w, res.model)
+        write_switching(w, f, res)
         write_metrics(w, res.model, report)
         write_resets(w, res.discarded)
         for key, value in (attrs or {}).items():

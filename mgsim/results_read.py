@@ -5,6 +5,7 @@ The layout is described in :mod:`mgsim.results_file`, which writes it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,6 +66,8 @@ class StoredResults:
     """Per DG and limiter that acts: when, in words (from ``/dg/*_limited``)."""
     bus_f: Array | None = None
     """PLL frequency of each bus [Hz], ``(time, bus)`` (None in files without ``/bus/f``)."""
+    switching: tuple[str, ...] = ()
+    """The switch-level model's settings, over-modulation and windows, in words."""
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -156,8 +159,40 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
     return StoredResults(
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
         trips, relays, margins, _resets(f), *_faults(f, every), _limiters(f),
-        f["bus/f"][every] if "bus/f" in f else None,
+        f["bus/f"][every] if "bus/f" in f else None, _switching(f),
     )  # fmt: skip
+
+
+def _percent(values: Array, names: Sequence[str]) -> str:
+    return ", ".join(f"{n} {100 * v:.3g} %" for n, v in zip(names, values, strict=True))
+
+
+def _switching(f: Any) -> tuple[str, ...]:
+    """``/switching`` in words: the bridge, over-modulation and each window's THD and
+    ripple (phase a); nothing for an averaged run."""
+    if "switching" not in f:
+        return ()
+    g, dgs = f["switching"], _names(f, "dg")
+    a = g.attrs
+    carriers, T_c = int(a["carriers_per_sample"]), float(a["T_c"])
+    share = g["overmodulated_share"][()]
+    over = _percent(share[share > 0], [d for d, v in zip(dgs, share, strict=True) if v > 0])
+    out = [
+        f"two-level PWM bridges, {_decode(a['modulation'])} modulation, {carriers} carrier "
+        f"period{'s' if carriers > 1 else ''} per sample ({1e-3 / T_c:g} kHz), V_dc "
+        f"{float(a['V_dc']):g} V, angle {_decode(a['angle'])}; over-modulation: "
+        f"{over or 'none'} (of the carrier periods)"
+    ]
+    for key in sorted(k for k in g if k.startswith("window_")):
+        w = g[key]
+        buses = _names(f, "bus")
+        out.append(
+            f"{float(w.attrs['start']):g}-{float(w.attrs['end']):g} s: THD i_a "
+            f"{_percent(w['thd_i_a'][()], dgs)}; ripple i_a (p-p) "
+            + ", ".join(f"{d} {v:.3g} A" for d, v in zip(dgs, w["ripple_i_a"][()], strict=True))
+            + f"; THD v_o {_percent(w['thd_v_o'][()], buses)}"
+        )
+    return tuple(out)
 
 
 def _limiters(f: Any) -> tuple[str, ...]:

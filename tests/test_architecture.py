@@ -23,11 +23,12 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("control", "secondary"),
     ("assembly",),
     ("series", "metrics", "protection"),
-    ("results", "frequency"),
+    ("results", "frequency", "switching_report"),
     ("engine", "resources"),
     (
         "results_file",
         "results_secondary",
+        "results_switching",
         "results_read",
         "plots",
         "figure_set",

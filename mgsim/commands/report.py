@@ -188,6 +188,8 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
         console.print(consensus, soft_wrap=True)
     for text in stored.limiters:
         console.print(f"limiter: {text}", soft_wrap=True)
+    for text in stored.switching:
+        console.print(f"switching: {text}", soft_wrap=True)
     frequency = frequency_line(stored)
     if frequency is not None:
         console.print(frequency, soft_wrap=True)

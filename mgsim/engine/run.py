@@ -19,6 +19,7 @@ from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
 from mgsim.engine.steady import steady_state
+from mgsim.engine.switching_outputs import switching_report
 from mgsim.results import Results, discarded_energy
 from mgsim.series import MetricSeries, metric_series
 from mgsim.threads import blas_limited
@@ -142,13 +143,17 @@ def full_resolution(
     stored = stored_samples(model)
     out = assemble_results(model, stored, X[stored], engine_seconds, scenario_text, series)
     lost = tuple(discarded_energy(model, k, X[k]) for k, _ in model.schedule.resets)
-    return replace(out, discarded=lost)
+    report = switching_report(model, X) if model.switching else None
+    return replace(out, discarded=lost, switching=report)
 
 
 def engine_path(model: Model) -> str:
-    """Which path advances the model: ``"continuous"`` (continuous-time control, linear
-    loads), ``"constant_power"`` (the per-sample path), ``"sparse"`` (the action of the exact
-    map, large networks) or ``"linear"`` (exact maps)."""
+    """Which path advances the model: ``"switching"`` (PWM bridges, the switch-level
+    model), ``"continuous"`` (continuous-time control, linear loads), ``"constant_power"``
+    (the per-sample path), ``"sparse"`` (the action of the exact map, large networks) or
+    ``"linear"`` (exact maps)."""
+    if model.switching:
+        return "switching"
     if model.control == "continuous":
         if model.loads.nonlinear:
             raise SimulationError(

@@ -11,7 +11,9 @@ advances by the path its system needs:
 * sparse (large networks, ``simulation.engine``): :class:`mgsim.engine.sparse.SparsePath`,
   the action of the exact one-sample map on the state, sample by sample;
 * per sample (a nonlinear system: constant-power loads today; limiters, machines and
-  switching next): :class:`mgsim.engine.nonlinear.PerSamplePath`, one sample at a time.
+  switching next): :class:`mgsim.engine.nonlinear.PerSamplePath`, one sample at a time;
+* switch level (``simulation.model: switching``): :class:`mgsim.engine.switching.SwitchingPath`,
+  the controllers on PWM bridges, exact between switching instants, one sample at a time.
 
 Every path returns the scaled homogeneous state ``[X / scale; 1]`` at the stored samples;
 the same bound check, progress and Ctrl-C handling (the check is called after every chunk)
@@ -31,6 +33,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.limited import LimitedPath
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
+from mgsim.engine.switching import SwitchingPath
 from mgsim.schedule import Segment
 
 if TYPE_CHECKING:
@@ -194,12 +197,17 @@ class _Paths:
         self.linear: dict[object, LinearPath | SparsePath] = {}
         self.per_sample: dict[object, ScaledPerSample] = {}
         self.limited: dict[object, LimitedPath] = {}
+        self.switching: dict[object, SwitchingPath] = {}
 
     def of(
         self, model: Model, seg: Segment
-    ) -> LinearPath | SparsePath | ScaledPerSample | LimitedPath:
+    ) -> LinearPath | SparsePath | ScaledPerSample | LimitedPath | SwitchingPath:
         """The path of ``seg`` on ``model`` (the model of the segment's network)."""
         key = seg.network
+        if model.switching:
+            if key not in self.switching:
+                self.switching[key] = SwitchingPath(model)
+            return self.switching[key]
         if model.limits is not None:
             if key not in self.limited:
                 self.limited[key] = LimitedPath(model, LinearPath(model, self.segment_map))
@@ -261,7 +269,7 @@ def run_segments(
     for seg in model.schedule.segments():
         path = paths.of(model.in_network(seg.network), seg)
         X = apply_reset(model, X, seg)
-        step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample) else chunk
+        step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample | SwitchingPath) else chunk
         if step is not None:
             step = chunk_samples(size, step)
         for part in split([seg], step, not isinstance(path, LinearPath | LimitedPath)):

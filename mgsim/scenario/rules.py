@@ -13,6 +13,7 @@ from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
 from mgsim.scenario.limits import limit_problems
 from mgsim.scenario.protection import protection_problems
+from mgsim.scenario.pwm import pwm_problems
 from mgsim.scenario.switching import communication_links, switching_problems
 
 if TYPE_CHECKING:
@@ -44,17 +45,13 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     yield from _sample_counts(sc)
     yield from _feasibility(sc)
     yield from _controller_groups(sc, dg_ids)
-    for rules in (protection_problems, switching_problems, delay_problems, timing_problems):
+    for rules in (protection_problems, switching_problems, delay_problems, timing_problems,
+                  pwm_problems):  # fmt: skip
         yield from rules(sc)
     yield from limit_problems(sc)
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
-    if sc.simulation.model != "averaged":
-        yield (
-            ("simulation", "model"),
-            f"model {sc.simulation.model!r} is reserved and not implemented yet; use 'averaged'",
-        )
     for i, dg in enumerate(sc.dgs):
         if dg.source != "inverter":
             yield (

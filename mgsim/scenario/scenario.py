@@ -11,6 +11,7 @@ from mgsim.scenario.components import DG, Bus, Communication, Line, PerUnitBase
 from mgsim.scenario.control import ControllerGroup, PrimaryControl, SecondaryControl
 from mgsim.scenario.events import Event
 from mgsim.scenario.protection import Protection
+from mgsim.scenario.pwm import SwitchingSettings
 
 SCHEMA_VERSION = 1
 """The scenario format version this mgsim reads."""
@@ -42,8 +43,10 @@ class Simulation(StrictModel):
     model: Annotated[
         Literal["averaged", "switching"],
         Field(
-            description="Plant model: 'averaged' (eqs 1-6). 'switching' is reserved "
-            "(not implemented yet)."
+            description="Plant model: 'averaged' (eqs 1-6, the inverter voltage held over "
+            "each sample), or 'switching': each inverter a two-level PWM bridge on an ideal DC "
+            "link, the network in the stationary frame, exact between switching instants "
+            "(simulation.switching; docs/switching.md)."
         ),
     ] = "averaged"
     control: Annotated[
@@ -90,6 +93,13 @@ class Simulation(StrictModel):
             "2,000 plant states up. See docs/engine.md, 'Large networks'."
         ),
     ] = "auto"
+    switching: Annotated[
+        SwitchingSettings,
+        Field(
+            description="Bridge, modulator and fine-grid output of model 'switching' (also "
+            "what 'mgsim compare' runs)."
+        ),
+    ] = SwitchingSettings()
 
 
 class Outputs(StrictModel):
