@@ -256,7 +256,9 @@ def verdict_of(model: Model, found: Growth | None, stretch_rows: int) -> Verdict
     notes: list[str] = []
     radius: float | None = None
     mode = ""
-    if model.size > EIG_MAX_STATES:
+    if model.switching:
+        notes.append("switch-level run: growth check only (no linear map to take eigenvalues of)")
+    elif model.size > EIG_MAX_STATES:
         notes.append(
             f"eigenvalues not computed ({model.size} states > {EIG_MAX_STATES}): growth check only"
         )

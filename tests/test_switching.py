@@ -256,3 +256,33 @@ def test_not_rotation_invariant_is_refused() -> None:
     pairs = (np.array([0, 1]), np.array([2, 3]))
     with pytest.raises(NotRotationInvariantError):
         complex_matrix(M, pairs, pairs)
+
+
+@pytest.mark.parametrize(
+    ("edit", "field", "words"),
+    [
+        ("model: constant_power, P: 0.51", "simulation.model", "constant-power loads"),
+        (
+            "model: constant_impedance, P: 0.51",
+            "simulation.switching.carrier_frequency",
+            "not both",
+        ),
+    ],
+)
+def test_located_refusals(edit: str, field: str, words: str) -> None:
+    from mgsim.scenario.errors import InputError
+
+    settings = (
+        "{carrier_frequency: 10 kHz, carriers_per_sample: 1}" if "not both" in words else "{}"
+    )
+    body = THREE_DG.format(
+        horizon=0.01, stride=1, controller=PI, events="[]",
+        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
+    ).replace("model: constant_impedance, P: 0.51, Q: 0", edit + ", Q: 0")  # fmt: skip
+    body = body.replace(
+        "output_stride: 1}", f"output_stride: 1, model: switching, switching: {settings}}}"
+    )
+    with pytest.raises(InputError) as info:
+        load_scenario("bad.yaml", body)
+    text = str(info.value)
+    assert field in text and words in text, text

@@ -1,8 +1,8 @@
-# expect: path=simulation.model line=5 msg=not implemented yet
+# expect: path=simulation.switching.carrier_frequency line=5 msg=whole number
 schema_version: 1
 name: broken
 base: {s_base: 10 kVA, v_ll_rms: 380 V}
-simulation: {horizon: 1 s, T_s: 100 us, model: switching}
+simulation: {horizon: 1 s, T_s: 100 us, model: switching, switching: {carrier_frequency: 15 kHz}}
 dgs:
   - {id: DG1, bus: B1, P_max: 0.9, filter: {r: 0.5 ohm, L: 4.21 mH, C: 20 uF}}
   - {id: DG2, bus: B2, P_max: 0.8, filter: {r: 0.51 ohm, L: 4.2 mH, C: 20 uF}}
