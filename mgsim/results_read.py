@@ -183,6 +183,12 @@ def _switching(f: Any) -> tuple[str, ...]:
         f"{float(a['V_dc']):g} V, angle {_decode(a['angle'])}; over-modulation: "
         f"{over or 'none'} (of the carrier periods)"
     ]
+    if _decode(a.get("start", "averaged")) == "periodic":
+        out.append(
+            f"start: the periodic steady state over {int(a['period_samples'])} samples; the "
+            f"averaged steady state is {float(a['start_distance_pu']):.3g} pu from it, one "
+            f"period repeats to {float(a['repeat_error_pu']):.3g} pu"
+        )
     for key in sorted(k for k in g if k.startswith("window_")):
         w = g[key]
         buses = _names(f, "bus")

@@ -14,16 +14,19 @@ if TYPE_CHECKING:
 
 def write_switching(w: ScaleWriter, f: Any, res: Results) -> None:
     """``/switching`` (nothing for an averaged run): attributes ``carriers_per_sample``,
-    ``T_c`` [s], ``V_dc`` [V], ``modulation``, ``angle``; ``overmodulation`` (time, dg) at
-    the stored samples and ``overmodulated_share`` (dg) over every carrier period; one
-    group ``window_<i>`` per waveform window."""
+    ``T_c`` [s], ``V_dc`` [V], ``modulation``, ``angle``, ``start``, ``period_samples``,
+    ``start_distance_pu`` and ``repeat_error_pu`` (nan where not measured);
+    ``overmodulation`` (time, dg) at the stored samples and ``overmodulated_share`` (dg)
+    over every carrier period; one group ``window_<i>`` per waveform window."""
     rep = res.switching
     if rep is None:
         return
     g = f.require_group("switching")
     for key, value in (("carriers_per_sample", rep.carriers), ("T_c", rep.T_c),
                        ("V_dc", rep.V_dc), ("modulation", rep.modulation),
-                       ("angle", rep.angle)):  # fmt: skip
+                       ("angle", rep.angle), ("start", rep.start),
+                       ("period_samples", rep.period), ("start_distance_pu", rep.start_distance),
+                       ("repeat_error_pu", rep.repeat_error)):  # fmt: skip
         g.attrs[key] = value
     topo = res.model.plant.topology
     w.scale("switching", "time", res.time, "s")

@@ -75,6 +75,15 @@ class SwitchingReport:
     angle: str
     overmodulation: Array
     waveforms: tuple[Waveform, ...]
+    start: str = "averaged"
+    period: int = 0
+    """Common period of carrier and fundamental [samples] (0: none)."""
+    start_distance: float = float("nan")
+    """With ``start: periodic``: ``max |X_0 - X_averaged|`` [pu], how far the averaged
+    steady state is from the periodic one (nan otherwise)."""
+    repeat_error: float = float("nan")
+    """With ``start: periodic`` and nothing changing in the first period: ``max |X_L - X_0|``
+    [pu] (nan otherwise)."""
 
     def overmodulated_share(self) -> Array:
         """Per DG, the fraction of all its carrier periods that over-modulated [-]."""

@@ -286,3 +286,19 @@ def test_located_refusals(edit: str, field: str, words: str) -> None:
         load_scenario("bad.yaml", body)
     text = str(info.value)
     assert field in text and words in text, text
+
+
+def test_periodic_start_repeats_period_by_period() -> None:
+    """``start: periodic``: with nothing changing, the run repeats itself every common
+    period (500 samples at 10 kHz and 60 Hz) to round-off; the averaged steady state is
+    measurably off it (the ripple and the averaging error)."""
+    sc = switching_scenario(horizon=0.1, switching="{start: periodic}")
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    assert res.switching is not None and res.switching.period == 500
+    scale = model.scale
+    X = np.hstack([res.x, res.z]) / scale
+    assert np.abs(X[500] - X[0]).max() < 1e-12  # measured 8.9e-15
+    assert np.abs(X[1000] - X[500]).max() < 1e-12  # measured 2.0e-14
+    assert res.switching.repeat_error < 1e-12
+    assert 1e-5 < res.switching.start_distance < 0.1

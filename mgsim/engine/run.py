@@ -17,6 +17,7 @@ from mgsim.engine.intersample import intersample_peaks
 from mgsim.engine.limited import LimitedStartError
 from mgsim.engine.linear import scaled_map
 from mgsim.engine.nonlinear import ConvergenceError
+from mgsim.engine.periodic import PeriodicStartError, periodic_start
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
 from mgsim.engine.steady import steady_state
 from mgsim.engine.switching_outputs import switching_report
@@ -237,6 +238,11 @@ def _propagate(
         X0 = steady_state(model)
     except LimitedStartError as exc:
         raise SimulationError(str(exc), 0.0, "limits") from None
+    if model.switching and model.scenario.simulation.switching.start == "periodic":
+        try:
+            X0 = periodic_start(model, X0).X
+        except PeriodicStartError as exc:
+            raise SimulationError(str(exc), 0.0, "switching") from None
     path = engine_path(model)
     segment_map = continuous_scaled_map if path == "continuous" else scaled_map
     # continuous control: constant segments whole (the numbers of single-segment stepping)

@@ -10,7 +10,9 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import outputs
+from mgsim.engine.periodic import PeriodicStartError, common_period
 from mgsim.engine.stationary import state_pairs
+from mgsim.engine.steady import steady_state
 from mgsim.engine.switching import SwitchingPath, dc_links, modulator
 from mgsim.physics.pwm import duty_ratios
 from mgsim.scenario.pwm import WaveformWindow
@@ -113,11 +115,28 @@ def window_waveform(model: Model, X: Array, u: Array, window: WaveformWindow) ->
     return Waveform(window.start, window.end, time, signals, thd, ripple)
 
 
+def start_facts(model: Model, X: Array) -> tuple[int, float, float]:
+    """``(period, start distance, repeat error)`` of :class:`SwitchingReport` from the SI
+    states ``X`` at every sample."""
+    try:
+        L = common_period(model.scenario.base.f_nominal, model.T_s)
+    except PeriodicStartError:
+        return 0, float("nan"), float("nan")
+    if model.scenario.simulation.switching.start != "periodic":
+        return L, float("nan"), float("nan")
+    scale = model.scale
+    distance = float(np.abs((X[0] - steady_state(model)) / scale).max())
+    quiet = len(X) > L and not [k for k in model.breakpoints() if 0 < k < L]
+    repeat = float(np.abs((X[L] - X[0]) / scale).max()) if quiet else float("nan")
+    return L, distance, repeat
+
+
 def switching_report(model: Model, X: Array) -> SwitchingReport:
     """The report of a switch-level run from its SI states ``X`` at every sample."""
     sw = model.scenario.simulation.switching
     u = commands(model, X)
     mod = modulator(model)
+    period, distance, repeat = start_facts(model, X)
     return SwitchingReport(
         carriers=mod.carriers,
         T_c=mod.T_c,
@@ -126,4 +145,8 @@ def switching_report(model: Model, X: Array) -> SwitchingReport:
         angle=sw.angle,
         overmodulation=overmodulation(model, u),
         waveforms=tuple(window_waveform(model, X, u, w) for w in sw.waveforms),
+        start=sw.start,
+        period=period,
+        start_distance=distance,
+        repeat_error=repeat,
     )

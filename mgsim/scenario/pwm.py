@@ -93,6 +93,16 @@ class SwitchingSettings(StrictModel):
             "compensation)."
         ),
     ] = "mid_carrier"
+    start: Annotated[
+        Literal["averaged", "periodic"],
+        Field(
+            description="Initial state: 'averaged' (default), the averaged model's steady "
+            "state (the ripple and the averaging error then settle at the start); "
+            "'periodic', the switch-level loop's own periodic steady state over the common "
+            "period of carrier and fundamental (found by a chord iteration; a few seconds "
+            "for six_dg). The run reports how far the averaged one is from it."
+        ),
+    ] = "averaged"
     waveforms: Annotated[
         tuple[WaveformWindow, ...],
         Field(
