@@ -302,3 +302,44 @@ def test_periodic_start_repeats_period_by_period() -> None:
     assert np.abs(X[1000] - X[500]).max() < 1e-12  # measured 2.0e-14
     assert res.switching.repeat_error < 1e-12
     assert 1e-5 < res.switching.start_distance < 0.1
+
+
+def test_dead_time_average_error_per_leg() -> None:
+    """With a dead time the carrier-period mean of each pole voltage moves by
+    ``-sign(i) V_dc t_d / T_c``, ``i`` the phase current (positive leaving the leg); the
+    sign checked here against the current written out from the sampled dq state."""
+    t_d = 2e-6
+    sc = switching_scenario(switching=f"{{dead_time: {t_d}, carriers_per_sample: 2}}")
+    model = build_model(sc, secondary=fake_secondary())
+    X0 = simulate(model).x[0]
+    path = SwitchingPath(model)
+    prep = path.prepared(0)
+    u, _ = control(model, prep, X0, np.zeros(model.law.nz))
+    theta = 0.8
+    zeta = prep.plant.to_modal(X0, theta)
+    on, off, _ = path.modulator.edges(u[:3] + 1j * u[3:], theta, path.v_dc)
+    on_d, off_d, _ = path.pulses(prep, zeta, theta, u)
+    T_c = T_S / 2
+    shift = V_DC * ((off_d - on_d) - (off - on)) / T_c  # (dg, leg, carrier) [V]
+    lay = model.plant.layout
+    i_dq = X0[lay["i_ad"]] + 1j * X0[lay["i_aq"]]
+    phase = np.real((np.exp(1j * theta) * i_dq)[:, None] * np.exp(-2j * np.pi * np.arange(3) / 3))
+    clear = np.abs(phase) > 0.2 * np.abs(i_dq)[:, None]  # away from a zero crossing
+    expected = -np.sign(phase)[:, :, None] * V_DC * t_d / T_c
+    assert clear.sum() >= 6
+    np.testing.assert_allclose(
+        shift[clear], np.broadcast_to(expected, shift.shape)[clear], rtol=1e-12
+    )
+
+
+def test_dead_time_adds_distortion() -> None:
+    thd = []
+    for t_d in (0.0, 3e-6):
+        window = "[{start: 0.02, end: 0.04}]"
+        sc = switching_scenario(
+            horizon=0.04, switching=f"{{dead_time: {t_d}, waveforms: {window}}}"
+        )
+        res = simulate(build_model(sc, secondary=fake_secondary()))
+        assert res.switching is not None
+        thd.append(res.switching.waveforms[0].thd["i_a"])
+    assert np.all(thd[1] > 1.5 * thd[0]), thd

@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
-from mgsim.engine.stationary import ModalPlant, modal_plant
-from mgsim.physics.pwm import Modulator
+from mgsim.engine.stationary import ModalPlant, modal_plant, state_pairs
+from mgsim.physics.pwm import Modulator, dead_time_edges
 from mgsim.schedule.schedule import Segment
 
 Array = NDArray[np.float64]
@@ -31,6 +31,13 @@ CArray = NDArray[np.complex128]
 
 CACHE_ENTRIES = 64
 """Prepared load settings kept per network (a ramp makes one per sample)."""
+
+DEAD_TIME_PASSES = 4
+"""Passes of the dead-time correction per sample: the currents at the commanded edges are
+evaluated with the edges shifted by the previous pass, until the shifts stop changing."""
+
+PHASES: CArray = np.exp(-2j * np.pi * np.arange(3) / 3.0)
+"""``exp(-j 2 pi l / 3)``: phase ``l`` of a space vector ``s`` is ``Re(s PHASES[l])``."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +86,36 @@ def control(model: Model, prep: Prepared, x: Array, z: Array) -> tuple[Array, Ar
     return u, z1
 
 
+def current_rows(model: Model) -> NDArray[np.intp]:
+    """Positions of the DGs' filter currents among the plant's space vectors."""
+    d = state_pairs(model.plant.layout, model.plant.nx)[0]
+    where = {int(i): j for j, i in enumerate(d)}
+    return np.array([where[int(i)] for i in model.plant.layout.indices("i_ad")], dtype=np.intp)
+
+
+def with_dead_time(
+    plant: ModalPlant, zeta: CArray, theta: float, edges: tuple[Array, Array], v_dc: Array,
+    dead_time: float, rows: NDArray[np.intp],
+) -> tuple[Array, Array]:  # fmt: skip
+    """The legs' pulses ``(on, off)`` of one sample with the dead time applied
+    (:func:`mgsim.physics.pwm.dead_time_edges`): the phase currents at the commanded edges
+    come from the exact solution with the edges shifted so far (:data:`DEAD_TIME_PASSES`)."""
+    on, off = edges
+    n = len(rows)
+    shifted = (on, off)
+    times = np.concatenate([on.ravel(), off.ravel()])
+    every = np.arange(n)
+    for _ in range(DEAD_TIME_PASSES):
+        s = plant.waveform(zeta, theta, *shifted, v_dc, times) @ plant.V.T[:, rows]  # (E, n)
+        half = s.reshape(2, n, 3, -1, n)[:, every, :, :, every]  # each DG's own current
+        phase = np.real(np.moveaxis(half, 0, 1) * PHASES[None, None, :, None])  # (2, n, 3, c)
+        found = dead_time_edges(on, off, phase[0], phase[1], dead_time)
+        if all(np.array_equal(a, b) for a, b in zip(found, shifted, strict=True)):
+            break
+        shifted = found
+    return shifted
+
+
 class SwitchingPath:
     """The switch-level path of one network (see the module docstring)."""
 
@@ -87,6 +124,21 @@ class SwitchingPath:
         self.modulator = modulator(model)
         self.v_dc = dc_links(model)
         self.cache: dict[bytes, Prepared] = {}
+        self.dead_time = model.scenario.simulation.switching.dead_time
+        self.rows = current_rows(model)
+
+    def pulses(
+        self, prep: Prepared, zeta: CArray, theta: float, u: Array
+    ) -> tuple[Array, Array, NDArray[np.bool_]]:
+        """The legs' pulses ``(on, off)`` [s] of the sample starting at modal state ``zeta``
+        and angle ``theta`` for the dq command ``u`` [V], and the carriers that clip."""
+        n = self.model.plant.n
+        on, off, clipped = self.modulator.edges(u[:n] + 1j * u[n:], theta, self.v_dc)
+        if self.dead_time > 0:
+            on, off = with_dead_time(
+                prep.plant, zeta, theta, (on, off), self.v_dc, self.dead_time, self.rows
+            )
+        return on, off, clipped
 
     def prepared(self, k: int) -> Prepared:
         """:func:`prepare` of sample ``k``, cached by its loads and references."""
@@ -112,15 +164,16 @@ class SwitchingPath:
         rec = np.empty((len(keep), len(X)))
         rec[:, -1] = 1.0
         omega, T_s = model.plant.pu.omega, model.T_s
-        row, n = 0, model.plant.n
+        row = 0
         prep = self.prepared(k0)  # loads and references are constant unless the segment ramps
         for k in range(k0, k1):
             if seg.ramp:
                 prep = self.prepared(k)
             theta = omega * k * T_s
             u, z = control(model, prep, x, z)
-            on, off, _ = self.modulator.edges(u[:n] + 1j * u[n:], theta, self.v_dc)
-            zeta = prep.plant.advance(prep.plant.to_modal(x, theta), theta, on, off, self.v_dc)
+            zeta = prep.plant.to_modal(x, theta)
+            on, off, _ = self.pulses(prep, zeta, theta, u)
+            zeta = prep.plant.advance(zeta, theta, on, off, self.v_dc)
             x = prep.plant.to_dq(zeta, omega * (k + 1) * T_s)
             if row < len(keep) and keep[row] == k + 1:
                 rec[row, :nx] = x / scale[:nx]

@@ -94,8 +94,8 @@ def window_waveform(model: Model, X: Array, u: Array, window: WaveformWindow) ->
             paths[network] = SwitchingPath(model.in_network(network))
         prep = paths[network].prepared(k)
         theta = mod.omega * k * model.T_s
-        on, off, _ = mod.edges(u[k, :n] + 1j * u[k, n:], theta, v_dc)
         zeta = prep.plant.to_modal(_post_reset(model, k, X[k, :nx]), theta)
+        on, off, _ = paths[network].pulses(prep, zeta, theta, u[k])
         modal = prep.plant.waveform(zeta, theta, on, off, v_dc, tau)
         states.append(modal @ prep.plant.V.T)
         t = tau[:, None, None, None]

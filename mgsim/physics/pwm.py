@@ -123,3 +123,14 @@ def pulse_integrals(lam: CArray, end: Array | float, on: Array, off: Array) -> C
     ratio = np.where(L == 0, width + 0j, np.expm1(x) / safe)
     out: CArray = np.exp(L * (end - b)) * ratio
     return out
+
+
+def dead_time_edges(
+    on: Array, off: Array, current_on: Array, current_off: Array, dead_time: float
+) -> tuple[Array, Array]:
+    """The pulses with a dead time: a commanded rising edge is delayed by ``dead_time`` [s]
+    where the phase current at it is positive (it leaves the leg: the lower diode holds
+    the pole at 0), a falling edge where it is negative (the upper diode holds it at
+    ``V_dc``); ``current_on`` / ``current_off`` [A] are the currents at the commanded
+    edges, shaped like ``on`` / ``off``."""
+    return on + dead_time * (current_on > 0), off + dead_time * (current_off < 0)

@@ -31,6 +31,18 @@ MAX_WAVEFORM_POINTS = 2_000_000
 class WaveformWindow(StrictModel):
     """A stretch of the run whose waveforms are kept inside the carrier periods."""
 
+    dead_time: Annotated[
+        Time,
+        Field(
+            ge=0,
+            le=1e-3,
+            description="Dead time of every leg [s] (default 0: ideal switches). Each "
+            "commanded edge that the phase current opposes is delayed by it (a rising edge "
+            "when the current leaves the leg, a falling one when it enters), the current's "
+            "sign taken from the exact solution at the commanded instant. Must be shorter "
+            "than half a carrier period. 1-3 us is typical (NOT from the paper).",
+        ),
+    ] = 0.0
     start: Annotated[Time, Field(ge=0, description="Window start [s].")]
     end: Annotated[Time, Field(gt=0, description="Window end [s] (after start).")]
     points_per_carrier: Annotated[
@@ -93,6 +105,18 @@ class SwitchingSettings(StrictModel):
             "compensation)."
         ),
     ] = "mid_carrier"
+    dead_time: Annotated[
+        Time,
+        Field(
+            ge=0,
+            le=1e-3,
+            description="Dead time of every leg [s] (default 0: ideal switches). Each "
+            "commanded edge that the phase current opposes is delayed by it (a rising edge "
+            "when the current leaves the leg, a falling one when it enters), the current's "
+            "sign taken from the exact solution at the commanded instant. Must be shorter "
+            "than half a carrier period. 1-3 us is typical (NOT from the paper).",
+        ),
+    ] = 0.0
     start: Annotated[
         Literal["averaged", "periodic"],
         Field(
@@ -183,6 +207,14 @@ def _window_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     sim = sc.simulation
     sw = sim.switching
     T_c = sim.T_s / sw.carriers(sim.T_s)
+    if sw.dead_time >= T_c / 2:
+        yield (
+            ("simulation", "switching", "dead_time"),
+            (
+                f"a dead time of {sw.dead_time:g} s is not shorter than half a carrier period "
+                f"({T_c / 2:g} s): lower it or the carrier frequency"
+            ),
+        )
     total = 0.0
     for i, w in enumerate(sw.waveforms):
         loc: Loc = ("simulation", "switching", "waveforms", i)
