@@ -141,40 +141,79 @@ class ModalPlant:
         return out
 
 
-def modal_plant(
-    A: Array, B_u: Array, e: Array, layout: StateLayout, n: int, omega: float, T: float
-) -> ModalPlant:
-    """The modal plant of a dq plant ``dx/dt = A x + B_u u + e`` [SI] (loads closed in).
+@dataclass(frozen=True)
+class StationaryNetwork:
+    """One network's plant in the stationary frame, as complex matrices on space vectors,
+    without its loads (they change from sample to sample on a ramp).
 
-    Parameters
+    Attributes
     ----------
-    A, B_u, e
-        The dq plant with the frame terms at ``omega`` [rad/s] and the inverter inputs
-        ``u = [v_d (n); v_q (n)]``.
-    layout
-        The plant layout (which states are pairs).
-    n
-        Number of inverters.
-    T
-        Sample time [s].
+    A
+        ``A_ab`` of the plant without loads [1/s], ``(m, m)``.
+    B
+        Inverter inputs [1/(H)], ``(m, n)``.
+    B_L
+        Load-current inputs [1/F], ``(m, buses)``.
+    v_o
+        Position of each bus voltage among the space vectors, ``(buses,)``.
+    """
+
+    A: CArray
+    B: CArray
+    B_L: CArray
+    v_o: Index
+    pairs: tuple[Index, Index]
+    omega: float
+    T: float
+
+    def modal(self, Y: Array, e: Array) -> ModalPlant:
+        """The modal plant with the loads ``i_L = Y v`` (``Y`` on ``[v_d; v_q]`` [S]) closed
+        in and the dq load offset ``e`` [units of x per s].
+
+        Raises
+        ------
+        NotRotationInvariantError
+            If ``Y`` does not commute with the rotation, or the eigenvectors are too
+            ill-conditioned for the modal form (:data:`MAX_MODAL_CONDITION`).
+        """
+        nb = len(self.v_o)
+        buses = (np.arange(nb, dtype=np.intp), np.arange(nb, 2 * nb, dtype=np.intp))
+        A = self.A.copy()
+        A[:, self.v_o] += self.B_L @ complex_matrix(Y, buses, buses)
+        lam, V = np.linalg.eig(A)
+        V_inv = np.linalg.inv(V)
+        if np.linalg.norm(V, 1) * np.linalg.norm(V_inv, 1) > MAX_MODAL_CONDITION:
+            raise NotRotationInvariantError("the stationary-frame plant is nearly defective")
+        d, q = self.pairs
+        g = V_inv @ (e[d] + 1j * e[q])
+        jw = 1j * self.omega
+        offset = (np.exp(lam * self.T) - np.exp(jw * self.T)) / (lam - jw) * g
+        legs = (V_inv @ self.B)[:, :, None] * LEG_VECTORS[None, None, :]
+        return ModalPlant(
+            lam, V, V_inv, legs, np.exp(lam * self.T), g, offset, self.pairs, self.omega, self.T
+        )
+
+
+def stationary_network(
+    A: Array, B_u: Array, B_L: Array, layout: StateLayout, omega: float, T: float
+) -> StationaryNetwork:
+    """The stationary-frame network of a dq plant ``dx/dt = A x + B_u u + B_L i_L`` [SI]
+    whose frame turns at ``omega`` [rad/s], over samples of ``T`` [s].
 
     Raises
     ------
     NotRotationInvariantError
-        If the plant is not rotation invariant, or its eigenvectors are too ill-conditioned
-        for the modal form (:data:`MAX_MODAL_CONDITION`).
+        If the plant is not rotation invariant.
     """
     pairs = state_pairs(layout, A.shape[0])
+    n, nb = B_u.shape[1] // 2, B_L.shape[1] // 2
     inputs = (np.arange(n, dtype=np.intp), np.arange(n, 2 * n, dtype=np.intp))
-    A_ab = complex_matrix(A, pairs, pairs) + 1j * omega * np.eye(len(pairs[0]))
-    B_ab = complex_matrix(B_u, pairs, inputs)
-    lam, V = np.linalg.eig(A_ab)
-    if np.linalg.cond(V) > MAX_MODAL_CONDITION:
-        raise NotRotationInvariantError("the stationary-frame plant is nearly defective")
-    V_inv = np.linalg.inv(V)
-    d, q = pairs
-    g = V_inv @ (e[d] + 1j * e[q])
-    jw = 1j * omega
-    offset = (np.exp(lam * T) - np.exp(jw * T)) / (lam - jw) * g
-    legs = (V_inv @ B_ab)[:, :, None] * LEG_VECTORS[None, None, :]
-    return ModalPlant(lam, V, V_inv, legs, np.exp(lam * T), g, offset, pairs, omega, T)
+    buses = (np.arange(nb, dtype=np.intp), np.arange(nb, 2 * nb, dtype=np.intp))
+    where = {int(i): j for j, i in enumerate(pairs[0])}
+    v_o = np.array([where[int(i)] for i in layout.indices("v_od")], dtype=np.intp)
+    return StationaryNetwork(
+        complex_matrix(A, pairs, pairs) + 1j * omega * np.eye(len(pairs[0])),
+        complex_matrix(B_u, pairs, inputs),
+        complex_matrix(B_L, pairs, buses),
+        v_o, pairs, omega, T,
+    )  # fmt: skip

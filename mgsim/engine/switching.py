@@ -22,8 +22,13 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
-from mgsim.engine.stationary import ModalPlant, modal_plant, state_pairs
-from mgsim.physics.pwm import Modulator, dead_time_edges
+from mgsim.engine.stationary import (
+    ModalPlant,
+    StationaryNetwork,
+    state_pairs,
+    stationary_network,
+)
+from mgsim.physics.pwm import PHASES, Modulator, dead_time_edges
 from mgsim.schedule.schedule import Segment
 
 Array = NDArray[np.float64]
@@ -36,8 +41,9 @@ DEAD_TIME_PASSES = 4
 """Passes of the dead-time correction per sample: the currents at the commanded edges are
 evaluated with the edges shifted by the previous pass, until the shifts stop changing."""
 
-PHASES: CArray = np.exp(-2j * np.pi * np.arange(3) / 3.0)
-"""``exp(-j 2 pi l / 3)``: phase ``l`` of a space vector ``s`` is ``Re(s PHASES[l])``."""
+
+Settings = tuple[Array, Array, Array]
+"""``(p, q, ref)`` of one sample: load settings [pu] and references [V]."""
 
 
 @dataclass(frozen=True)
@@ -62,16 +68,13 @@ def dc_links(model: Model) -> Array:
     return np.full(model.plant.n, model.scenario.simulation.switching.V_dc)
 
 
-def prepare(model: Model, k: int) -> Prepared:
-    """The modal plant and the measurement map of sample ``k`` (its loads and references)."""
-    ks = np.array([k])
-    p, q = model.loads.powers(ks)
-    ref = model.references(ks)[0]
-    Y, i0 = model.loads.linear_terms(p[0], q[0], ref_angle(model, ref))
-    A_cl, e, My, my = load_terms(model, Y, i0, ref)
-    pl = model.plant
-    plant = modal_plant(A_cl, pl.net.B_u, e, pl.layout, pl.n, pl.pu.omega, model.T_s)
-    return Prepared(plant, My, my)
+def prepare(model: Model, network: StationaryNetwork, settings: Settings) -> Prepared:
+    """The modal plant and the measurement map of one sample with its load settings and
+    references ``(p, q, ref)``."""
+    p, q, ref = settings
+    Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
+    _, e, My, my = load_terms(model, Y, i0, ref)
+    return Prepared(network.modal(Y, e), My, my)
 
 
 def control(model: Model, prep: Prepared, x: Array, z: Array) -> tuple[Array, Array]:
@@ -126,6 +129,10 @@ class SwitchingPath:
         self.cache: dict[bytes, Prepared] = {}
         self.dead_time = model.scenario.simulation.switching.dead_time
         self.rows = current_rows(model)
+        net = model.plant.net
+        self.network = stationary_network(
+            net.A, net.B_u, net.B_L, model.plant.layout, model.plant.pu.omega, model.T_s
+        )
 
     def pulses(
         self, prep: Prepared, zeta: CArray, theta: float, u: Array
@@ -140,18 +147,24 @@ class SwitchingPath:
             )
         return on, off, clipped
 
-    def prepared(self, k: int) -> Prepared:
-        """:func:`prepare` of sample ``k``, cached by its loads and references."""
-        model = self.model
-        ks = np.array([k])
-        p, q = model.loads.powers(ks)
-        key = p.tobytes() + q.tobytes() + model.references(ks).tobytes()
-        found = self.cache.get(key)
-        if found is None:
+    def settings(self, k0: int, k1: int) -> list[Settings]:
+        """``(p, q, ref)`` of the samples ``k0 .. k1 - 1``."""
+        ks = np.arange(k0, k1, dtype=np.int64)
+        p, q = self.model.loads.powers(ks)
+        ref = self.model.references(ks)
+        return list(zip(p, q, ref, strict=True))
+
+    def prepared(self, k: int, settings: Settings | None = None) -> Prepared:
+        """:func:`prepare` of sample ``k`` (its settings, computed if not given), cached by
+        its loads and references."""
+        found = settings if settings is not None else self.settings(k, k + 1)[0]
+        key = b"".join(a.tobytes() for a in found)
+        prep = self.cache.get(key)
+        if prep is None:
             if len(self.cache) >= CACHE_ENTRIES:
                 self.cache.clear()
-            found = self.cache[key] = prepare(model, k)
-        return found
+            prep = self.cache[key] = prepare(self.model, self.network, found)
+        return prep
 
     def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
         """Advance the scaled homogeneous state through one segment (or a chunk of one)."""
@@ -165,10 +178,11 @@ class SwitchingPath:
         rec[:, -1] = 1.0
         omega, T_s = model.plant.pu.omega, model.T_s
         row = 0
-        prep = self.prepared(k0)  # loads and references are constant unless the segment ramps
+        ramp = self.settings(k0, k1) if seg.ramp else None  # else constant over the segment
+        prep = self.prepared(k0, ramp[0] if ramp else None)
         for k in range(k0, k1):
-            if seg.ramp:
-                prep = self.prepared(k)
+            if ramp is not None:
+                prep = self.prepared(k, ramp[k - k0])
             theta = omega * k * T_s
             u, z = control(model, prep, x, z)
             zeta = prep.plant.to_modal(x, theta)

@@ -14,7 +14,7 @@ from mgsim.engine.periodic import PeriodicStartError, common_period
 from mgsim.engine.stationary import state_pairs
 from mgsim.engine.steady import steady_state
 from mgsim.engine.switching import SwitchingPath, dc_links, modulator
-from mgsim.physics.pwm import duty_ratios
+from mgsim.physics.pwm import PHASES, duty_ratios
 from mgsim.scenario.pwm import WaveformWindow
 from mgsim.switching_report import DISTORTION_SIGNALS, SwitchingReport, Waveform, distortion
 
@@ -23,9 +23,6 @@ CArray = NDArray[np.complex128]
 
 ROWS = 4096
 """Samples whose commands are recomputed at once."""
-
-PHASES: CArray = np.exp(-2j * np.pi * np.arange(3) / 3.0)
-"""``exp(-j 2 pi l / 3)``: phase ``l`` of a space vector ``s`` is ``Re(s PHASES[l])``."""
 
 
 def commands(model: Model, X: Array) -> Array:

@@ -30,10 +30,14 @@ LEG_VECTORS: CArray = np.asarray((2.0 / 3.0) * np.exp(2j * np.pi * np.arange(3) 
 """``c_l``: the space vector of leg ``l`` (a, b, c) at 1 V [-]."""
 
 
+PHASES: CArray = np.asarray(np.exp(-2j * np.pi * np.arange(3) / 3.0), complex)
+"""``exp(-j 2 pi l / 3)``: phase ``l`` of a space vector ``s`` is ``Re(s PHASES[l])``."""
+
+
 def leg_references(v: CArray) -> Array:
     """The phase references ``v*_l = Re(v exp(-j 2 pi l / 3))`` [V] of space vectors ``v``,
     shape ``(..., 3)``."""
-    out: Array = np.real(v[..., None] * np.exp(-2j * np.pi * np.arange(3) / 3.0))
+    out: Array = np.real(v[..., None] * PHASES)
     return out
 
 
