@@ -301,12 +301,13 @@ def test_repro_reports_each_step(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(study, "build_case", lambda *a, **k: None)
     monkeypatch.setattr(study, "relay_checks", lambda *a, **k: [])
     monkeypatch.setattr(study, "delay_scans", lambda *a, **k: [])
+    monkeypatch.setattr(study, "switch_level_checks", lambda *a, **k: [])
     out = io.StringIO()
     clock = _Clock()
     study.run_study(0.6, StepLines("repro", stream=out, clock=clock))
     lines = out.getvalue().splitlines()
-    assert lines[0] == "repro [1/15] Table III: PI and the a_ij sweep (after 0.0 s)"
-    assert [ln.split()[1] for ln in lines] == [f"[{k}/15]" for k in range(1, 16)]
+    assert lines[0] == "repro [1/16] Table III: PI and the a_ij sweep (after 0.0 s)"
+    assert [ln.split()[1] for ln in lines] == [f"[{k}/16]" for k in range(1, 17)]
 
 
 def _argv(monkeypatch: pytest.MonkeyPatch, args: list[str]) -> str:

@@ -15,11 +15,12 @@ from pathlib import Path
 
 from mgsim.analysis import experiments as ex
 from mgsim.analysis import figures as fg
-from mgsim.analysis import relays
+from mgsim.analysis import relays, switch_level
 from mgsim.analysis import sections as s1
 from mgsim.analysis import sections_beyond as s2
 from mgsim.analysis.cases import Record, run_case
 from mgsim.analysis.changes import changes
+from mgsim.analysis.compare_report import figure as compare_figure
 from mgsim.analysis.eigen import Spectrum
 from mgsim.analysis.study import VARIANT, run_study
 from mgsim.results import Results
@@ -40,6 +41,7 @@ SECTIONS = (
     s2.variant,
     s2.errata,
     relays.section,
+    switch_level.section,
 )
 """The report's sections in order; each renders Markdown ending in a newline."""
 
@@ -85,6 +87,11 @@ def reproduce(
         if progress is not None:
             progress("the figures", steps[0], steps[0])
         figs = _figures(figure_dir, horizon, st.six, st.eig_default, st.eig_variant)
+        figs += [
+            fg.save(compare_figure(c), figure_dir / f"switch_{c.scenario.name}.png")
+            for label, carriers, c in st.switching
+            if carriers == 1 and label in (ex.PI.label, "6-DG, mgsim defaults")
+        ]
     return Outcome("\n".join(section(st) for section in SECTIONS), figs)
 
 

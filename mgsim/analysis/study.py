@@ -16,6 +16,7 @@ from mgsim.analysis.cases import TWO_SAMPLE, Case, Record, build_case
 from mgsim.analysis.delay_margin import DelayScan, delay_scans
 from mgsim.analysis.eigen import Spectrum, spectrum
 from mgsim.analysis.relays import RelayCheck, relay_checks
+from mgsim.analysis.switch_level import Check, switch_level_checks
 from mgsim.results import Results
 
 VARIANT = ex.VARIANT
@@ -59,6 +60,9 @@ class Study:
         The relay check of each controller on the load step (:mod:`mgsim.analysis.relays`).
     delays
         The delay scans of the consensus term (:mod:`mgsim.analysis.delay_margin`).
+    switching
+        Each case on the averaged and the switch-level model
+        (:mod:`mgsim.analysis.switch_level`).
     """
 
     sweeps: dict[str, list[Record]]
@@ -78,6 +82,7 @@ class Study:
     radius_after: float
     relays: list[RelayCheck]
     delays: list[DelayScan]
+    switching: list[Check]
 
     @property
     def pi(self) -> Record:
@@ -145,6 +150,7 @@ def run_study(
          lambda: spectrum(build_case(ex.PROPOSED), 1.0).radius),
         ("relays", "the relays on the load step", lambda: relay_checks(horizon)),
         ("delays", "the delay margin of the consensus term", delay_scans),
+        ("switching", "the switch-level check", lambda: switch_level_checks(horizon)),
     ]  # fmt: skip
     values: dict[str, Any] = {}
     for k, (key, what, compute) in enumerate(steps, start=1):
