@@ -36,12 +36,16 @@ V_DC = 700.0
 
 
 def switching_scenario(
-    controller: str = PI, horizon: float = 0.003, switching: str = "{}", events: str = "[]"
+    controller: str = PI,
+    horizon: float = 0.003,
+    switching: str = "{}",
+    events: str = "[]",
+    models: tuple[str, str, str] = ("constant_impedance",) * 3,
 ) -> Scenario:
     """The 3-DG scenario of tests/support.py at switch level."""
     text = THREE_DG.format(
         horizon=horizon, stride=1, controller=controller, events=events,
-        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
+        m1=models[0], m2=models[1], m3=models[2], q1=0, q3=0,
     )  # fmt: skip
     settings = f"output_stride: 1, model: switching, switching: {switching}}}"
     text = text.replace("output_stride: 1}", settings)
@@ -80,9 +84,10 @@ def restarted_switching_error(model: Model, res: Results, carriers: int = 1) -> 
     x = res.x[0].copy()
     zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
     zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    p, q = res.p_set[0], np.zeros(n)
+    q = np.zeros(n)
     worst = 0.0
     for k in range(model.n_samples):
+        p = model.loads.powers(np.array([k]))[0][0]
         ref = model.references(np.array([k]))[0]
         va, zv, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, T_S)
         theta = OMEGA * k * T_S
@@ -96,7 +101,7 @@ def restarted_switching_error(model: Model, res: Results, carriers: int = 1) -> 
             middle = 0.5 * (a + b)
             v_mid = bridge_dq(middle, theta, on, off)  # the legs of the interval
 
-            def g(t: float, y: Array, m: float = middle, v: Array = v_mid) -> Array:
+            def g(t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p) -> Array:
                 turned = _turned(v, OMEGA * (t - m), n)  # the stationary vector seen at t
                 return f(y, turned, load_current(sc, y, p, q))
 
@@ -110,6 +115,22 @@ def _turned(v: Array, angle: float, n: int) -> Array:
     """dq vectors ``[d; q]`` turned back by ``angle`` [rad]."""
     c = (v[:n] + 1j * v[n:]) * np.exp(-1j * angle)
     return np.concatenate([c.real, c.imag])
+
+
+def test_constant_power_loads_against_radau() -> None:
+    """Constant-power loads at B1 and B3 (and a load step): the collocated load currents
+    against Radau restarted at every switching instant with the exact load law. Measured:
+    4.6e-7 pu with the default 8 sub-intervals (2.6e-5 with 2, 2.3e-8 with 16)."""
+    models = ("constant_power", "constant_impedance", "constant_power")
+    step = "[{kind: load_step, time: 1 ms, bus: B1, P: 0.61}]"
+    sc = switching_scenario(horizon=0.002, models=models, events=step)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    assert restarted_switching_error(model, res, 1) < 1e-6
+    sc = switching_scenario(horizon=0.002, models=models, events=step,
+                            switching="{load_substeps: 2}")  # fmt: skip
+    model = build_model(sc, secondary=fake_secondary())
+    assert restarted_switching_error(model, simulate(model), 1) > 1e-5  # the sub-intervals pay
 
 
 @pytest.mark.parametrize("carriers", [1, pytest.param(3, marks=pytest.mark.slow)])
@@ -259,28 +280,27 @@ def test_not_rotation_invariant_is_refused() -> None:
 
 
 @pytest.mark.parametrize(
-    ("edit", "field", "words"),
+    ("settings", "extra", "field", "words"),
     [
-        ("model: constant_power, P: 0.51", "simulation.model", "constant-power loads"),
+        ("{}", ", control: continuous", "simulation.model", "continuous control"),
         (
-            "model: constant_impedance, P: 0.51",
-            "simulation.switching.carrier_frequency",
+            "{carrier_frequency: 10 kHz, carriers_per_sample: 1}",
+            "",
+            "carrier_frequency",
             "not both",
         ),
+        ("{dead_time: 50 us}", "", "simulation.switching.dead_time", "half a carrier period"),
     ],
 )
-def test_located_refusals(edit: str, field: str, words: str) -> None:
+def test_located_refusals(settings: str, extra: str, field: str, words: str) -> None:
     from mgsim.scenario.errors import InputError
 
-    settings = (
-        "{carrier_frequency: 10 kHz, carriers_per_sample: 1}" if "not both" in words else "{}"
-    )
     body = THREE_DG.format(
         horizon=0.01, stride=1, controller=PI, events="[]",
         m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
-    ).replace("model: constant_impedance, P: 0.51, Q: 0", edit + ", Q: 0")  # fmt: skip
+    )  # fmt: skip
     body = body.replace(
-        "output_stride: 1}", f"output_stride: 1, model: switching, switching: {settings}}}"
+        "output_stride: 1}", f"output_stride: 1, model: switching, switching: {settings}{extra}}}"
     )
     with pytest.raises(InputError) as info:
         load_scenario("bad.yaml", body)
@@ -343,3 +363,25 @@ def test_dead_time_adds_distortion() -> None:
         assert res.switching is not None
         thd.append(res.switching.waveforms[0].thd["i_a"])
     assert np.all(thd[1] > 1.5 * thd[0]), thd
+
+
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # quad's round-off
+def test_basis_responses_against_quadrature() -> None:
+    """The modes' responses to the collocation's Lagrange polynomials (phi-functions, on both
+    sides of the series/recurrence switch) against ``quad``."""
+    from mgsim.engine.switching_cpl import LAGRANGE, basis_responses
+
+    lam = np.array([-2e4 + 1.9e4j, -125.0 + 0j, -3e3 - 5e2j, -1e5 + 0j, 1e-3 + 0j])
+    T, taus = 1e-4, np.array([0.3e-4, 1e-4])
+    got = basis_responses(lam, T, taus)
+    for m, la in enumerate(lam):
+        for j in range(5):
+            for k, tau in enumerate(taus):
+
+                def f(s: float, la: complex = la, j: int = j, tau: float = tau) -> complex:
+                    return complex(np.exp(la * (tau - s)) * np.polyval(LAGRANGE[j][::-1], s / T))
+
+                re = quad(lambda s: f(s).real, 0, tau, epsabs=1e-20, epsrel=1e-12, limit=200)[0]
+                im = quad(lambda s: f(s).imag, 0, tau, epsabs=1e-20, epsrel=1e-12, limit=200)[0]
+                ref = re + 1j * im
+                assert abs(got[m, j, k] - ref) <= 1e-9 * max(abs(ref), 1e-12)

@@ -126,17 +126,25 @@ class ModalPlant:
         return out
 
     def waveform(
-        self, zeta: CArray, theta: float, on: Array, off: Array, v_dc: Array, tau: Array
+        self,
+        zeta: CArray,
+        theta: float,
+        on: Array,
+        off: Array,
+        v_dc: Array,
+        tau: Array,
+        start: float = 0.0,
     ) -> CArray:
-        """Modal states at the instants ``tau`` [s] inside the sample (``(k, m)``), the
-        pulses as for :meth:`advance`."""
+        """Modal states at the instants ``tau`` [s] inside the sample (``(k, m)``), from the
+        modal state ``zeta`` at ``start`` [s] (both from the sample start), the pulses as
+        for :meth:`advance`."""
         t = np.asarray(tau, dtype=np.float64)
-        response = pulse_integrals(self.lam, t[:, None, None, None], on[None], off[None])
+        response = pulse_integrals(self.lam, t[:, None, None, None], on[None], off[None], start)
         drive = np.einsum("mnl,mknl,n->km", self.legs, response.sum(axis=-1), v_dc)
-        decay = np.exp(np.outer(t, self.lam))
+        decay = np.exp(np.outer(t - start, self.lam))
         jw = 1j * self.omega
-        turning = (decay - np.exp(jw * t)[:, None]) / (self.lam - jw)[None, :]
-        load = np.exp(1j * theta) * turning * self.load[None, :]
+        turning = (decay - np.exp(jw * (t - start))[:, None]) / (self.lam - jw)[None, :]
+        load = np.exp(1j * (theta + self.omega * start)) * turning * self.load[None, :]
         out: CArray = decay * zeta[None, :] + drive + load
         return out
 

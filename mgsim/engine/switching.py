@@ -20,13 +20,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import load_terms, ref_angle
+from mgsim.engine.closed_loop import load_terms, measure, ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.engine.stationary import (
     ModalPlant,
     StationaryNetwork,
     state_pairs,
     stationary_network,
+)
+from mgsim.engine.switching_cpl import (
+    Collocation,
+    collocation,
+    load_response,
+    load_waveform,
+    solve,
 )
 from mgsim.physics.pwm import PHASES, Modulator, dead_time_edges
 from mgsim.schedule.schedule import Segment
@@ -48,11 +55,14 @@ Settings = tuple[Array, Array, Array]
 
 @dataclass(frozen=True)
 class Prepared:
-    """One network, load setting and reference: the modal plant and the affine law."""
+    """One network, load setting and reference: the modal plant, the affine measurements of
+    the linear loads and, with constant-power loads, their collocation."""
 
     plant: ModalPlant
     My: Array
     my: Array
+    cpl: Collocation | None = None
+    settings: Settings | None = None
 
 
 def modulator(model: Model) -> Modulator:
@@ -72,14 +82,25 @@ def prepare(model: Model, network: StationaryNetwork, settings: Settings) -> Pre
     """The modal plant and the measurement map of one sample with its load settings and
     references ``(p, q, ref)``."""
     p, q, ref = settings
-    Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
+    loads = model.loads
+    Y, i0 = loads.linear_part(p, q, ref_angle(model, ref))
     _, e, My, my = load_terms(model, Y, i0, ref)
-    return Prepared(network.modal(Y, e), My, my)
+    plant = network.modal(Y, e)
+    if not loads.nonlinear:
+        return Prepared(plant, My, my)
+    buses = np.flatnonzero(loads.model == 2).astype(np.intp)
+    power = (p[buses] * loads.s_base, q[buses] * loads.s_base)
+    substeps = model.scenario.simulation.switching.load_substeps
+    return Prepared(plant, My, my, collocation(plant, network, buses, power, substeps), settings)
 
 
 def control(model: Model, prep: Prepared, x: Array, z: Array) -> tuple[Array, Array]:
     """The law's dq inverter voltages [V] and next controller states at one sample."""
-    y = prep.My @ x + prep.my
+    if prep.settings is not None:  # constant-power loads: the measurements are not affine
+        p, q, ref = prep.settings
+        y = measure(model, x[None], p[None], q[None], ref[None])[0]
+    else:
+        y = prep.My @ x + prep.my
     law = model.law
     if model.limits is not None and law.stage is not None:
         out = limited_output(model, y[None], z[None])
@@ -166,6 +187,48 @@ class SwitchingPath:
             prep = self.cache[key] = prepare(self.model, self.network, found)
         return prep
 
+    def step(self, prep: Prepared, zeta: CArray, theta: float, on: Array, off: Array) -> CArray:
+        """The modal state at the end of the sample that starts at ``zeta``, angle ``theta``,
+        with the legs' pulses ``on, off`` (constant-power loads by collocation)."""
+        if prep.cpl is None:
+            return prep.plant.advance(zeta, theta, on, off, self.v_dc)
+        return self._collocated(prep, zeta, theta, on, off)[-1][0]
+
+    def _collocated(
+        self, prep: Prepared, zeta: CArray, theta: float, on: Array, off: Array
+    ) -> list[tuple[CArray, float, CArray]]:
+        """Through the sub-intervals of the collocation: ``(modal state at its start, its
+        start [s], its node currents)`` of each, then ``(end state, T, empty)``."""
+        c = prep.cpl
+        assert c is not None
+        out = []
+        start, inverse = 0.0, None
+        for _ in range(c.substeps):
+            free = prep.plant.waveform(zeta, theta, on, off, self.v_dc, c.times(start), start)
+            W, inverse = solve(c, (free @ prep.plant.V.T)[:, c.v_o[c.buses]], inverse)
+            out.append((zeta, start, W))
+            zeta = free[-1] + load_response(c, W)
+            start += c.T
+        out.append((zeta, start, np.zeros((0, 0), dtype=complex)))
+        return out
+
+    def inside(
+        self, prep: Prepared, zeta: CArray, theta: float, on: Array, off: Array, tau: Array
+    ) -> CArray:
+        """Modal states at the instants ``tau`` [s] inside the sample, ``(instants, m)``."""
+        if prep.cpl is None:
+            return prep.plant.waveform(zeta, theta, on, off, self.v_dc, tau)
+        c, plant = prep.cpl, prep.plant
+        out = np.empty((len(tau), len(zeta)), dtype=complex)
+        parts = self._collocated(prep, zeta, theta, on, off)[:-1]
+        which = np.minimum((tau / c.T).astype(int), len(parts) - 1)
+        for s, (z0, start, W) in enumerate(parts):
+            rows = np.flatnonzero(which == s)
+            t = tau[rows]
+            free = plant.waveform(z0, theta, on, off, self.v_dc, t, start)
+            out[rows] = free + load_waveform(c, plant.lam, W, t - start)
+        return out
+
     def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
         """Advance the scaled homogeneous state through one segment (or a chunk of one)."""
         model = self.model
@@ -187,7 +250,7 @@ class SwitchingPath:
             u, z = control(model, prep, x, z)
             zeta = prep.plant.to_modal(x, theta)
             on, off, _ = self.pulses(prep, zeta, theta, u)
-            zeta = prep.plant.advance(zeta, theta, on, off, self.v_dc)
+            zeta = self.step(prep, zeta, theta, on, off)
             x = prep.plant.to_dq(zeta, omega * (k + 1) * T_s)
             if row < len(keep) and keep[row] == k + 1:
                 rec[row, :nx] = x / scale[:nx]

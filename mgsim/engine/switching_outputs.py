@@ -93,7 +93,7 @@ def window_waveform(model: Model, X: Array, u: Array, window: WaveformWindow) ->
         theta = mod.omega * k * model.T_s
         zeta = prep.plant.to_modal(_post_reset(model, k, X[k, :nx]), theta)
         on, off, _ = paths[network].pulses(prep, zeta, theta, u[k])
-        modal = prep.plant.waveform(zeta, theta, on, off, v_dc, tau)
+        modal = paths[network].inside(prep, zeta, theta, on, off, tau)
         states.append(modal @ prep.plant.V.T)
         t = tau[:, None, None, None]
         legs.append(((on[None] <= t) & (t < off[None])).any(axis=-1))

@@ -82,6 +82,11 @@ class LoadSet:
             raise ValueError("constant-power loads are not linear")
         return self._affine_part(p, q, angle)
 
+    def linear_part(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array]:
+        """``Y, i_0`` of the constant-impedance and constant-current loads only (the
+        constant-power ones left out), as :meth:`linear_terms` gives them."""
+        return self._affine_part(p, q, angle)
+
     def affine_parts(self, p: Array, q: Array, angle: Array) -> tuple[Array, Array, Array]:
         """Per-bus ``g, b`` [S] and ``i_0 = [i_0d; i_0q]`` [A] of the constant-impedance and
         constant-current loads: ``i_L = Y v + i_0`` with ``Y = [[g, b], [-b, g]]`` (diagonal

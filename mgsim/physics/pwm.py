@@ -110,16 +110,19 @@ class Modulator:
         return start + 0.5 * self.T_c - half, start + 0.5 * self.T_c + half, clipped
 
 
-def pulse_integrals(lam: CArray, end: Array | float, on: Array, off: Array) -> CArray:
-    """``integral over [on, off] clipped to [0, end] of exp(lam (end - s)) ds`` [s] per mode
-    ``lam`` [1/s] and pulse, shape ``lam.shape + on.shape`` (``end`` broadcast to the pulse
-    shape): the response of each mode at ``end`` to a unit input on during the pulse.
+def pulse_integrals(
+    lam: CArray, end: Array | float, on: Array, off: Array, start: float = 0.0
+) -> CArray:
+    """``integral over [on, off] clipped to [start, end] of exp(lam (end - s)) ds`` [s] per
+    mode ``lam`` [1/s] and pulse, shape ``lam.shape + on.shape`` (``end`` broadcast to the
+    pulse shape): the response of each mode at ``end`` to a unit input on during the pulse,
+    from ``start`` on.
 
     Written ``exp(lam (end - b)) expm1(lam (b - a)) / lam`` with ``a, b`` the clipped edges,
     which keeps its digits for short pulses and slow modes (``lam = 0`` gives ``b - a``).
     """
-    a = np.minimum(on, end)
-    b = np.minimum(off, end)
+    a = np.minimum(np.maximum(on, start), end)
+    b = np.minimum(np.maximum(off, start), end)
     L = lam.reshape(lam.shape + (1,) * np.ndim(a))
     width = b - a
     x = L * width

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field
 
 from mgsim.scenario.base import Frequency, Loc, StrictModel, Time, Voltage
-from mgsim.scenario.engine_choice import constant_power_buses, uses_sparse_engine
+from mgsim.scenario.engine_choice import uses_sparse_engine
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -31,18 +31,6 @@ MAX_WAVEFORM_POINTS = 2_000_000
 class WaveformWindow(StrictModel):
     """A stretch of the run whose waveforms are kept inside the carrier periods."""
 
-    dead_time: Annotated[
-        Time,
-        Field(
-            ge=0,
-            le=1e-3,
-            description="Dead time of every leg [s] (default 0: ideal switches). Each "
-            "commanded edge that the phase current opposes is delayed by it (a rising edge "
-            "when the current leaves the leg, a falling one when it enters), the current's "
-            "sign taken from the exact solution at the commanded instant. Must be shorter "
-            "than half a carrier period. 1-3 us is typical (NOT from the paper).",
-        ),
-    ] = 0.0
     start: Annotated[Time, Field(ge=0, description="Window start [s].")]
     end: Annotated[Time, Field(gt=0, description="Window end [s] (after start).")]
     points_per_carrier: Annotated[
@@ -117,6 +105,17 @@ class SwitchingSettings(StrictModel):
             "than half a carrier period. 1-3 us is typical (NOT from the paper).",
         ),
     ] = 0.0
+    load_substeps: Annotated[
+        int,
+        Field(
+            ge=1,
+            le=64,
+            description="Constant-power loads only: sub-intervals of each control sample, "
+            "each with its own collocation polynomial of the load currents [-]. Default 8 "
+            "(about 5e-7 pu against Radau at 10 kHz; 4: 7e-6, 16: 2e-8; the cost grows "
+            "with it). See docs/switching.md.",
+        ),
+    ] = 8
     start: Annotated[
         Literal["averaged", "periodic"],
         Field(
@@ -152,7 +151,6 @@ def pwm_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     here: Loc = ("simulation", "model")
     unsupported = [
         (sim.control == "continuous", "continuous control (a modulator samples: use 'sampled')"),
-        (bool(constant_power_buses(sc)), "constant-power loads"),
         (uses_sparse_engine(sc), "the sparse engine (use simulation.engine 'dense')"),
         (sim.hold != "rotating_frame", "simulation.hold (the modulator is the hold here)"),
         (sc.outputs.stream is True, "outputs.stream (a switching run is held in memory)"),
