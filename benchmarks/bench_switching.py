@@ -2,7 +2,7 @@
 averaged model and on PWM bridges (``simulation.model: switching``) at 10 kHz (one carrier
 per 100 us sample) and 40 kHz, wall time of ``build_model`` + ``simulate`` in the same run,
 and the ratios. Also the PI scenario scenarios/three_dg_pi.yaml, 1 s, and the cost of
-``start: periodic`` and of a dead time.
+``start: periodic``, of a dead time and of constant-power loads.
 
 The issue's goal: six_dg at switch level, 3 s, 10 kHz, under 10 s wall on this machine.
 Prints times and ratios measured in the same run (the machine may be shared: compare ratios).
@@ -47,9 +47,12 @@ def main() -> None:
                     "simulation.switching.start=periodic")  # fmt: skip
     dead = wall("three_dg_pi.yaml", "simulation.horizon=1", "simulation.model=switching",
                 "simulation.switching.dead_time=2e-6")  # fmt: skip
+    cpl_loads = ("buses[0].load.model=constant_power", "buses[2].load.model=constant_power")
+    cpl = wall("three_dg_pi.yaml", "simulation.horizon=1", "simulation.model=switching", *cpl_loads)
     print(
         f"three_dg_pi 1 s switching: {base:.2f} s; start periodic {periodic:.2f} s "
-        f"(x{periodic / base:.2f}); dead time 2 us {dead:.2f} s (x{dead / base:.2f})"
+        f"(x{periodic / base:.2f}); dead time 2 us {dead:.2f} s (x{dead / base:.2f}); "
+        f"constant-power loads at B1 and B3 {cpl:.2f} s (x{cpl / base:.2f})"
     )
 
 

@@ -197,6 +197,10 @@ def build_model(
     schedule = build_schedule(sc)
     changes = [c for c in schedule.changes if isinstance(c, LoadChange)]
     loads = build_loads(sc, plant.topology.bus_ids, changes)
+    if plant.branches is not None:  # switch level: these loads are branches with states
+        branch = np.zeros(plant.n, dtype=bool)
+        branch[plant.branches.at] = True
+        loads = dataclasses.replace(loads, branch=branch)
     law = build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
     controller, times = (secondary or _default_secondary)(sc)
     updates = []

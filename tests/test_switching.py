@@ -385,3 +385,102 @@ def test_basis_responses_against_quadrature() -> None:
                 im = quad(lambda s: f(s).imag, 0, tau, epsabs=1e-20, epsrel=1e-12, limit=200)[0]
                 ref = re + 1j * im
                 assert abs(got[m, j, k] - ref) <= 1e-9 * max(abs(ref), 1e-12)
+
+
+def test_reactive_loads_are_series_branches_against_radau() -> None:
+    """Q != 0 at switch level: the inductive load at B1 is a series RL branch, the
+    capacitive one at B3 a series RC branch, each with the load's impedance at 60 Hz,
+    written out here in dq with their own states; a Q step at B1; Radau restarted at every
+    switching instant, the PI law measuring the branch currents."""
+    text = THREE_DG.format(
+        horizon=0.002, stride=1, controller=PI,
+        events="[{kind: load_step, time: 1 ms, bus: B1, P: 0.61, Q: 0.3}]",
+        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance",
+        q1=0.2, q3=-0.15,
+    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
+    sc = load_scenario("test.yaml", text)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    lay, pl = model.plant.layout, model.plant
+    assert "i_rd" in lay and "v_cd" in lay
+    n, nx = pl.n, pl.nx
+    V = np.sqrt(2 / 3) * 380.0
+    f = plant_rhs(sc)
+    at = {"B1": 0, "B3": 2}
+
+    def branch(p: Array, q: Array, k: int) -> tuple[float, float]:
+        y = (2 / 3) * (p[k] - 1j * q[k]) * 1e4 / V**2  # the load's admittance g - j b
+        z = 1 / y
+        return z.real, z.imag
+
+    def rhs(t: float, x: Array, va: Array, p: Array, q: Array) -> Array:
+        i_l = load_current(sc, x, p, np.zeros(n))  # conductances (B2's load, Q = 0)
+        dx = np.zeros_like(x)
+        vd, vq = x[lay.indices("v_od")], x[lay.indices("v_oq")]
+        R, X = branch(p, q, at["B1"])
+        L = X / OMEGA
+        i = x[[lay.index("i_rd", "B1"), lay.index("i_rq", "B1")]]
+        dx[lay.index("i_rd", "B1")] = (vd[0] - R * i[0]) / L + OMEGA * i[1]
+        dx[lay.index("i_rq", "B1")] = (vq[0] - R * i[1]) / L - OMEGA * i[0]
+        i_l[0], i_l[n] = i
+        R3, X3 = branch(p, q, at["B3"])
+        C3 = -1 / (OMEGA * X3)
+        vc = x[[lay.index("v_cd", "B3"), lay.index("v_cq", "B3")]]
+        i3 = (np.array([vd[2], vq[2]]) - vc) / R3
+        dx[lay.index("v_cd", "B3")] = i3[0] / C3 + OMEGA * vc[1]
+        dx[lay.index("v_cq", "B3")] = i3[1] / C3 - OMEGA * vc[0]
+        i_l[2], i_l[n + 2] = i3
+        return f(x, va, i_l) + dx, i_l
+
+    x = res.x[0].copy()
+    zv = res.z[0, model.layout.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
+    zi = res.z[0, model.layout.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
+    worst = 0.0
+    for k in range(model.n_samples):
+        p, q = (a[0] for a in model.loads.powers(np.array([k])))
+        ref = model.references(np.array([k]))[0]
+        _, i_meas = rhs(0.0, x, np.zeros(2 * n), p, q)
+        va, zv, zi = pi_step(sc, x, i_meas, ref, zv, zi, T_S)
+        theta = OMEGA * k * T_S
+        edges = [reference_edges(va[i] + 1j * va[n + i], theta, 1) for i in range(n)]
+        on, off = np.stack([e[0] for e in edges]), np.stack([e[1] for e in edges])
+        cuts = np.unique(np.concatenate([[0.0, T_S], on.ravel(), off.ravel()]))
+        for a, b in itertools.pairwise(cuts):
+            if b - a < 1e-15:
+                continue
+            middle = 0.5 * (a + b)
+            v_mid = bridge_dq(middle, theta, on, off)
+
+            def g(
+                t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p,
+                q: Array = q,
+            ) -> Array:  # fmt: skip
+                return rhs(t, y, _turned(v, OMEGA * (t - m), n), p, q)[0]
+
+            sol = solve_ivp(g, (a, b), x, method="Radau", rtol=1e-12, atol=1e-10 * pl.scale)
+            x = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    assert worst < 1e-9, worst  # measured 3.9e-11
+
+
+@pytest.mark.parametrize(
+    ("q1", "event", "words"),
+    [
+        (0.2, "{kind: load_step, time: 1 ms, bus: B1, P: 0.5, Q: -0.1}", "keep its sign"),
+        (-0.2, "{kind: load_step, time: 1 ms, bus: B1, P: 0.0, Q: -0.1}", "purely capacitive"),
+    ],
+)
+def test_reactive_loads_refused_where_no_branch_fits(q1: float, event: str, words: str) -> None:
+    from mgsim.scenario.errors import InputError
+
+    text = THREE_DG.format(
+        horizon=0.01, stride=1, controller=PI, events=f"[{event}]",
+        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance",
+        q1=q1, q3=0,
+    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
+    with pytest.raises(InputError) as info:
+        load_scenario("bad.yaml", text)
+    assert "buses[0].load.Q" in str(info.value) and words in str(info.value), str(info.value)
+    load_scenario(
+        "fine.yaml", text.replace(", model: switching", "")
+    )  # the averaged model takes it

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.limiter_law import limited_output
+from mgsim.model.load_branches import branch_admittances, branch_terms
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator, exponential_hold, zoh
 from mgsim.schedule.network import SWITCHES
 
@@ -47,10 +48,34 @@ def measure(model: Model, x: Array, p: Array, q: Array, ref: Array) -> Array:
     angle = ref_angle(model, ref)
     i_l = model.loads.current(v, p, q, angle)
     xdot = x @ pl.net.A.T + i_l @ pl.net.B_L.T
+    groups = branch_groups(model, p, q)
+    for rows, A_b, M_b in groups:  # switch level: the reactive loads' branch states
+        i_l[rows] += x[rows] @ M_b.T
+        xdot[rows] += x[rows] @ A_b.T
     vdot = xdot[:, sv]
     di = model.loads.current_rate(v, vdot, p, q)
+    for rows, _, M_b in groups:
+        di[rows] += xdot[rows] @ M_b.T
     y: Array = np.concatenate([x, i_l, di, ref], axis=1)
     return y
+
+
+def branch_groups(model: Model, p: Array, q: Array) -> list[tuple[NDArray[np.intp], Array, Array]]:
+    """The reactive loads' branch terms (:func:`mgsim.model.load_branches.branch_terms`)
+    per group of rows with one load setting ``p, q`` [pu] ``(k, n)``: ``(rows, A_b,
+    M_b)``; none without branches."""
+    pl, loads = model.plant, model.loads
+    branches = pl.branches
+    if branches is None or not loads.branches.any():
+        return []
+    settings = np.concatenate([p, q], axis=1)
+    unique, inverse = np.unique(settings, axis=0, return_inverse=True)
+    out = []
+    for g, row in enumerate(unique):
+        y = branch_admittances(row[: pl.n], row[pl.n :], branches.at, loads.s_base, loads.v_rated)
+        A_b, M_b = branch_terms(pl.layout, pl.C_bus, branches, y)
+        out.append((np.flatnonzero(inverse.ravel() == g).astype(np.intp), A_b, M_b))
+    return out
 
 
 def control_output(model: Model, y: Array, z: Array) -> Array:
@@ -122,16 +147,23 @@ PlantTerms = tuple[Array, Array, Array, Array, Array]
 held, ``x_{k+1} = A_d x_k + B_u u_k + b_d``, and the measurements."""
 
 
-def load_terms(model: Model, Y: Array, i0: Array, ref: Array) -> LoadTerms:
+def load_terms(
+    model: Model, Y: Array, i0: Array, ref: Array, settings: tuple[Array, Array] | None = None
+) -> LoadTerms:
     """The plant with the loads ``i_L = Y v + i_0`` [S, A] closed in, and the measurements
     ``y = [x; i_L; di_L/dt; r]`` as an affine function of ``x`` (exact rate: ``v`` does not
-    depend on ``u`` directly)."""
+    depend on ``u`` directly). At switch level, the load settings ``settings = (p, q)``
+    [pu] add the reactive loads' branches (:func:`branch_groups`)."""
     pl, n, nx = model.plant, model.plant.n, model.plant.nx
     mi = MeasurementIndex(nx, n)
     S_v = np.zeros((2 * n, nx))
     S_v[:, pl.layout.span("v_od", "v_oq")] = np.eye(2 * n)
     Yx = Y @ S_v
     A_cl = pl.net.A + pl.net.B_L @ Yx
+    if settings is not None:
+        for _, A_b, M_b in branch_groups(model, settings[0][None], settings[1][None]):
+            A_cl = A_cl + A_b
+            Yx = Yx + M_b
     e = pl.net.B_L @ i0
     My = np.zeros((mi.size, nx))
     my = np.zeros(mi.size)

@@ -20,6 +20,7 @@ from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.periodic import PeriodicStartError, periodic_start
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
 from mgsim.engine.steady import steady_state
+from mgsim.engine.switching import averaged_start
 from mgsim.engine.switching_outputs import switching_report
 from mgsim.results import Results, discarded_energy
 from mgsim.series import MetricSeries, metric_series
@@ -235,7 +236,7 @@ def _propagate(
     stored = np.arange(model.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     check = _checker(model, stored, bound_pu, progress)
     try:
-        X0 = steady_state(model)
+        X0 = averaged_start(model) if model.switching else steady_state(model)
     except LimitedStartError as exc:
         raise SimulationError(str(exc), 0.0, "limits") from None
     if model.switching and model.scenario.simulation.switching.start == "periodic":

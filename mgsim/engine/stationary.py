@@ -174,9 +174,10 @@ class StationaryNetwork:
     omega: float
     T: float
 
-    def modal(self, Y: Array, e: Array) -> ModalPlant:
+    def modal(self, Y: Array, e: Array, extra: Array | None = None) -> ModalPlant:
         """The modal plant with the loads ``i_L = Y v`` (``Y`` on ``[v_d; v_q]`` [S]) closed
-        in and the dq load offset ``e`` [units of x per s].
+        in, the dq load offset ``e`` [units of x per s] and, if given, the dq terms
+        ``extra`` ``(nx, nx)`` [1/s] added to the plant (the reactive loads' branches).
 
         Raises
         ------
@@ -188,6 +189,8 @@ class StationaryNetwork:
         buses = (np.arange(nb, dtype=np.intp), np.arange(nb, 2 * nb, dtype=np.intp))
         A = self.A.copy()
         A[:, self.v_o] += self.B_L @ complex_matrix(Y, buses, buses)
+        if extra is not None:
+            A += complex_matrix(extra, self.pairs, self.pairs)
         lam, V = np.linalg.eig(A)
         V_inv = np.linalg.inv(V)
         if np.linalg.norm(V, 1) * np.linalg.norm(V_inv, 1) > MAX_MODAL_CONDITION:

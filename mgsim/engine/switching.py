@@ -14,13 +14,14 @@ carrier periods come from :mod:`mgsim.switching_outputs`.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import load_terms, measure, ref_angle
+from mgsim.engine.closed_loop import branch_groups, load_terms, measure, ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.engine.stationary import (
     ModalPlant,
@@ -28,6 +29,7 @@ from mgsim.engine.stationary import (
     state_pairs,
     stationary_network,
 )
+from mgsim.engine.steady import steady_state
 from mgsim.engine.switching_cpl import (
     Collocation,
     collocation,
@@ -35,6 +37,7 @@ from mgsim.engine.switching_cpl import (
     load_waveform,
     solve,
 )
+from mgsim.model.load_branches import branch_admittances, steady_branch_states
 from mgsim.physics.pwm import PHASES, Modulator, dead_time_edges
 from mgsim.schedule.schedule import Segment
 
@@ -84,14 +87,32 @@ def prepare(model: Model, network: StationaryNetwork, settings: Settings) -> Pre
     p, q, ref = settings
     loads = model.loads
     Y, i0 = loads.linear_part(p, q, ref_angle(model, ref))
-    _, e, My, my = load_terms(model, Y, i0, ref)
-    plant = network.modal(Y, e)
+    _, e, My, my = load_terms(model, Y, i0, ref, (p, q))
+    groups = branch_groups(model, p[None], q[None])  # the reactive loads' branches, if any
+    plant = network.modal(Y, e, groups[0][1] if groups else None)
     if not loads.nonlinear:
         return Prepared(plant, My, my)
     buses = np.flatnonzero(loads.model == 2).astype(np.intp)
     power = (p[buses] * loads.s_base, q[buses] * loads.s_base)
     substeps = model.scenario.simulation.switching.load_substeps
     return Prepared(plant, My, my, collocation(plant, network, buses, power, substeps), settings)
+
+
+def averaged_start(model: Model) -> Array:
+    """The averaged model's steady state ``[x; z]`` [SI] of a switch-level model: its
+    reactive loads' branches (if any) at their fundamental steady state
+    (:func:`mgsim.model.load_branches.steady_branch_states`), the rest the averaged fixed
+    point with those loads as the averaged model's static admittances."""
+    loads, branches = model.loads, model.plant.branches
+    if branches is None or not loads.branches.any():
+        return steady_state(model)
+    static = dataclasses.replace(model, loads=dataclasses.replace(loads, branch=None), networks={})
+    X0 = steady_state(static)
+    p, q = loads.powers(np.array([0]))
+    y = branch_admittances(p[0], q[0], branches.at, loads.s_base, loads.v_rated)
+    nx = model.plant.nx
+    X0[:nx] = steady_branch_states(model.plant.layout, branches, y, X0[:nx])
+    return X0
 
 
 def control(model: Model, prep: Prepared, x: Array, z: Array) -> tuple[Array, Array]:

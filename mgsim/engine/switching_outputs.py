@@ -12,8 +12,7 @@ from mgsim.assembly import Model
 from mgsim.engine.closed_loop import outputs
 from mgsim.engine.periodic import PeriodicStartError, common_period
 from mgsim.engine.stationary import state_pairs
-from mgsim.engine.steady import steady_state
-from mgsim.engine.switching import SwitchingPath, dc_links, modulator
+from mgsim.engine.switching import SwitchingPath, averaged_start, dc_links, modulator
 from mgsim.physics.pwm import PHASES, duty_ratios
 from mgsim.scenario.pwm import WaveformWindow
 from mgsim.switching_report import DISTORTION_SIGNALS, SwitchingReport, Waveform, distortion
@@ -122,7 +121,7 @@ def start_facts(model: Model, X: Array) -> tuple[int, float, float]:
     if model.scenario.simulation.switching.start != "periodic":
         return L, float("nan"), float("nan")
     scale = model.scale
-    distance = float(np.abs((X[0] - steady_state(model)) / scale).max())
+    distance = float(np.abs((X[0] - averaged_start(model)) / scale).max())
     quiet = len(X) > L and not [k for k in model.breakpoints() if 0 < k < L]
     repeat = float(np.abs((X[L] - X[0]) / scale).max()) if quiet else float("nan")
     return L, distance, repeat

@@ -46,6 +46,22 @@ class LoadSet:
     knots_q: tuple[Array, ...]
     s_base: float
     v_rated: float
+    branch: NDArray[np.bool_] | None = None
+    """Per bus: its constant-impedance load is a series branch with states (switch level,
+    ``Q != 0``: :mod:`mgsim.model.load_branches`) and is left out of the static laws here."""
+
+    @property
+    def branches(self) -> NDArray[np.bool_]:
+        """Per bus, whether its load is a branch with states (all False if none)."""
+        if self.branch is None:
+            return np.zeros(len(self.model), dtype=bool)
+        return self.branch
+
+    @property
+    def static_impedance(self) -> NDArray[np.bool_]:
+        """Per bus, whether it has a static constant-impedance load (not a branch)."""
+        out: NDArray[np.bool_] = (self.model == 0) & ~self.branches
+        return out
 
     @property
     def nonlinear(self) -> bool:
@@ -91,7 +107,7 @@ class LoadSet:
         """Per-bus ``g, b`` [S] and ``i_0 = [i_0d; i_0q]`` [A] of the constant-impedance and
         constant-current loads: ``i_L = Y v + i_0`` with ``Y = [[g, b], [-b, g]]`` (diagonal
         blocks) for powers ``p, q`` [pu] and reference angles [rad], each of shape ``(n,)``."""
-        z, c = self.model == 0, self.model == 1
+        z, c = self.static_impedance, self.model == 1
         g, b = ph.admittance(
             np.where(z, p, 0.0) * self.s_base, np.where(z, q, 0.0) * self.s_base, self.v_rated
         )
@@ -143,7 +159,7 @@ class LoadSet:
         n = len(self.model)
         vd, vq = v[..., :n], v[..., n:]
         sp, sq = p * self.s_base, q * self.s_base
-        z, c, w = self.model == 0, self.model == 1, self.model == 2
+        z, c, w = self.static_impedance, self.model == 1, self.model == 2
         g, b = ph.admittance(sp, sq, self.v_rated)
         cd, cq = ph.constant_current(sp, sq, self.v_rated, angle)
         safe_d = np.where(w, vd, 1.0)
@@ -160,7 +176,7 @@ class LoadSet:
         n = len(self.model)
         vd, vq, ad, aq = v[..., :n], v[..., n:], vdot[..., :n], vdot[..., n:]
         sp, sq = p * self.s_base, q * self.s_base
-        z, w = self.model == 0, self.model == 2
+        z, w = self.static_impedance, self.model == 2
         g, b = ph.admittance(sp, sq, self.v_rated)
         dd, dq, qd, qq = ph.constant_power_jacobian(
             sp, sq, np.where(w, vd, 1.0), np.where(w, vq, 0.0)
@@ -175,7 +191,7 @@ class LoadSet:
         n = len(self.model)
         vd, vq = v[:n], v[n:]
         sp, sq = p * self.s_base, q * self.s_base
-        z, w = self.model == 0, self.model == 2
+        z, w = self.static_impedance, self.model == 2
         g, b = ph.admittance(sp, sq, self.v_rated)
         dd, dq, qd, qq = ph.constant_power_jacobian(
             sp, sq, np.where(w, vd, 1.0), np.where(w, vq, 0.0)

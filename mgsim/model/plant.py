@@ -18,6 +18,7 @@ from mgsim.model.components import (
 )
 from mgsim.model.faults import FaultBranches
 from mgsim.model.layout import StateLayout
+from mgsim.model.load_branches import LoadBranches, build_branches
 from mgsim.model.topology import Topology, build_topology
 from mgsim.physics.backend import Backend
 from mgsim.physics.per_unit import PerUnit
@@ -103,6 +104,18 @@ class Plant:
         layout, net = assemble(components, n, len(self.topology.bus_ids), Backend(self.sparse))
         return dataclasses.replace(self, components=components, layout=layout, net=net)
 
+    @property
+    def branches(self) -> LoadBranches | None:
+        """The reactive loads' series branches (switch level), if any."""
+        found = [c for c in self.components if isinstance(c, LoadBranches)]
+        return found[0] if found else None
+
+    @property
+    def C_bus(self) -> Array:
+        """Node capacitance of each bus [F] (bus order)."""
+        nodes = [c for c in self.components if isinstance(c, BusNodes)]
+        return nodes[0].C
+
     def energy(self, x: Array) -> Array:
         """Energy stored in the network at states ``x`` ``(k, nx)`` [J], shape ``(k,)``."""
         out: Array = np.sum([c.energy(x, self.layout) for c in self.components], axis=0)
@@ -126,6 +139,9 @@ def build_plant(sc: Scenario, topology: Topology | None = None, sparse: bool = F
         BusNodes(topo.bus_ids, C_f[np.argsort(dg_bus)], w),
         RLLines(topo.line_ids, topo.line_from, topo.line_to, r_l, L_l, w),
     )
+    branches = build_branches(sc, topo.bus_ids, w)
+    if branches is not None:  # switch level: reactive loads as series branches with states
+        components += (branches,)
     faulted = sorted({e.bus for e in sc.events if isinstance(e, BusFault)})
     if faulted:  # one fault branch per faulted bus, off at the start
         at = np.array([bus_index[b] for b in faulted], dtype=np.intp)

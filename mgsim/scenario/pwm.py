@@ -142,6 +142,49 @@ class SwitchingSettings(StrictModel):
         return self.carriers_per_sample or 1
 
 
+def reactive_settings(sc: Scenario) -> dict[str, list[tuple[float, float]]]:
+    """Per bus with a constant-impedance load whose reactive power is not zero at some
+    time, its ``(P, Q)`` [pu] initially and after each load step that sets ``Q``."""
+    out: dict[str, list[tuple[float, float]]] = {}
+    for b in sc.buses:
+        if b.load is None or b.load.model != "constant_impedance":
+            continue
+        settings = [(b.load.P, b.load.Q)]
+        q = b.load.Q
+        for e in sorted(sc.events, key=lambda e: e.span()[0]):
+            if getattr(e, "bus", None) == b.id and hasattr(e, "P") and hasattr(e, "Q"):
+                q = e.Q if e.Q is not None else q
+                settings.append((e.P, q))
+        if any(qq != 0 for _, qq in settings):
+            out[b.id] = settings
+    return out
+
+
+def _reactive_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """A reactive load's branch (RL or RC) must keep its kind, and an RC branch needs a
+    resistance."""
+    index = {b.id: i for i, b in enumerate(sc.buses)}
+    for bus, settings in reactive_settings(sc).items():
+        loc: Loc = ("buses", index[bus], "load", "Q")
+        signs = {q > 0 for _, q in settings if q != 0}
+        if len(signs) > 1:
+            yield (
+                loc,
+                (
+                    f"at switch level the reactive load at {bus} is a series RL or RC branch, "
+                    "so its Q must keep its sign over the run"
+                ),
+            )
+        elif signs == {False} and any(p == 0 for p, q in settings if q != 0):
+            yield (
+                loc,
+                (
+                    f"a purely capacitive load (P = 0, Q < 0) at {bus} has no series resistance "
+                    "at switch level: give it some active power"
+                ),
+            )
+
+
 def pwm_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     """Rules of the switch-level model: what it runs with, a whole number of carriers per
     sample, a DC link high enough for the references, windows inside the horizon."""
@@ -159,6 +202,7 @@ def pwm_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
         if applies:
             yield here, f"the switching model is not available with {what} yet"
     yield from _carrier_problems(sc)
+    yield from _reactive_problems(sc)
     yield from _link_problems(sc)
     yield from _window_problems(sc)
 
