@@ -75,9 +75,12 @@ def bridge_dq(t: float, theta: float, on: Array, off: Array) -> Array:
     return np.concatenate([dq.real, dq.imag])
 
 
-def restarted_switching_error(model: Model, res: Results, carriers: int = 1) -> float:
+def restarted_switching_error(
+    model: Model, res: Results, carriers: int = 1, limits: tuple[float, float] = (np.inf, np.inf)
+) -> float:
     """Worst state error [pu] of a switching PI run against Radau restarted at every sample
-    and switching instant, the PI law per DG on the sampled dq states."""
+    and switching instant, the PI law per DG on the sampled dq states (with the current and
+    voltage ``limits`` [pu] of tests/support.py's limited PI)."""
     sc, pl, lay = model.scenario, model.plant, model.layout
     nx, n = pl.nx, pl.n
     f = plant_rhs(sc)
@@ -89,7 +92,7 @@ def restarted_switching_error(model: Model, res: Results, carriers: int = 1) -> 
     for k in range(model.n_samples):
         p = model.loads.powers(np.array([k]))[0][0]
         ref = model.references(np.array([k]))[0]
-        va, zv, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, T_S)
+        va, zv, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, T_S, *limits)
         theta = OMEGA * k * T_S
         edges = [reference_edges(va[i] + 1j * va[n + i], theta, carriers) for i in range(n)]
         on = np.stack([e[0] for e in edges])
@@ -115,6 +118,27 @@ def _turned(v: Array, angle: float, n: int) -> Array:
     """dq vectors ``[d; q]`` turned back by ``angle`` [rad]."""
     c = (v[:n] + 1j * v[n:]) * np.exp(-1j * angle)
     return np.concatenate([c.real, c.imag])
+
+
+def test_inverter_limits_at_switch_level_against_radau() -> None:
+    """``dgs[].limits`` on PWM bridges: a load step drives DG1's current reference into its
+    limit; the limited PI of tests/support.py against Radau restarted at every switching
+    instant."""
+    from mgsim.engine.limited import limiter_flags
+
+    step = "[{kind: load_step, time: 0.5 ms, bus: B1, P: 0.95}]"
+    text = THREE_DG.format(
+        horizon=0.002, stride=1, controller=PI, events=step,
+        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
+    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
+    text = text.replace("C: 20 uF}}", "C: 20 uF}, limits: {current: 0.6, voltage: 1.3}}")
+    sc = load_scenario("test.yaml", text)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    X = np.hstack([res.x, res.z])
+    current, _ = limiter_flags(model, res.sample, X)
+    assert current.any()  # the limiter acts
+    assert restarted_switching_error(model, res, 1, (0.6, 1.3)) < 1e-9
 
 
 def test_constant_power_loads_against_radau() -> None:
