@@ -35,21 +35,27 @@ T_S = 1e-4
 V_DC = 700.0
 
 
-def switching_scenario(
+def switching_text(
     controller: str = PI,
     horizon: float = 0.003,
     switching: str = "{}",
     events: str = "[]",
     models: tuple[str, str, str] = ("constant_impedance",) * 3,
-) -> Scenario:
-    """The 3-DG scenario of tests/support.py at switch level."""
+    q: tuple[float, float] = (0.0, 0.0),
+) -> str:
+    """The text of the 3-DG scenario of tests/support.py at switch level (reactive power
+    ``q`` at B1 and B3)."""
     text = THREE_DG.format(
         horizon=horizon, stride=1, controller=controller, events=events,
-        m1=models[0], m2=models[1], m3=models[2], q1=0, q3=0,
+        m1=models[0], m2=models[1], m3=models[2], q1=q[0], q3=q[1],
     )  # fmt: skip
     settings = f"output_stride: 1, model: switching, switching: {switching}}}"
-    text = text.replace("output_stride: 1}", settings)
-    return load_scenario("test.yaml", text)
+    return text.replace("output_stride: 1}", settings)
+
+
+def switching_scenario(**kw: object) -> Scenario:
+    """:func:`switching_text` loaded."""
+    return load_scenario("test.yaml", switching_text(**kw))  # type: ignore[arg-type]
 
 
 def reference_edges(u: complex, theta: float, carriers: int) -> tuple[Array, Array]:
@@ -127,10 +133,7 @@ def test_inverter_limits_at_switch_level_against_radau() -> None:
     from mgsim.engine.limited import limiter_flags
 
     step = "[{kind: load_step, time: 0.5 ms, bus: B1, P: 0.95}]"
-    text = THREE_DG.format(
-        horizon=0.002, stride=1, controller=PI, events=step,
-        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
-    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
+    text = switching_text(horizon=0.002, events=step)
     text = text.replace("C: 20 uF}}", "C: 20 uF}, limits: {current: 0.6, voltage: 1.3}}")
     sc = load_scenario("test.yaml", text)
     model = build_model(sc, secondary=fake_secondary())
@@ -319,13 +322,7 @@ def test_not_rotation_invariant_is_refused() -> None:
 def test_located_refusals(settings: str, extra: str, field: str, words: str) -> None:
     from mgsim.scenario.errors import InputError
 
-    body = THREE_DG.format(
-        horizon=0.01, stride=1, controller=PI, events="[]",
-        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0, q3=0,
-    )  # fmt: skip
-    body = body.replace(
-        "output_stride: 1}", f"output_stride: 1, model: switching, switching: {settings}{extra}}}"
-    )
+    body = switching_text(horizon=0.01, switching=settings + extra)
     with pytest.raises(InputError) as info:
         load_scenario("bad.yaml", body)
     text = str(info.value)
@@ -416,13 +413,8 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
     capacitive one at B3 a series RC branch, each with the load's impedance at 60 Hz,
     written out here in dq with their own states; a Q step at B1; Radau restarted at every
     switching instant, the PI law measuring the branch currents."""
-    text = THREE_DG.format(
-        horizon=0.002, stride=1, controller=PI,
-        events="[{kind: load_step, time: 1 ms, bus: B1, P: 0.61, Q: 0.3}]",
-        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance",
-        q1=0.2, q3=-0.15,
-    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
-    sc = load_scenario("test.yaml", text)
+    step = "[{kind: load_step, time: 1 ms, bus: B1, P: 0.61, Q: 0.3}]"
+    sc = switching_scenario(horizon=0.002, events=step, q=(0.2, -0.15))
     model = build_model(sc, secondary=fake_secondary())
     res = simulate(model)
     lay, pl = model.plant.layout, model.plant
@@ -497,14 +489,9 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
 def test_reactive_loads_refused_where_no_branch_fits(q1: float, event: str, words: str) -> None:
     from mgsim.scenario.errors import InputError
 
-    text = THREE_DG.format(
-        horizon=0.01, stride=1, controller=PI, events=f"[{event}]",
-        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance",
-        q1=q1, q3=0,
-    ).replace("output_stride: 1}", "output_stride: 1, model: switching}")  # fmt: skip
+    text = switching_text(horizon=0.01, events=f"[{event}]", q=(q1, 0.0))
     with pytest.raises(InputError) as info:
         load_scenario("bad.yaml", text)
     assert "buses[0].load.Q" in str(info.value) and words in str(info.value), str(info.value)
-    load_scenario(
-        "fine.yaml", text.replace(", model: switching", "")
-    )  # the averaged model takes it
+    averaged = text.replace(", model: switching, switching: {}", "")
+    load_scenario("fine.yaml", averaged)  # the averaged model takes it
