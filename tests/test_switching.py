@@ -495,3 +495,12 @@ def test_reactive_loads_refused_where_no_branch_fits(q1: float, event: str, word
     assert "buses[0].load.Q" in str(info.value) and words in str(info.value), str(info.value)
     averaged = text.replace(", model: switching, switching: {}", "")
     load_scenario("fine.yaml", averaged)  # the averaged model takes it
+
+
+def test_common_period() -> None:
+    from mgsim.engine.periodic import PeriodicStartError, common_period
+
+    assert common_period(60.0, 1e-4) == 500  # three cycles, 500 samples
+    assert common_period(50.0, 1e-4) == 200  # one cycle
+    with pytest.raises(PeriodicStartError, match="no common period"):
+        common_period(60.0, 1.2345678e-4)

@@ -72,7 +72,11 @@ def common_period(f_nominal: float, T_s: float) -> int:
     return L
 
 
-def periodic_start(model: Model, X_averaged: Array, max_iter: int = 20) -> PeriodicStart:
+MAX_JACOBIANS = 3
+"""Jacobians of the period map taken at most (each costs two period maps per state)."""
+
+
+def periodic_start(model: Model, X_averaged: Array, max_iter: int = 12) -> PeriodicStart:
     """The periodic steady state near the averaged one ``X_averaged`` [SI].
 
     Raises
@@ -90,9 +94,12 @@ def periodic_start(model: Model, X_averaged: Array, max_iter: int = 20) -> Perio
 
     X = X_averaged / scale
     jac: Array | None = None
-    residual, last = np.inf, np.inf
+    residual, last, taken = np.inf, np.inf, 0
     for it in range(1, max_iter + 1):
         if jac is None:
+            if taken == MAX_JACOBIANS:
+                break
+            taken += 1
             jac = np.column_stack([
                 (period_map(X + STEP_PU * e) - period_map(X - STEP_PU * e)) / (2 * STEP_PU)
                 for e in np.eye(len(X))
@@ -106,8 +113,9 @@ def periodic_start(model: Model, X_averaged: Array, max_iter: int = 20) -> Perio
         last = residual
         X = X - np.linalg.solve(jac - np.eye(len(X)), r) if jac is not None else X
     raise PeriodicStartError(
-        f"no periodic steady state found in {max_iter} iterations (residual {residual:.3g} "
-        "pu): start 'averaged'"
+        f"no periodic steady state found near the averaged one (residual {residual:.3g} pu "
+        f"after {it} iterations): the switch-level loop may not hold this operating point; "
+        "start 'averaged'"
     )
 
 
