@@ -429,7 +429,7 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
         z = 1 / y
         return z.real, z.imag
 
-    def rhs(t: float, x: Array, va: Array, p: Array, q: Array) -> Array:
+    def rhs(t: float, x: Array, va: Array, p: Array, q: Array) -> tuple[Array, Array]:
         i_l = load_current(sc, x, p, np.zeros(n))  # conductances (B2's load, Q = 0)
         dx = np.zeros_like(x)
         vd, vq = x[lay.indices("v_od")], x[lay.indices("v_oq")]
@@ -471,7 +471,8 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
                 t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p,
                 q: Array = q,
             ) -> Array:  # fmt: skip
-                return rhs(t, y, _turned(v, OMEGA * (t - m), n), p, q)[0]
+                dy: Array = rhs(t, y, _turned(v, OMEGA * (t - m), n), p, q)[0]
+                return dy
 
             sol = solve_ivp(g, (a, b), x, method="Radau", rtol=1e-12, atol=1e-10 * pl.scale)
             x = sol.y[:, -1]
