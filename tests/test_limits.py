@@ -80,6 +80,41 @@ def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
         assert hits > 0  # the outer integrator held on some samples
 
 
+def test_limited_pi_with_constant_power_loads_matches_restarted_radau() -> None:
+    """Limits with a constant-power load at B3 (the per-sample path applies the limited
+    law): the limited PI of tests/support.py and the exact load law, Radau restarted at
+    every sample. The collocation of the load currents is accurate to about 1e-7 pu
+    (docs/engine.md). (With the 1.5 pu step on a constant-power load at B1 the limited DG1
+    cannot hold it: the load iteration finds no solution, a voltage collapse.)"""
+    models = ("constant_impedance", "constant_impedance", "constant_power")
+    sc = _limited(scenario(PI, events=STEP, horizon=0.004, models=models), 3.3, 1.3)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    assert res.engine_path == "constant_power"
+    f, lay, pl = plant_rhs(sc), model.layout, model.plant
+    nx = pl.nx
+    x = res.x[0].copy()
+    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
+    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
+    q, worst, limited = np.zeros(3), 0.0, False
+    for k in range(model.n_samples):
+        p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
+        ref = model.references(np.array([k]))[0]
+        i_l = load_current(sc, x, p, q)
+        va, zv, zi = pi_step(sc, x, i_l, ref, zv, zi, 1e-4, 3.3, 1.3)
+        plain, _, _ = pi_step(sc, x, i_l, ref, zv, zi, 1e-4)
+        limited = limited or bool(np.any(np.abs(va - plain) > 1e-6))
+
+        def g(t: float, y: np.ndarray, va: np.ndarray = va, p: np.ndarray = p) -> np.ndarray:
+            return f(y, va, load_current(sc, y, p, q))
+
+        sol = solve_ivp(g, (0.0, model.T_s), x, method="Radau", rtol=1e-11, atol=1e-11 * pl.scale)
+        x = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    assert limited  # a limiter acts
+    assert worst < 1e-6, worst  # measured 9.3e-9
+
+
 def test_limited_fbl_law_matches_the_per_dg_equations() -> None:
     sc = _limited(scenario(FBL, events=STEP, horizon=0.008), 3.3, 1.3)
     model = build_model(sc, secondary=fake_secondary())
@@ -182,11 +217,12 @@ def test_limits_where_they_are_not_modelled_are_refused() -> None:
 
     base = THREE_DG.format(
         horizon=0.01, stride=1, controller=FBL, events="[]",
-        m1="constant_power", m2="constant_impedance", m3="constant_impedance", q1=0.0, q3=0.0,
+        m1="constant_impedance", m2="constant_impedance", m3="constant_impedance", q1=0.0, q3=0.0,
     ).replace("P_max: 0.9,", "P_max: 0.9, limits: {current: 1.5},")  # fmt: skip
+    base = base.replace("output_stride: 1}", "output_stride: 1, control: continuous}")
     with pytest.raises(InputError) as err:
         load_scenario("limits.yaml", base)
-    assert "dgs[0].limits" in str(err.value) and "constant-power loads" in str(err.value)
+    assert "dgs[0].limits" in str(err.value) and "continuous control" in str(err.value)
 
 
 @pytest.mark.slow

@@ -3,6 +3,7 @@ is described in :mod:`mgsim.engine.nonlinear`."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,16 +86,27 @@ def solve_nodes(plan: Plan, Vb: Array, W: Array, prm: LoadParams, k: int) -> Arr
     return None
 
 
-def step(plan: Plan, X: Array, R: Array, prm: LoadParams, k: int) -> Array | None:
+Control = Callable[[Array, Array], tuple[Array, Array]]
+"""``control(y, z) -> (u, z+)``: a control law other than the plan's linear one (the limited
+law of :mod:`mgsim.engine.limiter_law`)."""
+
+
+def step(
+    plan: Plan, X: Array, R: Array, prm: LoadParams, k: int, control: Control | None = None
+) -> Array | None:
     """The closed-loop state ``[x; z]`` [SI] one sample after ``X``, with the references
-    ``R`` [V] and load settings of sample ``k`` of ``prm``; None if Newton fails."""
+    ``R`` [V] and load settings of sample ``k`` of ``prm`` (and the law ``control`` when
+    given); None if Newton fails."""
     nm = plan.nm
     x, z = X[: plan.nx], X[plan.nx :]
     w = current(x[plan.sv], prm, k, plan.cpl)
     dw = rate(plan, x, w, prm, k)
     y = np.concatenate([x, w, dw, R])
-    u = plan.D @ y + plan.D_z @ z
-    z1 = plan.F @ y + plan.F_z @ z
+    if control is None:
+        u = plan.D @ y + plan.D_z @ z
+        z1 = plan.F @ y + plan.F_z @ z
+    else:
+        u, z1 = control(y, z)
     for sub in range(plan.substeps):
         if sub and nm.hermite:
             dw = rate(plan, x, w, prm, k)

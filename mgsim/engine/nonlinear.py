@@ -34,6 +34,7 @@ import mgsim.engine.cpl_numpy as cpl_numpy
 from mgsim.assembly import Model
 from mgsim.engine.cpl_loads import LoadParams, load_params
 from mgsim.engine.cpl_nodes import node_matrices
+from mgsim.engine.limiter_law import limited_output, limited_update
 
 if TYPE_CHECKING:
     from mgsim.engine.cpl_arrays import Prepared
@@ -112,6 +113,19 @@ def plan(model: Model, substeps: int, nodes: int, hermite: bool) -> cpl_numpy.Pl
     )
 
 
+def limited_control(model: Model) -> cpl_numpy.Control | None:
+    """The limited law of a model with inverter limits as ``control(y, z) -> (u, z+)``
+    (:mod:`mgsim.engine.limiter_law`); None without limits."""
+    if model.limits is None or model.law.stage is None:
+        return None
+
+    def control(y: Array, z: Array) -> tuple[Array, Array]:
+        out = limited_output(model, y[None], z[None])
+        return out.u[0], limited_update(model, y[None], z[None], out)[0]
+
+    return control
+
+
 class PerSamplePath:
     """The general per-sample path of one model: constant-power loads today.
 
@@ -128,13 +142,14 @@ class PerSamplePath:
     ) -> None:
         self.model = model
         self.plan = plan(model, substeps, nodes, hermite)
+        self.control = limited_control(model)
         self._kernel: Prepared | None = None
         self._window: tuple[int, int, Array, LoadParams] | None = None
 
     def _run(self, X: Array, k0: int, R: Array, prm: LoadParams) -> Array:
         """States after each of the ``len(R)`` samples from ``X`` at ``k0`` (compiled where
         :func:`kernel` gives the kernel)."""
-        compiled = kernel()
+        compiled = kernel() if self.control is None else None  # limits: the numpy step
         if compiled is not None:
             if self._kernel is None:
                 self._kernel = compiled.prepare(self.plan)
@@ -144,7 +159,7 @@ class PerSamplePath:
             return cast(Array, states)
         out = np.empty((len(R), len(X)))
         for i in range(len(R)):
-            X1 = cpl_numpy.step(self.plan, X, R[i], prm, i)
+            X1 = cpl_numpy.step(self.plan, X, R[i], prm, i, self.control)
             if X1 is None:
                 raise ConvergenceError(k0 + i)
             out[i] = X = X1

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
-from mgsim.engine.limited import limited_fixed_point
+from mgsim.engine.limited import LimitedStartError, active, limited_fixed_point
 from mgsim.engine.linear import scaled_map
 
 Array = NDArray[np.float64]
@@ -87,9 +87,27 @@ def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
         X = X + step
         size = float(np.max(np.abs(step) / sc))
         if size <= tol or (size <= 1e-8 and size >= 0.5 * last):
-            return _polish(model, X, ref, p0, q0)
+            return _unlimited(model, _polish(model, X, ref, p0, q0))
         last = size
     raise SteadyStateError("Newton's method found no steady state for the constant-power loads")
+
+
+def _unlimited(model: Model, X: Array) -> Array:
+    """``X`` if no limiter acts there.
+
+    Raises
+    ------
+    LimitedStartError
+        If one does: with constant-power loads the limited equilibrium is not computed.
+    """
+    limited = model.limits is not None and model.law.stage is not None
+    if limited and active(model, np.array([0], dtype=np.int64), X[None])[0]:
+        raise LimitedStartError(
+            "the initial operating point is beyond an inverter limit; with "
+            "constant-power loads mgsim does not compute the limited operating point: "
+            "raise the limit or lower the initial load"
+        )
+    return X
 
 
 def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int = 2) -> Array:
