@@ -115,6 +115,25 @@ def test_limited_pi_with_constant_power_loads_matches_restarted_radau() -> None:
     assert worst < 1e-6, worst  # measured 9.3e-9
 
 
+def test_limits_on_the_sparse_engine_follow_the_dense_limited_path() -> None:
+    """The sparse engine applies the limited law at every sample (its Taylor action for the
+    plant): the run matches the dense limited path's while the current and voltage limiters
+    act after the load step."""
+    from mgsim.engine.limited import limiter_flags
+
+    sc = _limited(scenario(PI, events=STEP, horizon=0.006), 3.3, 1.3)
+    data = sc.model_dump(by_alias=True)
+    data["simulation"]["engine"] = "sparse"
+    sparse_sc = Scenario.model_validate(data)
+    dense = simulate(build_model(sc, secondary=fake_secondary()))
+    sparse = simulate(build_model(sparse_sc, secondary=fake_secondary()))
+    assert sparse.engine_path == "sparse" and dense.engine_path == "linear"
+    current, voltage = limiter_flags(dense.model, dense.sample, np.hstack([dense.x, dense.z]))
+    assert current.any() and voltage.any()
+    scale = dense.model.plant.scale
+    assert np.max(np.abs(sparse.x - dense.x) / scale) < 1e-10  # measured 6.5e-14
+
+
 def test_limited_fbl_law_matches_the_per_dg_equations() -> None:
     sc = _limited(scenario(FBL, events=STEP, horizon=0.008), 3.3, 1.3)
     model = build_model(sc, secondary=fake_secondary())

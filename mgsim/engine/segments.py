@@ -208,7 +208,7 @@ class _Paths:
             if key not in self.switching:
                 self.switching[key] = SwitchingPath(model)
             return self.switching[key]
-        if model.limits is not None and not model.per_sample(seg):
+        if model.limits is not None and not (model.per_sample(seg) or model.plant.sparse):
             if key not in self.limited:
                 self.limited[key] = LimitedPath(model, LinearPath(model, self.segment_map))
             return self.limited[key]

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import ref_angle
+from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator
 from mgsim.physics.expm_action import TaylorAction, taylor_action
 from mgsim.schedule import Segment
@@ -58,6 +59,9 @@ class SampleSystem:
     action: TaylorAction
     G: Sparse
     g: Array
+    My: Sparse | None = None
+    """The measurements ``y = M_y x + m_y`` (kept for the limited law)."""
+    my: Array | None = None
 
 
 class SparseModelTerms:
@@ -80,6 +84,7 @@ class SparseModelTerms:
         self.W = Sparse(dq_rotation_generator(n, pl.pu.omega)) if stationary else None
         angle = 0.5 * pl.pu.omega * model.T_s if sim.hold_compensation == "half_sample" else 0.0
         self.R = Sparse(dq_rotation(n, angle)) if stationary and angle != 0.0 else None
+        self.limited = model.limits is not None and model.law.stage is not None
 
     def loads(self, p: Array, q: Array, ref: Array) -> tuple[Sparse, Array]:
         """``(Yx, i0)`` of load powers ``p, q`` [pu] at references ``ref`` [V]."""
@@ -134,8 +139,9 @@ class SparseModelTerms:
             action = taylor_action(M, T, balance=True)
         else:
             action = TaylorAction(M, T, like.m, like.s, like.shift, like.tol, like.d)
-        G, g = self.law_on_state(*self.measurements(Yx, i0, A_cl, e, ref))
-        return SampleSystem(A_cl, action, G, g)
+        My, my = self.measurements(Yx, i0, A_cl, e, ref)
+        G, g = self.law_on_state(My, my)
+        return SampleSystem(A_cl, action, G, g, My, my)
 
     def law_on_state(self, My: Sparse, my: Array) -> tuple[Sparse, Array]:
         """``G, g`` of :class:`SampleSystem`: the measurements closed into the law once per
@@ -166,10 +172,24 @@ class SparseModelTerms:
         )
 
 
+def limited_law(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
+    """``[u; z+]`` of the limited law (:mod:`mgsim.engine.limiter_law`) at the SI states
+    ``X`` (columns): the current references and voltages scaled down to their limits."""
+    model, nx = terms.model, terms.nx
+    assert sys.My is not None and sys.my is not None
+    y = (sys.My @ X[:nx] + sys.my[:, None]).T
+    z = X[nx:].T
+    out = limited_output(model, y, z)
+    u = out.u if terms.R is None else out.u @ terms.R.T
+    uz: Array = np.hstack([u, limited_update(model, y, z, out)]).T
+    return uz
+
+
 def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
-    """One sample of the SI closed-loop states ``X = [x; z]``, columns of ``(N, p)``."""
+    """One sample of the SI closed-loop states ``X = [x; z]``, columns of ``(N, p)`` (with
+    inverter limits, the limited law)."""
     nx, nu = terms.nx, 2 * terms.n
-    uz = sys.G @ X + sys.g[:, None]
+    uz = limited_law(terms, sys, X) if terms.limited else sys.G @ X + sys.g[:, None]
     w = np.vstack([X[:nx] / terms.scale[:, None], uz[:nu] / terms.v_base, np.ones((1, X.shape[1]))])
     out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
     return out

@@ -44,6 +44,8 @@ def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
     ref = model.references(np.array([0]))[0]
     if not model.loads.nonlinear:
         X0 = _linear_fixed_point(model, ref)
+        if model.plant.sparse:  # no limited fixed point on the sparse engine
+            return _unlimited(model, X0)
         if model.limits is not None and model.law.stage is not None:
             return limited_fixed_point(model, X0)
         return X0
@@ -98,14 +100,15 @@ def _unlimited(model: Model, X: Array) -> Array:
     Raises
     ------
     LimitedStartError
-        If one does: with constant-power loads the limited equilibrium is not computed.
+        If one does: with constant-power loads or on the sparse engine the limited
+        equilibrium is not computed.
     """
     limited = model.limits is not None and model.law.stage is not None
     if limited and active(model, np.array([0], dtype=np.int64), X[None])[0]:
         raise LimitedStartError(
             "the initial operating point is beyond an inverter limit; with "
-            "constant-power loads mgsim does not compute the limited operating point: "
-            "raise the limit or lower the initial load"
+            "constant-power loads or the sparse engine mgsim does not compute the limited "
+            "operating point: raise the limit or lower the initial load"
         )
     return X
 

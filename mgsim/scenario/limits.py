@@ -3,8 +3,8 @@
 A limiter makes the control law piecewise linear; the engine runs it on the per-sample
 limited path (:mod:`mgsim.engine.limited`). It covers the FBL law (any ``di_ref_dt``) and
 the PI, alone or in controller groups, with link delays and packet loss, with sampled
-control and the dense engine; with constant-power loads the per-sample path of
-:mod:`mgsim.engine.nonlinear` applies the limited law at each sample.
+control; with constant-power loads the per-sample path of :mod:`mgsim.engine.nonlinear`,
+on the sparse engine :mod:`mgsim.engine.sparse`, applies the limited law at each sample.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 from mgsim.scenario.base import Loc
-from mgsim.scenario.engine_choice import uses_sparse_engine
 
 if TYPE_CHECKING:
     from mgsim.scenario.scenario import Scenario
@@ -36,7 +35,6 @@ def limit_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     loc: Loc = ("dgs", limited[0], "limits")
     reasons = [
         (sc.simulation.control == "continuous", "continuous control (use 'sampled')"),
-        (uses_sparse_engine(sc), "the sparse engine (use simulation.engine 'dense')"),
     ]
     for applies, what in reasons:
         if applies:
