@@ -24,12 +24,9 @@ from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
 from mgsim.engine.limited import LimitedStartError, active, limited_fixed_point
 from mgsim.engine.linear import scaled_map
+from mgsim.physics.errors import SteadyStateError as SteadyStateError  # re-exported
 
 Array = NDArray[np.float64]
-
-
-class SteadyStateError(ArithmeticError):
-    """No operating point was found for the initial loads and references."""
 
 
 def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:

@@ -222,7 +222,11 @@ class PowerFlow(StrictModel):
 
     kind: Annotated[
         Literal["dc", "ac"],
-        Field(description="'dc' power flow (the paper's). 'ac' is reserved (not implemented yet)."),
+        Field(
+            description="'dc' power flow (the paper's: sin d = d, lossless lines) or 'ac': the "
+            "angles that give every DG but the slack exactly its reference with the lines' "
+            "resistance and the sines (Newton from the DC angles; every bus holds its V*)."
+        ),
     ] = "dc"
     line_model: Annotated[
         Literal["reactance_only", "susceptance"],

@@ -58,11 +58,6 @@ def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
                 ("dgs", i, "source"),
                 f"source {dg.source!r} is reserved and not implemented yet; use 'inverter'",
             )
-    if sc.secondary.power_flow.kind != "dc":
-        yield (
-            ("secondary", "power_flow", "kind"),
-            "power flow 'ac' is reserved and not implemented yet; use 'dc'",
-        )
 
 
 def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:

@@ -37,6 +37,7 @@ from mgsim.scenario.switching import (
     open_lines_at,
     switchings,
 )
+from mgsim.secondary.ac_power_flow import ac_power_flow
 from mgsim.secondary.consensus import average_consensus, consensus_weights
 from mgsim.secondary.explicit import ExplicitConsensus
 from mgsim.secondary.power_flow import branch_susceptance, dc_power_flow, voltage_references
@@ -113,11 +114,19 @@ def slack_index(scenario: Scenario) -> int:
     return ids.index(slack)
 
 
-def _line_susceptance(scenario: Scenario, topology: Topology) -> NDArray[np.float64]:
-    """Branch weights of the scenario's lines [pu], with ``x = omega L`` in pu of z_base."""
+def _line_impedance(
+    scenario: Scenario, topology: Topology
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(r, x = omega L)`` of the scenario's lines [pu of z_base]."""
     z_base = topology.pu.z_base
     r_pu = np.array([ln.r for ln in scenario.lines], dtype=float) / z_base
     x_pu = np.array([topology.pu.omega * ln.L for ln in scenario.lines], dtype=float) / z_base
+    return r_pu, x_pu
+
+
+def _line_susceptance(scenario: Scenario, topology: Topology) -> NDArray[np.float64]:
+    """Branch weights of the scenario's lines [pu], with ``x = omega L`` in pu of z_base."""
+    r_pu, x_pu = _line_impedance(scenario, topology)
     return branch_susceptance(r_pu, x_pu, scenario.secondary.power_flow.line_model)
 
 
@@ -157,6 +166,8 @@ class SecondaryController:
         self.p_max = np.array([dg.P_max for dg in scenario.dgs], dtype=float)
         self.v_set = np.array([dg.V_set for dg in scenario.dgs], dtype=float)
         self.b = _line_susceptance(scenario, self.topology)
+        self._ac = scenario.secondary.power_flow.kind == "ac"
+        self._r, self._x = _line_impedance(scenario, self.topology)
         self._scenario = scenario
         self._switching = bool(switchings(scenario))
         self._links = bool(link_switchings(scenario))
@@ -255,7 +266,8 @@ class SecondaryController:
         island: NDArray[np.intp],
         p_max: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """The DC power flow of each island on its lines in service, each with its own slack:
+        """The power flow (DC, or AC with ``kind: ac``) of each island on its lines in
+        service, each with its own slack:
         the scenario's when it is in the island and in service, else the island's largest DG
         in service."""
         delta = np.zeros(len(injection))
@@ -268,14 +280,19 @@ class SecondaryController:
             slack = self.slack if self.slack in local and p_max[self.slack] > 0 else None
             if slack is None:
                 slack = int(buses[np.argmax(p_max[buses])])
-            delta[buses] = dc_power_flow(
-                injection[buses],
+            ends = (
                 np.array([local[int(k)] for k in f[inside]], dtype=np.intp),
                 np.array([local[int(k)] for k in t[inside]], dtype=np.intp),
-                b[inside],
-                local[slack],
-                v_mag=self.v_set[buses],
             )
+            if self._ac:
+                r, x = self._r[closed][inside], self._x[closed][inside]
+                delta[buses] = ac_power_flow(
+                    injection[buses], *ends, r, x, local[slack], self.v_set[buses]
+                )
+            else:
+                delta[buses] = dc_power_flow(
+                    injection[buses], *ends, b[inside], local[slack], v_mag=self.v_set[buses]
+                )
         return delta
 
     def _weights_at(

@@ -1,4 +1,4 @@
-# expect: path=secondary.power_flow.kind line=19 msg=not implemented yet
+# expect: path=secondary.power_flow.kind line=19 msg=not a valid choice; choices: dc, ac
 schema_version: 1
 name: broken
 base: {s_base: 10 kVA, v_ll_rms: 380 V}
@@ -16,6 +16,6 @@ lines:
   - {id: L23, from: B2, to: B3, r: 0.152 ohm, L: 0.41 mH}
   - {id: L31, from: B3, to: B1, r: 0.154 ohm, L: 0.414 mH}
 controller: {kind: consensus_fbl, K_v: 250, K_i: 25, a_ij: 0.7}
-secondary: {update: {policy: on_events}, slack: auto, power_flow: {kind: ac}}
+secondary: {update: {policy: on_events}, slack: auto, power_flow: {kind: newton}}
 events:
   - {kind: load_step, time: 0.5 s, bus: B1, P: 0.61}
