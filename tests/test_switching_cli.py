@@ -8,6 +8,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 from support import SCENARIOS
 from typer.testing import CliRunner
 
@@ -70,3 +71,28 @@ def test_compare_refuses_what_switching_cannot_run(tmp_path: Path) -> None:
     assert "simulation.switching.V_dc" in result.output and "raise V_dc" in result.output
     assert "Traceback" not in result.output
     assert not list(tmp_path.iterdir())
+
+
+def test_a_sweep_of_switch_level_points_runs_each_at_switch_level(tmp_path: Path) -> None:
+    """Switch-level points take the single-point engine (never the batched linear maps):
+    each point's peak line current is `mgsim run`'s at switch level."""
+    import csv
+
+    from mgsim.assembly import build_model
+    from mgsim.engine.run import simulate
+    from mgsim.results import results_metrics
+    from mgsim.scenario.loader import load_scenario, parse_override
+
+    scenario = SCENARIOS / "three_dg_pi.yaml"
+    sets = ["simulation.model=switching", "simulation.horizon=0.52"]
+    axis = "simulation.switching.carriers_per_sample=1,2"
+    settings = [a for s in sets for a in ("--set", s)]
+    args = ["sweep", str(scenario), "--param", axis, *settings, "--no-plots", "-o", str(tmp_path)]
+    result = RUNNER.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    rows = list(csv.DictReader((tmp_path / "summary.csv").read_text().splitlines()))
+    for row, carriers in zip(rows, (1, 2), strict=True):
+        overrides = (*sets, f"simulation.switching.carriers_per_sample={carriers}")
+        sc = load_scenario(scenario, overrides=tuple(parse_override(s) for s in overrides))
+        want = results_metrics(simulate(build_model(sc))).headline()["peak_line_current_pu"]
+        assert float(row["peak_line_current_pu"]) == pytest.approx(want, rel=1e-9)

@@ -47,6 +47,21 @@ def _points(
     return [a.name for a in plan.axes], points
 
 
+SWITCHING_NOTE = (
+    "(the averaged model's modes: the switch-level loop has no linear map; `mgsim compare` "
+    "runs it beside the averaged one, docs/switching.md)"
+)
+"""What ``mgsim eig`` says of a switch-level scenario."""
+
+
+def _averaged(sc: Scenario) -> Scenario:
+    """The scenario on the averaged model (a switch-level loop has no linear map)."""
+    if sc.simulation.model == "averaged":
+        return sc
+    sim = sc.simulation.model_copy(update={"model": "averaged"})
+    return sc.model_copy(update={"simulation": sim})
+
+
 def _hold_text(sc: Scenario) -> str:
     """``simulation.hold`` for the header of the modes; empty for the default hold."""
     sim = sc.simulation
@@ -132,9 +147,10 @@ def eig(
         check_output_folder("-o", out)
         warn_overwrite([target], force)
     spectra = []
+    switching = points[0][1].simulation.model == "switching"
     for values, sc in points:
         try:
-            model = build_model(sc)
+            model = build_model(_averaged(sc))
             if model.plant.sparse:  # large networks: this can take a minute
                 typer.echo(
                     f"{scenario}: finding the slowest of {model.size} modes (ARPACK in "
@@ -153,6 +169,8 @@ def eig(
                 f"{scenario}: closed-loop modes at t = {at:g} s ({spec.control} control"
                 f"{_hold_text(sc)})"
             )
+            if switching:
+                typer.echo(SWITCHING_NOTE)
             typer.echo(format_rows(mode_table(spec, modes or None)))
             typer.echo(spec.verdict())
     if not names:

@@ -270,6 +270,7 @@ def run_points(
     for i, m in enumerate(models):
         if (
             m.loads.nonlinear
+            or m.switching
             or m.limits is not None
             or m.control != "sampled"
             or m.plant.sparse
