@@ -43,8 +43,11 @@ class _Loader(yaml.SafeLoader):
         self._values = 0
         self._sizes: dict[int, int] = {}
 
-    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
-        """Compose one node, refusing deep nesting and expensive or recursive aliases."""
+    def compose_node(self, parent: Node | None, index: Any) -> Any:
+        """Compose one node, refusing deep nesting and expensive or recursive aliases.
+
+        Returns the node (typed ``Any``: the PyYAML stubs have typed it ``Node | None`` and,
+        from types-PyYAML 6.0.12.20261223, ``Node``; this override fits both)."""
         event = self.peek_event()  # type: ignore[no-untyped-call]
         if isinstance(event, AliasEvent):
             self._check_alias(event.anchor or "", event.start_mark)
