@@ -14,7 +14,7 @@ from mgsim.plots import overview_figure, save_figure, secondary_figure
 from mgsim.png_meta import png_metadata
 from mgsim.results_read import StoredResults
 
-FIGURE_KINDS = ("overview", "secondary", "frequency", "protection")
+FIGURE_KINDS = ("overview", "secondary", "frequency", "protection", "switching")
 
 
 class FigureSet(dict[str, Figure]):
@@ -45,6 +45,17 @@ def draw_figures(stored: StoredResults, kinds: Sequence[str]) -> tuple[FigureSet
             figures[f"{name}_protection"] = protection_figure(stored)
         elif kind == "frequency" and stored.bus_f is not None:
             figures[f"{name}_frequency"] = frequency_figure(stored)
+        elif kind == "switching":
+            from mgsim.switching_plot import switching_figure, window_of
+
+            window = window_of(stored)
+            if window is None:
+                notes.append(
+                    "figure 'switching' skipped: the run has no waveform window (a "
+                    "switch-level run with simulation.switching.waveforms)"
+                )
+            else:
+                figures[f"{name}_switching"] = switching_figure(stored, window)
         elif kind == "frequency":
             notes.append(
                 "figure 'frequency' skipped: the file has no /bus/f (written by an mgsim "

@@ -15,7 +15,8 @@ if TYPE_CHECKING:
 def write_switching(w: ScaleWriter, f: Any, res: Results) -> None:
     """``/switching`` (nothing for an averaged run): attributes ``carriers_per_sample``,
     ``T_c`` [s], ``V_dc`` [V], ``modulation``, ``angle``, ``start``, ``period_samples``,
-    ``start_distance_pu`` and ``repeat_error_pu`` (nan where not measured);
+    ``start_distance_pu`` and ``repeat_error_pu`` (nan where not measured), the bases
+    ``i_base_A``, ``v_base_V`` and ``f_nominal_Hz``;
     ``overmodulation`` (time, dg) at the stored samples and ``overmodulated_share`` (dg)
     over every carrier period; one group ``window_<i>`` per waveform window."""
     rep = res.switching
@@ -28,6 +29,9 @@ def write_switching(w: ScaleWriter, f: Any, res: Results) -> None:
                        ("period_samples", rep.period), ("start_distance_pu", rep.start_distance),
                        ("repeat_error_pu", rep.repeat_error)):  # fmt: skip
         g.attrs[key] = value
+    pu = res.model.plant.pu
+    g.attrs["i_base_A"], g.attrs["v_base_V"] = pu.i_base, pu.v_base
+    g.attrs["f_nominal_Hz"] = res.model.scenario.base.f_nominal
     topo = res.model.plant.topology
     w.scale("switching", "time", res.time, "s")
     w.scale("switching", "dg", list(topo.dg_ids))

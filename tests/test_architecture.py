@@ -36,6 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "plot_layout",
         "png_meta",
         "protection_plot",
+        "switching_plot",
     ),
     ("analysis", "divergence", "sweep", "api", "stream", "acting"),
     ("diagnose", "inputs", "commands"),

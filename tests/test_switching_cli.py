@@ -96,3 +96,19 @@ def test_a_sweep_of_switch_level_points_runs_each_at_switch_level(tmp_path: Path
         sc = load_scenario(scenario, overrides=tuple(parse_override(s) for s in overrides))
         want = results_metrics(simulate(build_model(sc))).headline()["peak_line_current_pu"]
         assert float(row["peak_line_current_pu"]) == pytest.approx(want, rel=1e-9)
+
+
+def test_the_switching_figure(tmp_path: Path) -> None:
+    """``outputs.figures: [switching]`` draws the first waveform window; an averaged run
+    says why it has none."""
+    args = ["run", str(SCENARIOS / "three_dg_pi.yaml"), "-o", str(tmp_path), "--t-end", "0.05",
+            "--set", "simulation.model=switching", "--set", WINDOW,
+            "--set", "outputs.figures=[switching]"]  # fmt: skip
+    result = RUNNER.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "three_dg_pi_switching.png").stat().st_size > 20_000
+    averaged = ["run", str(SCENARIOS / "three_dg_pi.yaml"), "-o", str(tmp_path / "avg"),
+                "--t-end", "0.05", "--set", "outputs.figures=[switching]"]  # fmt: skip
+    result = RUNNER.invoke(app, averaged)
+    assert result.exit_code == 0, result.output
+    assert "figure 'switching' skipped" in result.output

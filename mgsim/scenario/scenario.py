@@ -106,12 +106,13 @@ class Outputs(StrictModel):
     """What a run writes besides the results file."""
 
     figures: Annotated[
-        tuple[Literal["overview", "secondary", "frequency", "protection"], ...],
+        tuple[Literal["overview", "secondary", "frequency", "protection", "switching"], ...],
         Field(
             strict=False,
             description="Figures to draw: 'overview' (like Figs 4 and 5), 'secondary' "
             "(like Fig 8), 'frequency' (like Fig 9), 'protection' (fault and line currents, "
-            "relay operations and breaker actions).",
+            "relay operations and breaker actions), 'switching' (the waveforms inside the carrier "
+            "periods of a switch-level run's first waveform window, with THD and ripple).",
         ),
     ] = ("overview",)
     compression: Annotated[
