@@ -26,8 +26,9 @@ from support import (
     scenario,
 )
 
-from mgsim.assembly import build_model
+from mgsim.assembly import Model, build_model
 from mgsim.engine.run import SimulationError, simulate
+from mgsim.results import Results
 from mgsim.scenario.errors import InputError
 from mgsim.scenario.loader import load_scenario
 from mgsim.scenario.scenario import Scenario
@@ -45,22 +46,26 @@ def _limited(sc: Scenario, current: float | None, voltage: float | None) -> Scen
     return Scenario.model_validate(data)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(("i_max", "v_max"), [(3.3, 10.0), (10.0, 1.3), (3.3, 1.3)])
-def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
-    sc = _limited(scenario(PI, events=STEP, horizon=0.008), i_max, v_max)
-    model = build_model(sc, secondary=fake_secondary())
-    res = simulate(model)
-    f, lay, pl = plant_rhs(sc), model.layout, model.plant
-    nx = pl.nx
+def _restarted_limited(
+    model: Model, res: Results, i_max: float, v_max: float
+) -> tuple[float, int, bool]:
+    """Against the limited PI per DG (tests/support.py) and Radau (rtol 1e-11) restarted at
+    every sample, with :data:`STEP`'s loads: the worst state error [pu], the samples where
+    an outer integrator held, and whether the limits changed a voltage. The voltages must
+    be the run's at every sample."""
+    sc, lay, pl = model.scenario, model.layout, model.plant
+    f, nx = plant_rhs(sc), pl.nx
     x = res.x[0].copy()
     zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
     zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    q, worst, hits = np.zeros(3), 0.0, 0
+    q, worst, hits, limited = np.zeros(3), 0.0, 0, False
     for k in range(model.n_samples):
         p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
         ref = model.references(np.array([k]))[0]
-        va, zv_next, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, 1e-4, i_max, v_max)
+        i_l = load_current(sc, x, p, q)
+        plain = pi_step(sc, x, i_l, ref, zv, zi, 1e-4)[0]
+        va, zv_next, zi = pi_step(sc, x, i_l, ref, zv, zi, 1e-4, i_max, v_max)
+        limited = limited or bool(np.any(np.abs(va - plain) > 1e-6))
         hits += int(np.any(zv_next == zv))
         zv = zv_next
         np.testing.assert_allclose(va, res.u[k], rtol=0, atol=1e-7 * pl.pu.v_base)
@@ -71,11 +76,21 @@ def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
         sol = solve_ivp(g, (0.0, model.T_s), x, method="Radau", rtol=1e-11, atol=1e-11 * pl.scale)
         x = sol.y[:, -1]
         worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    return worst, hits, limited
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("i_max", "v_max"), [(3.3, 10.0), (10.0, 1.3), (3.3, 1.3)])
+def test_limited_pi_matches_restarted_radau(i_max: float, v_max: float) -> None:
+    sc = _limited(scenario(PI, events=STEP, horizon=0.008), i_max, v_max)
+    model = build_model(sc, secondary=fake_secondary())
+    res = simulate(model)
+    worst, hits, _ = _restarted_limited(model, res, i_max, v_max)
     assert worst < 1e-8, worst
     plain = simulate(
         build_model(scenario(PI, events=STEP, horizon=0.008), secondary=fake_secondary())
     )
-    assert np.max(np.abs(plain.u - res.u)) > 1e-3 * pl.pu.v_base  # the limits do act
+    assert np.max(np.abs(plain.u - res.u)) > 1e-3 * model.plant.pu.v_base  # the limits act
     if i_max < 10:
         assert hits > 0  # the outer integrator held on some samples
 
@@ -91,26 +106,7 @@ def test_limited_pi_with_constant_power_loads_matches_restarted_radau() -> None:
     model = build_model(sc, secondary=fake_secondary())
     res = simulate(model)
     assert res.engine_path == "constant_power"
-    f, lay, pl = plant_rhs(sc), model.layout, model.plant
-    nx = pl.nx
-    x = res.x[0].copy()
-    zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
-    zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    q, worst, limited = np.zeros(3), 0.0, False
-    for k in range(model.n_samples):
-        p = np.array([1.5 if k >= 20 else 0.51, 0.51, 0.6])
-        ref = model.references(np.array([k]))[0]
-        i_l = load_current(sc, x, p, q)
-        va, zv, zi = pi_step(sc, x, i_l, ref, zv, zi, 1e-4, 3.3, 1.3)
-        plain, _, _ = pi_step(sc, x, i_l, ref, zv, zi, 1e-4)
-        limited = limited or bool(np.any(np.abs(va - plain) > 1e-6))
-
-        def g(t: float, y: np.ndarray, va: np.ndarray = va, p: np.ndarray = p) -> np.ndarray:
-            return f(y, va, load_current(sc, y, p, q))
-
-        sol = solve_ivp(g, (0.0, model.T_s), x, method="Radau", rtol=1e-11, atol=1e-11 * pl.scale)
-        x = sol.y[:, -1]
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    worst, _, limited = _restarted_limited(model, res, 3.3, 1.3)
     assert limited  # a limiter acts
     assert worst < 1e-6, worst  # measured 9.3e-9
 

@@ -12,6 +12,7 @@ the pulse integrals; closed forms for the ripple and the volt-second identity.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -81,24 +82,45 @@ def bridge_dq(t: float, theta: float, on: Array, off: Array) -> Array:
     return np.concatenate([dq.real, dq.imag])
 
 
+Reference = Callable[[Array, Array, Array, Array], tuple[Array, Array]]
+"""``(x, v_a, p, q) -> (dx/dt, measured load currents)`` of a reference plant [SI]."""
+
+
+def plain_reference(sc: Scenario) -> Reference:
+    """The plant of eqs (1)-(6) per component with its loads (tests/support.py)."""
+    f, n = plant_rhs(sc), len(sc.dgs)
+
+    def rhs(x: Array, va: Array, p: Array, q: Array) -> tuple[Array, Array]:
+        i_l = load_current(sc, x, p, np.zeros(n))
+        dx: Array = f(x, va, i_l)
+        return dx, i_l
+
+    return rhs
+
+
 def restarted_switching_error(
-    model: Model, res: Results, carriers: int = 1, limits: tuple[float, float] = (np.inf, np.inf)
+    model: Model,
+    res: Results,
+    carriers: int = 1,
+    limits: tuple[float, float] = (np.inf, np.inf),
+    reference: Reference | None = None,
 ) -> float:
     """Worst state error [pu] of a switching PI run against Radau restarted at every sample
-    and switching instant, the PI law per DG on the sampled dq states (with the current and
-    voltage ``limits`` [pu] of tests/support.py's limited PI)."""
+    and switching instant on the ``reference`` plant (default :func:`plain_reference`), the
+    PI law per DG on the sampled dq states (with the current and voltage ``limits`` [pu] of
+    tests/support.py's limited PI)."""
     sc, pl, lay = model.scenario, model.plant, model.layout
     nx, n = pl.nx, pl.n
-    f = plant_rhs(sc)
+    rhs = reference or plain_reference(sc)
     x = res.x[0].copy()
     zv = res.z[0, lay.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
     zi = res.z[0, lay.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    q = np.zeros(n)
     worst = 0.0
     for k in range(model.n_samples):
-        p = model.loads.powers(np.array([k]))[0][0]
+        p, q = (a[0] for a in model.loads.powers(np.array([k])))
         ref = model.references(np.array([k]))[0]
-        va, zv, zi = pi_step(sc, x, load_current(sc, x, p, q), ref, zv, zi, T_S, *limits)
+        i_meas = rhs(x, np.zeros(2 * n), p, q)[1]
+        va, zv, zi = pi_step(sc, x, i_meas, ref, zv, zi, T_S, *limits)
         theta = OMEGA * k * T_S
         edges = [reference_edges(va[i] + 1j * va[n + i], theta, carriers) for i in range(n)]
         on = np.stack([e[0] for e in edges])
@@ -110,9 +132,12 @@ def restarted_switching_error(
             middle = 0.5 * (a + b)
             v_mid = bridge_dq(middle, theta, on, off)  # the legs of the interval
 
-            def g(t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p) -> Array:
+            def g(
+                t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p,
+                q: Array = q,
+            ) -> Array:  # fmt: skip
                 turned = _turned(v, OMEGA * (t - m), n)  # the stationary vector seen at t
-                return f(y, turned, load_current(sc, y, p, q))
+                return rhs(y, turned, p, q)[0]
 
             sol = solve_ivp(g, (a, b), x, method="Radau", rtol=1e-12, atol=1e-10 * pl.scale)
             x = sol.y[:, -1]
@@ -419,7 +444,7 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
     res = simulate(model)
     lay, pl = model.plant.layout, model.plant
     assert "i_rd" in lay and "v_cd" in lay
-    n, nx = pl.n, pl.nx
+    n = pl.n
     V = np.sqrt(2 / 3) * 380.0
     f = plant_rhs(sc)
     at = {"B1": 0, "B3": 2}
@@ -429,7 +454,7 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
         z = 1 / y
         return z.real, z.imag
 
-    def rhs(t: float, x: Array, va: Array, p: Array, q: Array) -> tuple[Array, Array]:
+    def rhs(x: Array, va: Array, p: Array, q: Array) -> tuple[Array, Array]:
         i_l = load_current(sc, x, p, np.zeros(n))  # conductances (B2's load, Q = 0)
         dx = np.zeros_like(x)
         vd, vq = x[lay.indices("v_od")], x[lay.indices("v_oq")]
@@ -446,37 +471,15 @@ def test_reactive_loads_are_series_branches_against_radau() -> None:
         dx[lay.index("v_cd", "B3")] = i3[0] / C3 + OMEGA * vc[1]
         dx[lay.index("v_cq", "B3")] = i3[1] / C3 - OMEGA * vc[0]
         i_l[2], i_l[n + 2] = i3
-        return f(x, va, i_l) + dx, i_l
+        out: Array = f(x, va, i_l) + dx
+        return out, i_l
 
-    x = res.x[0].copy()
-    zv = res.z[0, model.layout.indices("pi_v_int_d", "pi_v_int_q") - nx].copy()
-    zi = res.z[0, model.layout.indices("pi_i_int_d", "pi_i_int_q") - nx].copy()
-    worst = 0.0
-    for k in range(model.n_samples):
-        p, q = (a[0] for a in model.loads.powers(np.array([k])))
-        ref = model.references(np.array([k]))[0]
-        _, i_meas = rhs(0.0, x, np.zeros(2 * n), p, q)
-        va, zv, zi = pi_step(sc, x, i_meas, ref, zv, zi, T_S)
-        theta = OMEGA * k * T_S
-        edges = [reference_edges(va[i] + 1j * va[n + i], theta, 1) for i in range(n)]
-        on, off = np.stack([e[0] for e in edges]), np.stack([e[1] for e in edges])
-        cuts = np.unique(np.concatenate([[0.0, T_S], on.ravel(), off.ravel()]))
-        for a, b in itertools.pairwise(cuts):
-            if b - a < 1e-15:
-                continue
-            middle = 0.5 * (a + b)
-            v_mid = bridge_dq(middle, theta, on, off)
-
-            def g(
-                t: float, y: Array, m: float = middle, v: Array = v_mid, p: Array = p,
-                q: Array = q,
-            ) -> Array:  # fmt: skip
-                dy: Array = rhs(t, y, _turned(v, OMEGA * (t - m), n), p, q)[0]
-                return dy
-
-            sol = solve_ivp(g, (a, b), x, method="Radau", rtol=1e-12, atol=1e-10 * pl.scale)
-            x = sol.y[:, -1]
-        worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
+    p0, q0 = (a[0] for a in model.loads.powers(np.array([0])))
+    start = rhs(res.x[0], np.zeros(2 * n), p0, q0)[0]
+    branch_states = lay.indices("i_rd", "i_rq", "v_cd", "v_cq")
+    rates = np.abs(start[branch_states]) / pl.scale[branch_states]
+    assert rates.max() * T_S < 1e-12  # the branches start at their fundamental steady state
+    worst = restarted_switching_error(model, res, reference=rhs)
     assert worst < 1e-9, worst  # measured 3.9e-11
 
 

@@ -148,22 +148,21 @@ held, ``x_{k+1} = A_d x_k + B_u u_k + b_d``, and the measurements."""
 
 
 def load_terms(
-    model: Model, Y: Array, i0: Array, ref: Array, settings: tuple[Array, Array] | None = None
+    model: Model, Y: Array, i0: Array, ref: Array, branches: tuple[Array, Array] | None = None
 ) -> LoadTerms:
     """The plant with the loads ``i_L = Y v + i_0`` [S, A] closed in, and the measurements
     ``y = [x; i_L; di_L/dt; r]`` as an affine function of ``x`` (exact rate: ``v`` does not
-    depend on ``u`` directly). At switch level, the load settings ``settings = (p, q)``
-    [pu] add the reactive loads' branches (:func:`branch_groups`)."""
+    depend on ``u`` directly). At switch level, ``branches = (A_b, M_b)`` of one load
+    setting (:func:`branch_groups`) adds the reactive loads' branches."""
     pl, n, nx = model.plant, model.plant.n, model.plant.nx
     mi = MeasurementIndex(nx, n)
     S_v = np.zeros((2 * n, nx))
     S_v[:, pl.layout.span("v_od", "v_oq")] = np.eye(2 * n)
     Yx = Y @ S_v
     A_cl = pl.net.A + pl.net.B_L @ Yx
-    if settings is not None:
-        for _, A_b, M_b in branch_groups(model, settings[0][None], settings[1][None]):
-            A_cl = A_cl + A_b
-            Yx = Yx + M_b
+    if branches is not None:
+        A_cl = A_cl + branches[0]
+        Yx = Yx + branches[1]
     e = pl.net.B_L @ i0
     My = np.zeros((mi.size, nx))
     my = np.zeros(mi.size)

@@ -49,6 +49,13 @@ def state_pairs(layout: StateLayout, nx: int) -> tuple[Index, Index]:
     return d, q
 
 
+def vector_positions(layout: StateLayout, nx: int, block: str) -> Index:
+    """Positions among the plant's space vectors (:func:`state_pairs`) of the d states of
+    ``block`` (``"v_od"``, ``"i_ad"``, ...), in the block's owner order."""
+    where = {int(i): j for j, i in enumerate(state_pairs(layout, nx)[0])}
+    return np.array([where[int(i)] for i in layout.indices(block)], dtype=np.intp)
+
+
 def complex_matrix(M: Array, rows: tuple[Index, Index], cols: tuple[Index, Index]) -> CArray:
     """The complex matrix ``P - j Q`` of a real one acting on dq pairs.
 
@@ -220,8 +227,7 @@ def stationary_network(
     n, nb = B_u.shape[1] // 2, B_L.shape[1] // 2
     inputs = (np.arange(n, dtype=np.intp), np.arange(n, 2 * n, dtype=np.intp))
     buses = (np.arange(nb, dtype=np.intp), np.arange(nb, 2 * nb, dtype=np.intp))
-    where = {int(i): j for j, i in enumerate(pairs[0])}
-    v_o = np.array([where[int(i)] for i in layout.indices("v_od")], dtype=np.intp)
+    v_o = vector_positions(layout, A.shape[0], "v_od")
     return StationaryNetwork(
         complex_matrix(A, pairs, pairs) + 1j * omega * np.eye(len(pairs[0])),
         complex_matrix(B_u, pairs, inputs),

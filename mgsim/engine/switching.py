@@ -26,8 +26,8 @@ from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.engine.stationary import (
     ModalPlant,
     StationaryNetwork,
-    state_pairs,
     stationary_network,
+    vector_positions,
 )
 from mgsim.engine.steady import steady_state
 from mgsim.engine.switching_cpl import (
@@ -87,9 +87,10 @@ def prepare(model: Model, network: StationaryNetwork, settings: Settings) -> Pre
     p, q, ref = settings
     loads = model.loads
     Y, i0 = loads.linear_part(p, q, ref_angle(model, ref))
-    _, e, My, my = load_terms(model, Y, i0, ref, (p, q))
     groups = branch_groups(model, p[None], q[None])  # the reactive loads' branches, if any
-    plant = network.modal(Y, e, groups[0][1] if groups else None)
+    branches = (groups[0][1], groups[0][2]) if groups else None
+    _, e, My, my = load_terms(model, Y, i0, ref, branches)
+    plant = network.modal(Y, e, branches[0] if branches else None)
     if not loads.nonlinear:
         return Prepared(plant, My, my)
     buses = np.flatnonzero(loads.model == 2).astype(np.intp)
@@ -131,13 +132,6 @@ def control(model: Model, prep: Prepared, x: Array, z: Array) -> tuple[Array, Ar
     return u, z1
 
 
-def current_rows(model: Model) -> NDArray[np.intp]:
-    """Positions of the DGs' filter currents among the plant's space vectors."""
-    d = state_pairs(model.plant.layout, model.plant.nx)[0]
-    where = {int(i): j for j, i in enumerate(d)}
-    return np.array([where[int(i)] for i in model.plant.layout.indices("i_ad")], dtype=np.intp)
-
-
 def with_dead_time(
     plant: ModalPlant, zeta: CArray, theta: float, edges: tuple[Array, Array], v_dc: Array,
     dead_time: float, rows: NDArray[np.intp],
@@ -170,7 +164,7 @@ class SwitchingPath:
         self.v_dc = dc_links(model)
         self.cache: dict[bytes, Prepared] = {}
         self.dead_time = model.scenario.simulation.switching.dead_time
-        self.rows = current_rows(model)
+        self.rows = vector_positions(model.plant.layout, model.plant.nx, "i_ad")
         net = model.plant.net
         self.network = stationary_network(
             net.A, net.B_u, net.B_L, model.plant.layout, model.plant.pu.omega, model.T_s

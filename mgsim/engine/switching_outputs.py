@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import outputs
 from mgsim.engine.periodic import PeriodicStartError, common_period
-from mgsim.engine.stationary import state_pairs
+from mgsim.engine.stationary import vector_positions
 from mgsim.engine.switching import SwitchingPath, averaged_start, dc_links, modulator
 from mgsim.physics.pwm import PHASES, duty_ratios
 from mgsim.scenario.pwm import WaveformWindow
@@ -40,9 +40,7 @@ def overmodulation(model: Model, u: Array) -> Array:
     """Per sample and DG, the fraction of its carrier periods that clip [-] (``(N+1, n)``,
     the last sample 0: it starts no period)."""
     mod, n = modulator(model), model.plant.n
-    j = np.arange(mod.carriers)
-    k = np.arange(len(u))[:, None]
-    angles = mod.omega * (k * model.T_s + (j[None, :] + mod.phase) * mod.T_c)
+    angles = mod.angles(mod.omega * model.T_s * np.arange(len(u), dtype=np.float64))
     v = (u[:, :n] + 1j * u[:, n:])[:, :, None] * np.exp(1j * angles)[:, None, :]
     _, clipped = duty_ratios(v, dc_links(model)[None, :, None], mod.modulation)
     out: Array = clipped.mean(axis=-1)
@@ -62,11 +60,10 @@ def _post_reset(model: Model, k: int, x: Array) -> Array:
 def _phase_signals(model: Model, s: CArray, legs: Array, v_dc: Array) -> dict[str, Array]:
     """The phase values of the stationary space vectors ``s`` ``(P, m)`` per signal, and
     the bridge phase voltages from the legs' states ``legs`` ``(P, n, 3)``."""
-    layout = model.plant.layout
-    d_order = {int(i): j for j, i in enumerate(state_pairs(layout, model.plant.nx)[0])}
+    layout, nx = model.plant.layout, model.plant.nx
     out = {}
     for name, block in (("i_a", "i_ad"), ("v_o", "v_od"), ("i_l", "i_ld")):
-        cols = [d_order[int(i)] for i in layout.indices(block)] if block in layout else []
+        cols = vector_positions(layout, nx, block) if block in layout else np.zeros(0, np.intp)
         out[name] = np.real(s[:, cols, None] * PHASES[None, None, :])
     pole = legs * v_dc[None, :, None]
     out["v_inv"] = pole - pole.mean(axis=-1, keepdims=True)

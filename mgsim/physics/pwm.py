@@ -80,6 +80,13 @@ class Modulator:
     """Where in its period each carrier takes its angle [-]: 1/2 mid-carrier, 0 its start."""
     modulation: str
 
+    def angles(self, theta: Array | float) -> Array:
+        """The angle [rad] at which each carrier period of a sample starting at frame angle
+        ``theta`` [rad] turns the command to abc, shape ``theta.shape + (carriers,)``."""
+        j = np.arange(self.carriers)
+        out: Array = np.asarray(theta)[..., None] + self.omega * (j + self.phase) * self.T_c
+        return out
+
     def edges(
         self, u_dq: CArray, theta: float, v_dc: Array
     ) -> tuple[Array, Array, NDArray[np.bool_]]:
@@ -102,8 +109,7 @@ class Modulator:
             in each carrier, shape ``(n, carriers)``.
         """
         j = np.arange(self.carriers)
-        angles = theta + self.omega * (j + self.phase) * self.T_c
-        v = u_dq[:, None] * np.exp(1j * angles)[None, :]
+        v = u_dq[:, None] * np.exp(1j * self.angles(theta))[None, :]
         d, clipped = duty_ratios(v, v_dc[:, None], self.modulation)  # (n, carriers, 3)
         start = (j * self.T_c)[None, None, :]
         half = 0.5 * self.T_c * np.moveaxis(d, -1, 1)  # (n, 3, carriers)
