@@ -92,9 +92,16 @@ def test_absurd_values_are_refused_before_the_run(
     assert needle in result.stderr
 
 
-def test_a_blow_up_of_an_unstable_loop_says_so() -> None:
+def test_a_blow_up_of_an_unstable_loop_says_so(tmp_path: Path) -> None:
+    """An unstable loop at rest stays at its operating point (each path advances the
+    deviation from it, exactly zero) and the run warns; the load step at 0.5 s sets it off."""
     sets = ["--set", "controller.di_ref_dt=backward_difference"]
-    result = runner.invoke(app, ["run", str(SIX_DG), "--t-end", "0.3", "--no-plots", *sets])
+    at_rest = ["run", str(SIX_DG), "-o", str(tmp_path), "--t-end", "0.3", "--no-plots", *sets]
+    quiet = runner.invoke(app, at_rest)
+    assert quiet.exit_code == 0, quiet.output
+    assert "is unstable (largest |lambda| = 1.12)" in quiet.stderr
+    out = ["-o", str(tmp_path / "stepped")]
+    result = runner.invoke(app, ["run", str(SIX_DG), *out, "--t-end", "0.6", "--no-plots", *sets])
     assert result.exit_code == 1, result.output
     assert "Traceback" not in result.output
     message = result.stderr.strip()

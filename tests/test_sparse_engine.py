@@ -17,9 +17,10 @@ from mgsim.cli import app
 from mgsim.engine.closed_loop import measure
 from mgsim.engine.equilibrium import operating_point
 from mgsim.engine.linear import scaled_map
-from mgsim.engine.run import simulate
+from mgsim.engine.run import propagate_states, simulate
 from mgsim.engine.segments import run_segments
-from mgsim.engine.sparse import SparsePath, step
+from mgsim.engine.sparse import SparseModelTerms, step
+from mgsim.engine.sparse_path import SparsePath
 from mgsim.engine.steady import steady_state
 from mgsim.scenario.engine_choice import SPARSE_FROM_STATES, plant_state_count
 from mgsim.scenario.errors import InputError
@@ -83,21 +84,96 @@ def test_each_sparse_sample_matches_the_dense_map(name: str) -> None:
     assert worst < 1e-13, worst
 
 
-@pytest.mark.parametrize(
-    ("name", "tol"),
-    [("three_dg_pi.yaml", 1e-12), ("three_dg.yaml", 1e-9), ("three_dg_mixed.yaml", 1e-9)],
-)
-def test_sparse_runs_follow_the_dense_maps(name: str, tol: float) -> None:
+def test_sparse_runs_follow_the_dense_maps_of_the_pi_loop() -> None:
     """The same initial state through the load step, against plain iteration of the dense
-    maps. With the proposed controller the two maps' fixed points differ by up to 5e-10 pu
-    (the sampled loop is ill-conditioned there, condition 1e7: docs/engine.md, 'Large
-    networks'), so the runs drift apart by that much over the 0.5 s slow sharing mode; with
-    the PI loop they agree to round-off."""
-    dense, sparse = _pair(name, "simulation.horizon=0.53")
+    maps: with the PI loop they agree to round-off."""
+    dense, sparse = _pair("three_dg_pi.yaml", "simulation.horizon=0.53")
     X0 = steady_state(dense)
     ref, b = _plain_iteration(dense, X0), _trajectory(sparse, X0)
     assert np.max(np.abs(ref - ref[0])) > 1e-3  # the step moves the state
-    assert np.max(np.abs(ref - b)) < tol, np.max(np.abs(ref - b))
+    assert np.max(np.abs(ref - b)) < 1e-12, np.max(np.abs(ref - b))
+
+
+LD = np.longdouble
+
+
+def _expm_extended(M: Array) -> NDArray[np.longdouble]:
+    """``exp(M)`` in extended precision (``np.longdouble``, 64-bit mantissa): the Taylor
+    series to degree 30 of ``M / 2^s`` with ``||M / 2^s||_1 <= 1/4``, squared ``s`` times
+    (truncation below 1e-40 of the scaled exponential; independent of mgsim's exponentials)."""
+    norm = float(np.abs(M).sum(axis=0).max())
+    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300) / 0.25))))
+    A = M.astype(LD) / LD(2) ** s
+    eye = np.eye(len(M), dtype=LD)
+    E = eye.copy()
+    for j in range(30, 0, -1):  # Horner: I + A (I + A/2 (I + ...))
+        E = eye + (A @ E) / LD(j)
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def _extended_reference(model: Model) -> Array:
+    """SI states at every sample of a run without ramps or resets: the deviation from each
+    segment's operating point (:func:`operating_point`, checked against the equilibrium
+    equations below) advanced in extended precision by the segment's one-sample map, from
+    :func:`_expm_extended` of the per-unit augmented generator and the law on the state,
+    composed in extended precision. (The operating point itself is fixed by the data only
+    to about 1e-9 pu: one rounding of the generator's entries moves it that much, the slow
+    sharing mode's conditioning; the engines and this reference share it.)"""
+    terms = SparseModelTerms(model)
+    nx, nu, vb = terms.nx, 2 * terms.n, LD(terms.v_base)
+    sc = model.scale.astype(LD)
+    segs = list(model.schedule.segments())
+    assert all(not seg.ramp and seg.reset is None for seg in segs)
+    out = np.empty((model.n_samples + 1, len(sc)), dtype=LD)
+    X = operating_point(model, 0).astype(LD) / sc
+    out[0] = X
+    for seg in segs:
+        k = seg.first
+        ref = model.references(np.array([k]))[0]
+        p, q = model.loads.powers(np.array([k]))
+        _, _, A_cl, e = terms.closed_loads(p[0], q[0], ref)
+        E = _expm_extended(terms.generator(A_cl, e).toarray() * model.T_s)
+        G = terms.system(p[0], q[0], ref).G.toarray().astype(LD) * sc[None, :]
+        # deviations of the scaled state: x+ = E_xx x + E_xu (u / V_base), z+ from the law
+        plant = np.eye(nx, len(sc), dtype=LD)
+        phi = np.vstack([E[:nx, :nx] @ plant + E[:nx, nx:-1] @ G[:nu] / vb, G[nu:] / sc[nx:, None]])
+        rest = operating_point(model, k).astype(LD) / sc
+        dX = X - rest
+        for j in range(k, seg.last):
+            dX = phi @ dX
+            out[j + 1] = rest + dX
+        X = rest + dX
+    return (out * sc).astype(float)
+
+
+@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_mixed.yaml"])
+def test_sparse_and_dense_runs_against_an_extended_precision_reference(name: str) -> None:
+    """The proposed controller through its load step (2.5 s). Its sampled loop has a slow
+    sharing mode (|lambda| = 1 - 1.1e-4 per sample, eigenvector condition 4e2), along which a
+    rounding error of a formed one-sample map (a few 1e-15 projected) is repeated every
+    sample and builds up over the mode's 1e4 samples: the dense path, whose maps and powers
+    are formed matrices, is 6e-10 pu off the reference; the sparse path forms no map (its
+    rounding falls on the state, differently every sample) and is 1e-11 pu off."""
+    dense, sparse = _pair(name)
+    ref = _extended_reference(sparse)
+    assert np.max(np.abs(ref - ref[0]) / sparse.scale) > 1e-3  # the step moves the state
+    for model, tol in ((sparse, 1e-10), (dense, 2e-9)):
+        X = propagate_states(model)[0]
+        err = float(np.max(np.abs(X - ref) / model.scale))
+        assert err < tol, (model.plant.sparse, err)
+
+
+def test_both_engines_build_the_same_law_and_rest_at_the_same_point() -> None:
+    """The law is assembled once, sparse, and turned dense for the dense engine: the same
+    numbers to the last bit, so both engines' operating points agree to round-off (the slow
+    sharing mode makes the operating point sensitive to the law's rounding, 1e7)."""
+    dense, sparse = _pair("six_dg.yaml")
+    for name in ("D", "D_z", "F", "F_z"):
+        np.testing.assert_array_equal(getattr(dense.law, name), getattr(sparse.law, name).toarray())
+    X_dense, X_sparse = steady_state(dense), steady_state(sparse)
+    assert np.max(np.abs(X_dense - X_sparse) / dense.scale) < 1e-11
 
 
 @pytest.mark.slow

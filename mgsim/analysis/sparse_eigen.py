@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from mgsim.analysis.modes import Mode, Spectrum
 from mgsim.assembly import Model
-from mgsim.engine.sparse import SparsePath
+from mgsim.engine.sparse_path import SparsePath
 
 Array = NDArray[np.float64]
 

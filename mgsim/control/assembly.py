@@ -12,6 +12,7 @@ weights of a link are zero unless both DGs run ``consensus_fbl``
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -20,8 +21,9 @@ from numpy.typing import NDArray
 
 from mgsim.control.base import ControlLaw, ReferenceStage, build_control_law
 from mgsim.control.delays import owner_dg
+from mgsim.model.components import NetworkMatrices
 from mgsim.model.plant import Plant
-from mgsim.physics.backend import Backend
+from mgsim.physics.backend import Backend, dense
 from mgsim.scenario.control import ConsensusFBL, PIControl
 
 Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
@@ -202,6 +204,11 @@ def combine(
 def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> ControlLaw:
     """The primary control law of a scenario with a controller per group of DGs.
 
+    The law is always assembled with sparse matrices and turned dense for a dense plant, so
+    both engines see the same numbers to the last bit: the proposed controller's slow
+    sharing mode makes the operating point sensitive to the law's rounding (condition 1e7),
+    and the dense products' rounding (BLAS, fused multiply-adds) would move it by 1e-9 pu.
+
     Parameters
     ----------
     plant
@@ -211,6 +218,35 @@ def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> Cont
     T_s
         Control sample time [s].
     """
+    if plant.sparse:
+        return _primary_law(plant, groups, T_s)
+    return _densified(_primary_law(_sparse_twin(plant), groups, T_s))
+
+
+def _sparse_twin(plant: Plant) -> Plant:
+    """The plant with its network matrices in CSR form."""
+    net = plant.net
+    csr = Backend(True).from_dense
+    return dataclasses.replace(
+        plant, net=NetworkMatrices(csr(net.A), csr(net.B_u), csr(net.B_L), sparse=True)
+    )
+
+
+def _densified(law: ControlLaw) -> ControlLaw:
+    """The law with numpy arrays for its matrices (stage included)."""
+    st = law.stage
+    if st is not None:
+        r_z = None if st.D_r_z is None else dense(st.D_r_z)
+        st = ReferenceStage(
+            dense(st.R), dense(st.R_z), dense(st.D_s), dense(st.F_s), dense(st.D_r), st.windup, r_z
+        )
+    return dataclasses.replace(
+        law, D=dense(law.D), D_z=dense(law.D_z), F=dense(law.F), F_z=dense(law.F_z), stage=st
+    )
+
+
+def _primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> ControlLaw:
+    """:func:`build_primary_law` on the plant's own backend."""
     ids = plant.topology.dg_ids
     index = {d: k for k, d in enumerate(ids)}
     n = len(ids)

@@ -81,9 +81,15 @@ def shared_scaled_map(model: Model, k: int, cache: dict[bytes, PlantTerms]) -> A
     return to_scaled(model, sampled_map(model, _plant_terms(model, p[0], q[0], ref, cache)))
 
 
-def fixed_points(phis: Array) -> tuple[Array, NDArray[np.bool_]]:
-    """Fixed points ``X* = Phi X* + c`` of stacked maps ``(B, N+1, N+1)``; ``(X*, ok)`` with
-    ``ok`` False (and ``X*`` zero) where ``I - Phi`` is singular."""
+def fixed_points(
+    phis: Array, models: Sequence[Model] | None = None, k: int = 0
+) -> tuple[Array, NDArray[np.bool_]]:
+    """Scaled fixed points ``X* = Phi X* + c`` of stacked maps ``(B, N+1, N+1)``; ``(X*,
+    ok)`` with ``ok`` False (and ``X*`` zero) where ``I - Phi`` is singular. With the points'
+    ``models``, each the operating point of its setting at sample ``k`` where it is the map's
+    (:func:`mgsim.engine.equilibrium.refined_fixed_point`, as a single run has it)."""
+    from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
+
     B, N = phis.shape[0], phis.shape[1] - 1
     out = np.zeros((B, N))
     ok = np.ones(B, dtype=bool)
@@ -92,6 +98,10 @@ def fixed_points(phis: Array) -> tuple[Array, NDArray[np.bool_]]:
             out[b] = np.linalg.solve(np.eye(N) - phis[b, :N, :N], phis[b, :N, N])
         except np.linalg.LinAlgError:
             ok[b] = False
+            continue
+        if models is not None:
+            scale = models[b].scale
+            out[b] = refined_fixed_point(models[b], k, out[b] * scale) / scale
     return out, ok
 
 
@@ -167,14 +177,13 @@ def _run_group(
     stored = np.arange(m0.n_samples + 1, dtype=np.int64)  # metrics at full resolution
     cache: dict[bytes, PlantTerms] = {}
     out = np.empty((B, len(stored), m0.size + 1))
-    xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]))
+    xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]), models)
     outcome: list[Outcome | None] = [None] * B
     for bad in np.flatnonzero(~ok):
         outcome[bad] = SteadyStateError(
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
         )
-    scales = np.stack([m.scale for m in models])
-    out[:, 0, :-1] = (xs * scales) / scales  # the SI round trip of steady_state + the driver
+    out[:, 0, :-1] = xs  # steady_state's operating point, scaled (as the driver has it)
     out[:, 0, -1] = 1.0
     X, pos = out[:, 0].copy(), 1
     with np.errstate(over="ignore", invalid="ignore"):
@@ -192,7 +201,7 @@ def _run_group(
                     out[b, pos : pos + len(rec)] = rec
             else:
                 phis = np.stack([shared_scaled_map(m, k0, cache) for m in models])
-                fx, has = fixed_points(phis)
+                fx, has = fixed_points(phis, models, k0)
                 idx = np.flatnonzero(has)
                 rec, dX = advance_constant_batch(
                     phis[idx, :-1, :-1], X[idx, :-1] - fx[idx], k0, k1, stored

@@ -25,21 +25,33 @@ from mgsim.engine.sparse import Sparse, SparseModelTerms
 Array = NDArray[np.float64]
 
 
-def operating_point(model: Model) -> Array:
-    """Closed-loop steady state ``[x; z]`` [SI] at sample 0 (linear loads, sampled control,
-    the rotating-frame hold; dense or sparse matrices): the equilibrium of the module
-    docstring with ``y = M_y x + m_y``, unknowns in per unit, rows scaled to 1.
+def is_fixed_point(model: Model) -> bool:
+    """Whether the equilibrium of the plant with the control held is the fixed point of the
+    model's sampled map: linear loads, sampled control and the rotating-frame hold (with the
+    stationary-frame hold the inverter voltage turns within a sample)."""
+    return (
+        not model.loads.nonlinear
+        and model.control == "sampled"
+        and model.scenario.simulation.hold == "rotating_frame"
+    )
+
+
+def operating_point(model: Model, k: int = 0, terms: SparseModelTerms | None = None) -> Array:
+    """Closed-loop steady state ``[x; z]`` [SI] of the loads and references in effect at
+    sample ``k`` (linear loads, sampled control, the rotating-frame hold; dense or sparse
+    matrices): the equilibrium of the module docstring with ``y = M_y x + m_y``, unknowns in
+    per unit, rows scaled to 1. ``terms`` may be shared between calls on one model.
 
     Raises
     ------
     ArithmeticError
         If the system is singular (no unique operating point).
     """
-    terms = SparseModelTerms(model)
+    terms = SparseModelTerms(model) if terms is None else terms
     law, nx, n = model.law, terms.nx, terms.n
     nz, nu = law.nz, 2 * n
-    p, q = model.loads.powers(np.array([0]))
-    ref = model.references(np.array([0]))[0]
+    p, q = model.loads.powers(np.array([k]))
+    ref = model.references(np.array([k]))[0]
     Yx, i0, A_cl, e = terms.closed_loads(p[0], q[0], ref)
     My, my = terms.measurements(Yx, i0, A_cl, e, ref)
     lhs = sp.block_array(
@@ -57,6 +69,34 @@ def operating_point(model: Model) -> Array:
     sol = _refined_solve(sp.csc_array(sp.diags_array(row_scale) @ cols), row_scale * rhs)
     out: Array = (sol * sc)[: nx + nz]
     return out
+
+
+AGREEMENT_PU = 1e-6
+"""A map's computed fixed point further than this from the operating point [pu] means the
+operating point is not its fixed point (kept as a guard: it never happens where
+:func:`is_fixed_point` holds)."""
+
+
+def refined_fixed_point(
+    model: Model, k: int, computed: Array, terms: SparseModelTerms | None = None
+) -> Array:
+    """The fixed point ``[x; z]`` [SI] of the sampled map in effect at sample ``k``: the
+    operating point (:func:`operating_point`, exact to round-off of the scenario's data)
+    where it is the map's fixed point, else ``computed`` (the solve of ``(I - Phi) X = c``
+    with the computed map, off by up to 1e-9 pu where the loop is ill-conditioned).
+
+    Propagating the deviation from this point (``X_k+1 = X* + Phi (X_k - X*)``) makes every
+    engine rest at the same point, whatever rounding its map carries.
+    """
+    if not is_fixed_point(model):
+        return computed
+    try:
+        exact = operating_point(model, k, terms)
+    except ArithmeticError:
+        return computed
+    if np.max(np.abs(exact - computed) / model.scale) > AGREEMENT_PU:
+        return computed
+    return exact
 
 
 REFINEMENTS = 3

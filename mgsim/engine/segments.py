@@ -37,7 +37,7 @@ from mgsim.engine.switching import SwitchingPath
 from mgsim.schedule import Segment
 
 if TYPE_CHECKING:
-    from mgsim.engine.sparse import SparsePath
+    from mgsim.engine.sparse_path import SparsePath
 
 Array = NDArray[np.float64]
 SegmentMap = Callable[[Model, float, Array], Array]
@@ -138,6 +138,17 @@ class LinearPath:
         self.maps: dict[bytes, tuple[Array, Array | None]] = {}
         self.powers: dict[bytes, dict[int, Array]] = {}
 
+    def _map_and_fixed_point(self, k0: int, ref: Array) -> tuple[Array, Array | None]:
+        """The scaled map at sample ``k0`` and its scaled fixed point: the operating point
+        where it is the map's (:func:`mgsim.engine.equilibrium.refined_fixed_point`)."""
+        from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
+
+        phi, xs = with_fixed_point(self.segment_map(self.model, k0, ref))
+        if xs is None:
+            return phi, None
+        scale = self.model.scale
+        return phi, refined_fixed_point(self.model, k0, xs * scale) / scale
+
     def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
         """Advance the scaled homogeneous state through one segment (or chunk of one)."""
         model, k0, k1 = self.model, seg.first, seg.last
@@ -148,7 +159,7 @@ class LinearPath:
         key = p.tobytes() + ref.tobytes() + q.tobytes()
         entry = self.maps.get(key)
         if entry is None:
-            entry = self.maps[key] = with_fixed_point(self.segment_map(model, k0, ref))
+            entry = self.maps[key] = self._map_and_fixed_point(k0, ref)
         phi, xs = entry
         powers = self.powers.setdefault(key, {})
         if xs is None:
@@ -218,7 +229,7 @@ class _Paths:
             return self.per_sample[key]
         if key not in self.linear:
             if model.plant.sparse:
-                from mgsim.engine.sparse import SparsePath  # scipy.sparse on demand
+                from mgsim.engine.sparse_path import SparsePath  # scipy.sparse on demand
 
                 self.linear[key] = SparsePath(model)
             else:

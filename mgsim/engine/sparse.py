@@ -20,7 +20,6 @@ bounded by the ends').
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TypeAlias
 
@@ -33,7 +32,6 @@ from mgsim.engine.closed_loop import ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator
 from mgsim.physics.expm_action import TaylorAction, taylor_action
-from mgsim.schedule import Segment
 
 Array = NDArray[np.float64]
 Sparse: TypeAlias = sp.csr_array
@@ -62,6 +60,9 @@ class SampleSystem:
     My: Sparse | None = None
     """The measurements ``y = M_y x + m_y`` (kept for the limited law)."""
     my: Array | None = None
+    rest: Array | None = None
+    """The operating point ``[x; z]`` [SI] of a constant setting, column ``(N, 1)``: the
+    unlimited samples advance the deviation from it (None: a ramp's sample)."""
 
 
 class SparseModelTerms:
@@ -187,78 +188,23 @@ def limited_law(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
 
 def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
     """One sample of the SI closed-loop states ``X = [x; z]``, columns of ``(N, p)`` (with
-    inverter limits, the limited law)."""
-    nx, nu = terms.nx, 2 * terms.n
-    uz = limited_law(terms, sys, X) if terms.limited else sys.G @ X + sys.g[:, None]
-    w = np.vstack([X[:nx] / terms.scale[:, None], uz[:nu] / terms.v_base, np.ones((1, X.shape[1]))])
-    out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
+    inverter limits, the limited law). Without limits, a constant setting advances the
+    deviation from its operating point, ``X+ = X* + Phi (X - X*)`` (the action on
+    ``[dx; du; 0]``), so a run at rest stays there whatever the action's rounding."""
+    if terms.limited or sys.rest is None:
+        uz = limited_law(terms, sys, X) if terms.limited else sys.G @ X + sys.g[:, None]
+        return _advance(terms, sys, X, uz, 1.0)
+    dX = X - sys.rest
+    out: Array = sys.rest + _advance(terms, sys, dX, sys.G @ dX, 0.0)
     return out
 
 
-def _always(system: SampleSystem) -> Callable[[int], SampleSystem]:
-    """The system of every sample of a constant segment."""
-    return lambda k: system
-
-
-def _cost(system: SampleSystem) -> tuple[int, int]:
-    """Cost of a system's action, then its steps (the costlier of two ramp ends)."""
-    return system.action.cost, system.action.s
-
-
-class SparsePath:
-    """The sparse path of one model: :meth:`advance` steps the scaled homogeneous state
-    ``[X / scale; 1]`` through a segment, as :class:`mgsim.engine.segments.LinearPath` does."""
-
-    def __init__(self, model: Model) -> None:
-        self.model = model
-        self.terms = SparseModelTerms(model)
-        self.systems: dict[bytes, SampleSystem] = {}
-
-    def system_at(self, k: int) -> SampleSystem:
-        """The (cached) sample system in effect at sample ``k``."""
-        ref = self.model.references(np.array([k]))[0]
-        p, q = self.model.loads.powers(np.array([k]))
-        key = p.tobytes() + q.tobytes() + ref.tobytes()
-        hit = self.systems.get(key)
-        if hit is None:
-            hit = self.systems[key] = self.terms.system(p[0], q[0], ref)
-        return hit
-
-    def _ramp_system(self, k0: int, k1: int) -> Callable[[int], SampleSystem]:
-        """The system of sample ``k`` of the ramp ``k0 .. k1``, built when asked (with the
-        degree and scaling of the costlier end)."""
-        like = max(self.system_at(k0), self.system_at(k1 - 1), key=_cost).action
-        ref = self.model.references(np.array([k0]))[0]
-
-        def at(k: int) -> SampleSystem:
-            p, q = self.model.loads.powers(np.array([k]))
-            return self.terms.system(p[0], q[0], ref, like)
-
-        return at
-
-    def advance_block(
-        self, X: Array, k0: int, k1: int, ramp: bool, stored: NDArray[np.int64]
-    ) -> tuple[Array, Array]:
-        """SI states ``X`` ``(N, p)`` from sample ``k0`` to ``k1``: the states at the stored
-        samples in ``(k0, k1]``, ``(stored, N, p)``, and the state at ``k1``."""
-        lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
-        want = stored[lo:hi]
-        out = np.empty((len(want), *X.shape))
-        fixed = None if ramp and k1 > k0 else self.system_at(k0)
-        system_of = self._ramp_system(k0, k1) if fixed is None else _always(fixed)
-        pos = 0
-        for k in range(k0, k1):
-            X = step(self.terms, system_of(k), X)
-            if pos < len(want) and want[pos] == k + 1:
-                out[pos] = X
-                pos += 1
-        return out, X
-
-    def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
-        """Advance the scaled homogeneous state through one segment (or chunk of one)."""
-        scale = self.model.scale
-        si = (X[:-1] * scale)[:, None]
-        rec, X1 = self.advance_block(si, seg.first, seg.last, seg.ramp, stored)
-        scaled = np.append(X1[:, 0] / scale, 1.0)
-        rows = rec[:, :, 0] / scale
-        return np.hstack([rows, np.ones((len(rows), 1))]), scaled
+def _advance(terms: SparseModelTerms, sys: SampleSystem, X: Array, uz: Array, one: float) -> Array:
+    """``[x+; z+]`` from the states ``X``, the law's ``[u; z+]`` and the affine entry ``one``
+    (0 for deviations)."""
+    nx, nu = terms.nx, 2 * terms.n
+    w = np.vstack(
+        [X[:nx] / terms.scale[:, None], uz[:nu] / terms.v_base, np.full((1, X.shape[1]), one)]
+    )
+    out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
+    return out

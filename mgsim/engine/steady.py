@@ -146,5 +146,6 @@ def _linear_fixed_point(model: Model, ref: Array) -> Array:
         raise SteadyStateError(
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
         ) from None
-    out: Array = Xs * model.scale
-    return out
+    from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
+
+    return refined_fixed_point(model, 0, Xs * model.scale)

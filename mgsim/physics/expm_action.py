@@ -349,12 +349,14 @@ class TaylorAction:
         for _ in range(self.s):
             term = F
             c1 = _block_norm1(term)
+            bound = c1  # ||F|| <= the sum of the terms' norms: ||F|| only when it can pass
             for c in self._coef:
                 term = self._M @ term
                 term *= c
                 F += term
                 c2 = _block_norm1(term)
-                if c1 + c2 <= self.tol * _block_norm1(F):
+                bound += c2
+                if c1 + c2 <= self.tol * bound and c1 + c2 <= self.tol * _block_norm1(F):
                     break
                 c1 = c2
             if self._eta != 1.0:

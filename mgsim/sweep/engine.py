@@ -162,7 +162,7 @@ class _Group:
 
     def constant(self, k0: int, k1: int, cache: dict[bytes, PlantTerms]) -> None:
         phis = np.stack([shared_scaled_map(m, k0, cache) for m in self.models])
-        fx, has = fixed_points(phis)
+        fx, has = fixed_points(phis, self.models, k0)
         idx = np.flatnonzero(has)
         reach = np.zeros(len(idx))
 
@@ -193,13 +193,12 @@ def _run_group(
     t0 = _time.perf_counter()
     g = _Group(models, proj, sinks(models))
     cache: dict[bytes, PlantTerms] = {}
-    xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]))
+    xs, ok = fixed_points(np.stack([shared_scaled_map(m, 0, cache) for m in models]), models)
     for bad in np.flatnonzero(~ok):
         g.failed[int(bad)] = SteadyStateError(
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
         )
-    scales = np.stack([m.scale for m in models])
-    g.X[:, :-1], g.X[:, -1] = (xs * scales) / scales, 1.0  # steady_state's SI round trip
+    g.X[:, :-1], g.X[:, -1] = xs, 1.0  # steady_state's operating point, scaled
     g.keep(np.arange(len(models)), -1, g.X[:, None, :-1])
     with np.errstate(over="ignore", invalid="ignore"):
         for k0, k1, ramp in segments(models[0]):
