@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.equilibrium import operating_point
-from mgsim.engine.sparse import SampleSystem, SparseModelTerms, step
+from mgsim.engine.sparse import SampleSystem, SparseModelTerms, action_input, step
 from mgsim.schedule import Segment
 
 Array = NDArray[np.float64]
@@ -24,10 +24,11 @@ def _with_rest(model: Model, terms: SparseModelTerms, system: SampleSystem, k: i
     """``system`` (the setting of sample ``k``) with its operating point, where it has a
     unique one."""
     try:
-        rest = operating_point(model, k, terms)
+        rest = operating_point(model, k, terms)[:, None]
     except ArithmeticError:
         return system
-    return dataclasses.replace(system, rest=rest[:, None])
+    w = action_input(terms, rest, system.G @ rest + system.g[:, None], 1.0)
+    return dataclasses.replace(system, rest=rest, floor=system.action.balanced_norm1(w))
 
 
 def _always(system: SampleSystem) -> Callable[[int], SampleSystem]:

@@ -328,17 +328,32 @@ class TaylorAction:
         """Relative backward error bound ``||Delta A||_1 / ||A - mu I||_1``: ``max(tol, u)``."""
         return max(self.tol, UNIT_ROUNDOFF)
 
-    @overload
-    def apply(self, B: Array, with_tail: Literal[False] = ...) -> Array: ...
+    def balanced_norm1(self, B: Array) -> float:
+        """The 1-norm of ``B`` ``(n,)`` or ``(n, p)`` in the balanced coordinates the series
+        runs in (the ``floor`` of :meth:`apply` for a vector of reference)."""
+        F = np.asarray(B, dtype=np.float64).reshape(self.n, -1)
+        return _block_norm1(F / self.d[:, None] if self.d is not None else F)
 
     @overload
-    def apply(self, B: Array, with_tail: Literal[True]) -> tuple[Array, float]: ...
+    def apply(self, B: Array, with_tail: Literal[False] = ..., floor: float = ...) -> Array: ...
 
-    def apply(self, B: Array, with_tail: bool = False) -> Array | tuple[Array, float]:
+    @overload
+    def apply(
+        self, B: Array, with_tail: Literal[True], floor: float = ...
+    ) -> tuple[Array, float]: ...
+
+    def apply(
+        self, B: Array, with_tail: bool = False, floor: float = 0.0
+    ) -> Array | tuple[Array, float]:
         """``exp(t A) B`` for ``B`` of shape ``(n,)`` or ``(n, p)`` (same shape back).
 
         With ``with_tail``, also the 1-norm of the last term added in the last step (in the
         units of the result): a cheap a-posteriori estimate of the truncation error.
+
+        ``floor`` (balanced 1-norm, :meth:`balanced_norm1`) makes the stopping test absolute
+        below it: the series stops when its terms fall below ``tol * max(||F||, floor)``. A
+        deviation ``B`` from a reference state ``R`` then gets the truncation error the action
+        on ``R + B`` would have (``tol ||R||``), and a deviation near zero costs few terms.
         """
         X = np.asarray(B, dtype=np.float64)
         if X.ndim not in (1, 2) or X.shape[0] != self.n:
@@ -356,7 +371,9 @@ class TaylorAction:
                 F += term
                 c2 = _block_norm1(term)
                 bound += c2
-                if c1 + c2 <= self.tol * bound and c1 + c2 <= self.tol * _block_norm1(F):
+                if c1 + c2 <= self.tol * max(bound, floor) and c1 + c2 <= self.tol * max(
+                    _block_norm1(F), floor
+                ):
                     break
                 c1 = c2
             if self._eta != 1.0:
