@@ -244,3 +244,13 @@ def test_a_floor_truncates_a_deviation_as_the_whole_state() -> None:
         exact_stop = action.apply(B)
         assert np.abs(exact_stop - E @ B).sum() <= 1e-12 * np.abs(E @ B).sum()
     assert tail < 1e-15 * float(np.abs(R).sum())
+
+
+def test_the_csr_kernel_column_product_equals_the_operator() -> None:
+    """The one-column product by scipy's CSR kernel (the series' inner loop) is ``M @ x``,
+    bit for bit."""
+    from mgsim.physics.expm_action import _csr_column
+
+    M = _physical(300, seed=5)
+    x = np.random.default_rng(6).normal(size=(300, 1))
+    np.testing.assert_array_equal(_csr_column(M, x), M @ x)

@@ -59,6 +59,19 @@ def _norm1(A: Matrix) -> float:
     return float(np.max(sums, initial=0.0))
 
 
+try:  # scipy's CSR kernel itself: `A @ x` adds its dispatch to every term
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy without it takes the operator
+    _csr_matvec = None
+
+
+def _csr_column(M: Any, x: Array) -> Array:
+    """``M @ x`` for a CSR ``M`` and one column ``x`` ``(n, 1)``, by scipy's kernel."""
+    y = np.zeros(M.shape[0])  # the kernel adds to y
+    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x.reshape(-1), y)
+    return y[:, None]
+
+
 def _block_norm1(X: Array) -> float:
     """1-norm of a dense block (the per-term test of :meth:`TaylorAction.apply`)."""
     return float(np.abs(X).sum(axis=0).max(initial=0.0))
@@ -329,8 +342,7 @@ class TaylorAction:
         return max(self.tol, UNIT_ROUNDOFF)
 
     def balanced_norm1(self, B: Array) -> float:
-        """The 1-norm of ``B`` ``(n,)`` or ``(n, p)`` in the balanced coordinates the series
-        runs in (the ``floor`` of :meth:`apply` for a vector of reference)."""
+        """The 1-norm of ``B`` in the series' balanced coordinates (:meth:`apply`'s floor)."""
         F = np.asarray(B, dtype=np.float64).reshape(self.n, -1)
         return _block_norm1(F / self.d[:, None] if self.d is not None else F)
 
@@ -349,7 +361,6 @@ class TaylorAction:
 
         With ``with_tail``, also the 1-norm of the last term added in the last step (in the
         units of the result): a cheap a-posteriori estimate of the truncation error.
-
         ``floor`` (balanced 1-norm, :meth:`balanced_norm1`) makes the stopping test absolute
         below it: the series stops when its terms fall below ``tol * max(||F||, floor)``. A
         deviation ``B`` from a reference state ``R`` then gets the truncation error the action
@@ -360,20 +371,19 @@ class TaylorAction:
             raise ValueError(f"B must have shape ({self.n},) or ({self.n}, p), got {X.shape}")
         F = X.reshape(self.n, -1)
         F = F / self.d[:, None] if self.d is not None else F.copy()
+        column = _csr_matvec is not None and F.shape[1] == 1 and _is_sparse(self._M)
         term = F
         for _ in range(self.s):
             term = F
             c1 = _block_norm1(term)
             bound = c1  # ||F|| <= the sum of the terms' norms: ||F|| only when it can pass
             for c in self._coef:
-                term = self._M @ term
+                term = _csr_column(self._M, term) if column else self._M @ term
                 term *= c
                 F += term
                 c2 = _block_norm1(term)
-                bound += c2
-                if c1 + c2 <= self.tol * max(bound, floor) and c1 + c2 <= self.tol * max(
-                    _block_norm1(F), floor
-                ):
+                bound, small = bound + c2, (c1 + c2) / self.tol
+                if small <= max(bound, floor) and small <= max(_block_norm1(F), floor):
                     break
                 c1 = c2
             if self._eta != 1.0:

@@ -1,0 +1,102 @@
+"""A genset: a synchronous machine with its governor, exciter and stabilizer, seen from the
+common frame.
+
+:class:`Genset` stacks the states of its parts (machine, then governor, exciter, stabilizer)
+and gives their rates for a terminal voltage in the common frame, returning the stator current
+in the same frame (:func:`mgsim.physics.machine.to_common`), so a network can take it as an
+injection at the machine's bus. Without a governor the mechanical torque is the power
+reference ``P_ref`` itself; without an exciter the field voltage is ``V_ref`` itself.
+
+:meth:`Genset.steady` initializes backwards from a terminal voltage and current (a power
+flow's): the machine's rest state gives the field voltage and the torque, the governor's rest
+state the power reference, the stabilizer's output at rest (whatever it is) enters the
+exciter's voltage reference, so that every rate is zero there (PowerSimulationsDynamics.jl
+issue #386 is a stabilizer output left out of that reference).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.physics.machine import SixthOrder, TwoAxis, to_common, to_machine
+from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Genset:
+    """A machine and its controls (any of them may be absent)."""
+
+    machine: SixthOrder | TwoAxis
+    governor: TGOV1 | None = None
+    exciter: SEXS | None = None
+    pss: LeadLagPSS | None = None
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """State names, in order."""
+        parts = (self.machine, self.governor, self.exciter, self.pss)
+        return tuple(name for p in parts if p is not None for name in p.states)
+
+    def _slices(self) -> tuple[slice, slice, slice, slice]:
+        """Where the machine's, governor's, exciter's and stabilizer's states are."""
+        sizes = [
+            len(p.states) if p is not None else 0
+            for p in (self.machine, self.governor, self.exciter, self.pss)
+        ]
+        edges = np.cumsum([0, *sizes])
+        return tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(edges))  # type: ignore[return-value]
+
+    def rates(self, x: Array, v: complex, P_ref: float, V_ref: float) -> tuple[Array, complex]:
+        """``(dx/dt [pu/s], stator current [pu, common frame])`` at the states ``x`` with the
+        terminal voltage ``v`` [pu, common frame] and the references."""
+        sm, sg, se, sp = self._slices()
+        xm = x[sm]
+        delta, omega = xm[-2], xm[-1]
+        vm = complex(to_machine(v, delta))
+        v_d, v_q = np.array(vm.real), np.array(vm.imag)
+        out = np.empty(len(x))
+        V_s = self.pss.output(x[sp], omega) if self.pss is not None else np.array(0.0)
+        if self.pss is not None:
+            out[sp] = self.pss.rates(x[sp], omega)
+        if self.exciter is not None:
+            out[se] = self.exciter.rates(x[se], np.array(abs(v)), np.array(V_ref), V_s)
+            v_f = self.exciter.field(x[se])
+        else:
+            v_f = np.array(V_ref)
+        if self.governor is not None:
+            out[sg] = self.governor.rates(x[sg], omega, np.array(P_ref))
+            tau_m = self.governor.torque(x[sg], omega)
+        else:
+            tau_m = np.array(P_ref)
+        out[sm] = self.machine.rates(xm, v_d, v_q, v_f, tau_m)
+        if isinstance(self.machine, SixthOrder):
+            i_d, i_q = self.machine.currents(xm)
+        else:
+            i_d, i_q = self.machine.currents_at(xm, v_d, v_q)
+        return out, complex(to_common(complex(float(i_d), float(i_q)), delta))
+
+    def steady(self, v: complex, i: complex) -> tuple[Array, float, float]:
+        """``(x, P_ref, V_ref)`` at rest for the terminal voltage ``v`` and the stator current
+        ``i`` [pu, common frame] (module docstring)."""
+        xm, v_f, tau_m = self.machine.steady(v, i)
+        parts = [xm]
+        P_ref = tau_m
+        if self.governor is not None:
+            xg, P_ref = self.governor.steady(tau_m)
+            parts.append(xg)
+        V_ref = v_f
+        if self.exciter is not None:
+            V_s = 0.0
+            if self.pss is not None:
+                V_s = float(self.pss.output(self.pss.steady(), np.array(1.0)))
+            xe, V_ref = self.exciter.steady(v_f, abs(v), V_s)
+            parts.append(xe)
+        if self.pss is not None:
+            parts.append(self.pss.steady())
+        return np.concatenate(parts), P_ref, V_ref
