@@ -95,3 +95,44 @@ def test_electromechanical_mode_against_the_single_machine_closed_form() -> None
     assert -0.1 * want < lam[k].real < 0
     leading = [names[j] for j in np.argsort(-participation[:, k])[:2]]
     assert set(leading) == {"delta", "omega"}
+
+
+@pytest.mark.slow
+def test_the_stator_current_form_is_the_flux_form() -> None:
+    """The sixth-order machine written with the stator current as its state (a network's
+    inductor branch behind ``e''``) and with the stator fluxes: the same trajectories through
+    a 0.1 s dip of the infinite bus to 0.6 pu (Radau, 1e-10), to 1e-7 pu."""
+    from mgsim.physics.machine import StatorCurrentForm
+
+    flux = SMIB(Genset(SixthOrder(GENROU)), 1.02 * np.exp(0.25j))
+    vbr = StatorCurrentForm(GENROU)
+    n = flux.n
+    r0 = flux.x0[2:8]
+    i0 = flux.current(flux.x0)
+    v_f, tau_m = flux.V_ref, flux.P_ref
+    x_st = GENROU.x_d_st
+
+    def dip(t: float) -> complex:
+        return 0.6 + 0j if 0.05 <= t < 0.15 else 1.0 + 0j
+
+    def vbr_rates(t: float, y: Array) -> Array:
+        r, i = y[:6], complex(y[6], y[7])
+        v, i_l = complex(y[8], y[9]), complex(y[10], y[11])
+        dr, emf = vbr.rates(r, i, v_f, tau_m)
+        di = (emf - GENROU.r_a * i - 1j * x_st * i - v) * W_B / x_st
+        dv = (i - i_l - 1j * B_C * v) * W_B / B_C
+        dl = (v - dip(t) - R_E * i_l - 1j * X_E * i_l) * W_B / X_E
+        return np.concatenate([dr, [di.real, di.imag, dv.real, dv.imag, dl.real, dl.imag]])
+
+    y0 = np.concatenate([r0, [i0.real, i0.imag], flux.x0[n:]])
+    assert np.max(np.abs(vbr_rates(0.0, y0))) < 1e-9
+    t = np.linspace(0.0, 0.3, 301)
+    opts = {"method": "Radau", "t_eval": t, "rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3}
+    a = solve_ivp(lambda s, x: flux.rates(s, x, dip(s)), (0, 0.3), flux.x0, **opts)  # type: ignore[arg-type]
+    b = solve_ivp(vbr_rates, (0, 0.3), y0, **opts)  # type: ignore[arg-type]
+    assert a.success and b.success
+    assert np.max(np.abs(a.y[6:8] - b.y[4:6])) < 1e-7  # delta, omega
+    assert np.max(np.abs(a.y[n:] - b.y[8:])) < 1e-7  # terminal voltage, line current
+    i_flux = np.array([flux.current(a.y[:, k]) for k in range(len(t))])
+    assert np.max(np.abs(i_flux - (b.y[6] + 1j * b.y[7]))) < 1e-7
+    assert np.max(np.abs(a.y[7] - 1)) > 1e-3  # the dip moves the shaft

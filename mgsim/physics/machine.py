@@ -259,3 +259,57 @@ def _rest_frame(
     delta = float(np.angle(v + (m.r_a + 1j * m.x_q) * i))
     vm, im = complex(to_machine(v, delta)), complex(to_machine(i, delta))
     return delta, (vm.real, vm.imag), (im.real, im.imag)
+
+
+@dataclass(frozen=True)
+class StatorCurrentForm:
+    """The sixth-order machine with the stator current as its stator state, for a network
+    whose inductor branch carries it (``x''_d = x''_q = x''`` required).
+
+    With an isotropic sub-transient reactance the stator is an inductor ``x'' / W_b`` in any
+    frame, behind the voltage ``e''``; in the common frame (nominal speed)::
+
+        (x'' / W_b) di/dt = e'' - r_a i - j x'' i - v
+        e''  = exp(j (delta - pi/2)) (j omega psi_r + dpsi_r/dt / W_b)
+        psi_r = g_d1 e'_q + (1 - g_d1) psi''_d + j (-g_q1 e'_d + (1 - g_q1) psi''_q)
+
+    (from ``psi = -x'' i + psi_r`` in the stator equations of :class:`SixthOrder`;
+    ``dpsi_r/dt`` from the rotor's rates, which read ``i``). The rotor keeps six states
+    ``[e'_q, e'_d, psi''_d, psi''_q, delta, omega]``; ``tau_e = psi_rd i_q - psi_rq i_d``.
+    """
+
+    data: MachineData
+    states: tuple[str, ...] = ("e_q_t", "e_d_t", "psi_d_st", "psi_q_st", "delta", "omega")
+
+    def __post_init__(self) -> None:
+        if self.data.x_d_st != self.data.x_q_st:
+            raise ValueError("the stator-current form needs x''_d = x''_q")
+
+    def rates(self, r: Array, i: complex, v_f: float, tau_m: float) -> tuple[Array, complex]:
+        """``(rotor dr/dt [pu/s], e'' [pu, common frame])`` at the rotor states ``r``, the
+        stator current ``i`` [pu, common frame, out of the machine], field voltage and
+        mechanical torque [pu]."""
+        m = self.data
+        g_d1, g_d2, g_q1, g_q2 = m.gammas
+        e_q, e_d, p_d, p_q, delta, omega = r
+        im = complex(to_machine(i, delta))
+        i_d, i_q = im.real, im.imag
+        psi_rd = g_d1 * e_q + (1 - g_d1) * p_d
+        psi_rq = -g_q1 * e_d + (1 - g_q1) * p_q
+        de_q = (-e_q - (m.x_d - m.x_d_t) * (g_d1 * i_d - g_d2 * (p_d - e_q)) + v_f) / m.T_d0_t
+        de_d = (-e_d + (m.x_q - m.x_q_t) * (g_q1 * i_q - g_q2 * (p_q + e_d))) / m.T_q0_t
+        dp_d = (-p_d + e_q - (m.x_d_t - m.x_l) * i_d) / m.T_d0_st
+        dp_q = (-p_q - e_d - (m.x_q_t - m.x_l) * i_q) / m.T_q0_st
+        tau_e = psi_rd * i_q - psi_rq * i_d
+        rates = np.array(
+            [de_q, de_d, dp_d, dp_q, m.omega_b * (omega - 1.0),
+             (tau_m - tau_e - m.D * (omega - 1.0)) / (2.0 * m.H)]
+        )  # fmt: skip
+        dpsi_r = complex(g_d1 * de_q + (1 - g_d1) * dp_d, -g_q1 * de_d + (1 - g_q1) * dp_q)
+        emf = complex(to_common(1j * omega * complex(psi_rd, psi_rq) + dpsi_r / m.omega_b, delta))
+        return rates, emf
+
+    def steady(self, v: complex, i: complex) -> tuple[Array, float, float]:
+        """Rotor states, field voltage and torque at rest (as :meth:`SixthOrder.steady`)."""
+        x, v_f, tau_m = SixthOrder(self.data).steady(v, i)
+        return x[2:], v_f, tau_m
