@@ -128,8 +128,8 @@ def test_the_stator_current_form_is_the_flux_form() -> None:
     assert np.max(np.abs(vbr_rates(0.0, y0))) < 1e-9
     t = np.linspace(0.0, 0.3, 301)
     opts = {"method": "Radau", "t_eval": t, "rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3}
-    a = solve_ivp(lambda s, x: flux.rates(s, x, dip(s)), (0, 0.3), flux.x0, **opts)  # type: ignore[arg-type]
-    b = solve_ivp(vbr_rates, (0, 0.3), y0, **opts)  # type: ignore[arg-type]
+    a = solve_ivp(lambda s, x: flux.rates(s, x, dip(s)), (0, 0.3), flux.x0, **opts)
+    b = solve_ivp(vbr_rates, (0, 0.3), y0, **opts)
     assert a.success and b.success
     assert np.max(np.abs(a.y[6:8] - b.y[4:6])) < 1e-7  # delta, omega
     assert np.max(np.abs(a.y[n:] - b.y[8:])) < 1e-7  # terminal voltage, line current
