@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
+from mgsim.metrics import Window, event_windows
 from mgsim.physics.pll import bus_frequency
 from mgsim.results import Results
 
@@ -36,6 +37,8 @@ class FrequencyReport:
         ``(|df/dt| [Hz/s], bus index, time [s])``: the largest ``|f(t) - f(t - w)| / w``.
     window
         The RoCoF window ``w`` [s].
+    windows
+        The same per event window, with the settling time (:class:`WindowFrequency`).
     """
 
     time: Array
@@ -44,6 +47,7 @@ class FrequencyReport:
     peak: tuple[float, int, float]
     rocof: tuple[float, int, float]
     window: float
+    windows: tuple[WindowFrequency, ...] = ()
 
 
 def _at(values: Array, time: Array, k: int) -> tuple[float, int, float]:
@@ -67,6 +71,67 @@ def _extremes(f: Array, time: Array, lag: int, T_s: float) -> tuple[Extreme, Ext
     return _at(f, time, int(np.argmin(f))), _at(f, time, int(np.argmax(f))), rocof
 
 
+@dataclass(frozen=True)
+class WindowFrequency:
+    """The frequency extremes of one event window (:func:`mgsim.metrics.event_windows`).
+
+    Attributes
+    ----------
+    window
+        The window.
+    nadir, peak, rocof
+        As :class:`FrequencyReport`'s, inside the window (the RoCoF's window ending there).
+    last_outside
+        Time [s] of the last sample at which some bus's frequency lies outside the settling
+        band around its own frequency at the window's end (-inf: none).
+    """
+
+    window: Window
+    nadir: Extreme
+    peak: Extreme
+    rocof: Extreme
+    last_outside: float
+
+    @property
+    def settling(self) -> float:
+        """Settling time [s] after the window's start: 0 if the frequency never left the band."""
+        return max(0.0, self.last_outside - self.window.start)
+
+    def merged(self, other: WindowFrequency) -> WindowFrequency:
+        """The extremes of two groups of buses of the same window."""
+        return WindowFrequency(
+            self.window,
+            min(self.nadir, other.nadir, key=lambda e: e[0]),
+            max(self.peak, other.peak, key=lambda e: e[0]),
+            max(self.rocof, other.rocof, key=lambda e: e[0]),
+            max(self.last_outside, other.last_outside),
+        )
+
+
+def window_frequencies(
+    f: Array, time: Array, windows: Iterable[Window], lag: int, T_s: float, band: float
+) -> list[WindowFrequency]:
+    """Nadir, peak, RoCoF and the last sample outside ``band`` [Hz] of the frequencies ``f``
+    ``(K, bus)`` [Hz] at ``time`` [s] in each window (samples ``start <= t <= end``)."""
+    out = []
+    for w in windows:
+        lo, hi = np.searchsorted(time, [w.start - 0.5 * T_s, w.end + 0.5 * T_s])
+        part, when = f[lo:hi], time[lo:hi]
+        low, high, _ = _extremes(part, when, lag, T_s)
+        first = max(lo, lag)  # the RoCoF windows that end inside this window
+        if hi > first and f.size:
+            rate = np.abs(f[first:hi] - f[first - lag : hi - lag]) / (lag * T_s)
+            fast = _at(rate, time[first:hi], int(np.argmax(rate)))
+        else:
+            fast = (0.0, 0, w.start)
+        last = -np.inf
+        if part.size:
+            outside = np.flatnonzero(np.any(np.abs(part - part[-1]) > band, axis=1))
+            last = float(when[outside[-1]]) if len(outside) else -np.inf
+        out.append(WindowFrequency(w, low, high, fast, last))
+    return out
+
+
 def _lag(window: float, T_s: float) -> int:
     """Samples of the RoCoF window ``window`` [s] (at least one)."""
     return max(1, round(window / T_s))
@@ -82,7 +147,16 @@ def frequency_report(res: Results) -> FrequencyReport:
     T_s = float(time[1] - time[0]) if len(time) > 1 else res.model.T_s
     f = bus_frequency(series.bus_v_dq, T_s, sc.base.f_nominal, settings.bandwidth, settings.damping)
     lag = _lag(settings.rocof_window, T_s)
-    return FrequencyReport(time, f, *_extremes(f, time, lag, T_s), lag * T_s)
+    windows = window_frequencies(
+        f, time, _windows(res.model, time), lag, T_s, settings.settling_band
+    )
+    return FrequencyReport(time, f, *_extremes(f, time, lag, T_s), lag * T_s, tuple(windows))
+
+
+def _windows(model: Model, time: Array) -> list[Window]:
+    """The overall window and one per event (:func:`mgsim.metrics.event_windows`)."""
+    end = float(time[-1]) if len(time) else 0.0
+    return event_windows(list(model.schedule.event_starts), end)
 
 
 def blocked_frequency(
@@ -90,28 +164,45 @@ def blocked_frequency(
     blocks: Iterable[tuple[int, Array]],
     time: Array,
     stored: NDArray[np.int64],
-) -> tuple[Array, tuple[Extreme, Extreme, Extreme], float]:
-    """The frequencies at the ``stored`` samples and the extremes over every sample, from
-    the bus voltages at every sample of ``time`` given by groups of buses: ``(first bus,
-    (K, buses, 2))`` (each bus's PLL is its own, so a group at a time is exact and bounded
-    in memory)."""
+) -> tuple[Array, list[WindowFrequency], float]:
+    """The frequencies at the ``stored`` samples and the extremes over every sample of each
+    window (the overall one first), from the bus voltages at every sample of ``time`` given
+    by groups of buses: ``(first bus, (K, buses, 2))`` (each bus's PLL is its own, so a group
+    at a time is exact and bounded in memory)."""
     sc = model.scenario
     settings = sc.metrics.pll
     T_s = float(time[1] - time[0]) if len(time) > 1 else model.T_s
     lag = _lag(settings.rocof_window, T_s)
     out = np.empty((len(stored), model.plant.n))
-    nadir, peak, rocof = (np.inf, 0, 0.0), (-np.inf, 0, 0.0), (-np.inf, 0, 0.0)
+    windows = _windows(model, time)
+    merged: list[WindowFrequency] | None = None
     for first, v in blocks:
         f = bus_frequency(v, T_s, sc.base.f_nominal, settings.bandwidth, settings.damping)
         out[:, first : first + f.shape[1]] = f[stored]
-        low, high, fast = _extremes(f, time, lag, T_s)
-        if low[0] < nadir[0]:
-            nadir = (low[0], low[1] + first, low[2])
-        if high[0] > peak[0]:
-            peak = (high[0], high[1] + first, high[2])
-        if fast[0] > rocof[0]:
-            rocof = (fast[0], fast[1] + first, fast[2])
-    return out, (nadir, peak, rocof), lag * T_s
+        found = [
+            WindowFrequency(
+                w.window,
+                _shifted(w.nadir, first),
+                _shifted(w.peak, first),
+                _shifted(w.rocof, first),
+                w.last_outside,
+            )
+            for w in window_frequencies(f, time, windows, lag, T_s, settings.settling_band)
+        ]
+        merged = (
+            found if merged is None else [a.merged(b) for a, b in zip(merged, found, strict=True)]
+        )
+    if merged is None:  # no buses
+        merged = [
+            WindowFrequency(w, (np.inf, 0, 0.0), (-np.inf, 0, 0.0), (0.0, 0, 0.0), -np.inf)
+            for w in windows
+        ]
+    return out, merged, lag * T_s
+
+
+def _shifted(e: Extreme, first: int) -> Extreme:
+    """An extreme of a group of buses starting at bus ``first``, its bus index made global."""
+    return (e[0], e[1] + first, e[2])
 
 
 def write_frequency(
@@ -125,15 +216,33 @@ def write_frequency(
     """``/bus/f`` [Hz] at the stored samples (the PLL run at every control sample) and the
     extremes as root attributes ``frequency_{nadir,peak,rocof}_{value,bus,time}``; the bus
     voltages come in groups of buses (:func:`blocked_frequency`)."""
-    values, extremes, window = blocked_frequency(model, blocks, time, stored)
+    values, windows, window = blocked_frequency(model, blocks, time, stored)
     w.data("bus", "f", values, ("time", "bus"), "Hz")
     buses = model.plant.topology.bus_ids
-    for name, (value, bus, when) in zip(("nadir", "peak", "rocof"), extremes, strict=True):
+    overall = windows[0]
+    for name, (value, bus, when) in zip(
+        ("nadir", "peak", "rocof"), (overall.nadir, overall.peak, overall.rocof), strict=True
+    ):
         f.attrs[f"frequency_{name}_value"] = value
         f.attrs[f"frequency_{name}_bus"] = buses[bus] if buses else ""
         f.attrs[f"frequency_{name}_time"] = when
     f.attrs["frequency_rocof_window_s"] = window
     f.attrs["frequency_pll_bandwidth_hz"] = model.scenario.metrics.pll.bandwidth
+    f.attrs["frequency_settling_band_hz"] = model.scenario.metrics.pll.settling_band
+    f.attrs["frequency_settling_s"] = overall.settling
+    _write_windows(f, windows, buses)
+
+
+def _write_windows(f: Any, windows: list[WindowFrequency], buses: tuple[str, ...]) -> None:
+    """The per-window extremes as root attributes ``frequency_window_*`` (one entry each)."""
+    f.attrs["frequency_window_label"] = [w.window.label for w in windows]
+    f.attrs["frequency_window_start_s"] = [w.window.start for w in windows]
+    f.attrs["frequency_window_settling_s"] = [w.settling for w in windows]
+    for name in ("nadir", "peak", "rocof"):
+        ext = [getattr(w, name) for w in windows]
+        f.attrs[f"frequency_window_{name}_value"] = [e[0] for e in ext]
+        f.attrs[f"frequency_window_{name}_bus"] = [buses[e[1]] if buses else "" for e in ext]
+        f.attrs[f"frequency_window_{name}_time"] = [e[2] for e in ext]
 
 
 def frequency_of_results(w: ScaleWriter, f: Any, res: Results) -> None:

@@ -76,7 +76,9 @@ def test_the_run_frequency_extremes_do_not_depend_on_the_stride(tmp_path: Path) 
             attrs.append({k: v for k, v in f.attrs.items() if k.startswith("frequency_")})
             assert f["bus/f"].shape == (len(res.sample), 3)
             assert f["bus/f"].attrs["units"] in (b"Hz", "Hz")
-    assert attrs[0] == attrs[1]
+    assert attrs[0].keys() == attrs[1].keys()
+    for key, value in attrs[0].items():
+        assert np.array_equal(np.asarray(value), np.asarray(attrs[1][key])), key
     assert attrs[0]["frequency_nadir_value"] < F_N < attrs[0]["frequency_peak_value"]
     assert 0.4 < attrs[0]["frequency_nadir_time"] < 0.7  # around the load step at 0.5 s
 
@@ -118,3 +120,70 @@ def test_the_rocof_is_the_slope_of_a_frequency_ramp() -> None:
     assert rocof[0] == pytest.approx(0.8, rel=1e-9) and rocof[1] == 1  # the steeper bus
     assert nadir[0] == pytest.approx(F_N - 0.8 * (t[-1] - 0.2)) and nadir[1:] == (1, t[-1])
     assert peak[0] == pytest.approx(F_N + 0.3 * t[-1]) and peak[1:] == (0, t[-1])
+
+
+def test_window_frequencies_of_a_decaying_excursion() -> None:
+    """An excursion ``f = 60 + a exp(-(t - t_0) / tau)`` from an event at ``t_0``: the
+    window's peak is ``60 + a`` at ``t_0``, its settling time (band ``b`` around the
+    window's final frequency ``f_end``) ``tau ln(a / (b + f_end - 60))`` within one sample,
+    its RoCoF the largest ``|f(t) - f(t - w)| / w`` of the samples, and the window before the
+    event neither moves nor settles."""
+    from mgsim.frequency import window_frequencies
+    from mgsim.metrics import event_windows
+
+    a, tau, t0, band = 0.3, 0.05, 0.5, 0.01
+    time = np.arange(20001) * T_S
+    f = np.where(time >= t0, F_N + a * np.exp(-(time - t0) / tau), F_N)[:, None]
+    windows = event_windows([t0], float(time[-1]))
+    lag = 1000
+    overall, event = window_frequencies(f, time, windows, lag, T_S, band)
+    assert event.peak == (pytest.approx(F_N + a), 0, pytest.approx(t0))
+    f_end = float(f[-1, 0])
+    want = tau * np.log(a / (band + f_end - F_N))
+    assert abs(event.settling - want) <= T_S
+    rate = np.abs(f[lag:, 0] - f[:-lag, 0]) / (lag * T_S)
+    assert event.rocof[0] == pytest.approx(float(rate.max()), rel=1e-12)
+    assert overall.peak[0] == event.peak[0]
+    before = window_frequencies(f[:5000], time[:5000], event_windows([], 0.4999), lag, T_S, band)
+    assert before[0].settling == 0.0 and before[0].nadir[0] == before[0].peak[0] == F_N
+
+
+def test_a_run_reports_each_event_windows_frequency(tmp_path: Path) -> None:
+    """three_dg's load step: the file's per-window extremes are those of ``/bus/f`` (stored
+    at every sample) over the window's samples, and ``mgsim run`` prints them."""
+    sets = ("simulation.horizon=0.8", "simulation.output_stride=1")
+    sc = load_scenario(
+        ROOT / "scenarios" / "three_dg.yaml", overrides=tuple(map(parse_override, sets))
+    )
+    res = simulate(build_model(sc))
+    path = write_results(res, results_metrics(res), tmp_path, Provenance("t"))
+    with h5py.File(path, "r") as h5:
+        f, t = h5["bus/f"][...], h5["time"][...]
+        labels = [str(x) for x in h5.attrs["frequency_window_label"]]
+        assert labels == ["overall", "event 0 @ 0.5 s"]
+        starts = h5.attrs["frequency_window_start_s"]
+        for k, start in enumerate(starts):
+            part = f[t >= start - 0.5e-4]
+            assert h5.attrs["frequency_window_nadir_value"][k] == part.min()
+            assert h5.attrs["frequency_window_peak_value"][k] == part.max()
+        assert h5.attrs["frequency_window_settling_s"][1] > 0
+    from typer.testing import CliRunner
+
+    from mgsim.cli import app
+
+    out = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(ROOT / "scenarios" / "three_dg.yaml"),
+            "-o",
+            str(tmp_path / "cli"),
+            "--no-plots",
+            "--set",
+            sets[0],
+        ],
+    )
+    assert out.exit_code == 0, out.output
+    assert (
+        "  event 0 @ 0.5 s: nadir " in out.stdout and "settled within 0.02 Hz after" in out.stdout
+    )

@@ -163,12 +163,13 @@ def consensus_line(stored: StoredResults) -> str | None:
     return f"{line}; without losses the disagreement shrinks by |z| = {slow:.4g} per iteration"
 
 
-def frequency_line(stored: StoredResults) -> str | None:
-    """One line on the bus frequencies (PLL, every control sample): nadir, peak, RoCoF."""
+def frequency_lines(stored: StoredResults) -> list[str]:
+    """The bus frequencies (PLL, every control sample): nadir, peak, RoCoF and settling over
+    the run, then the same in each event window."""
     a = stored.attrs
     if "frequency_nadir_value" not in a:
-        return None
-    return (
+        return []
+    line = (
         f"frequency (PLL {float(a['frequency_pll_bandwidth_hz']):g} Hz, every sample): nadir "
         f"{float(a['frequency_nadir_value']):.4f} Hz at {a['frequency_nadir_bus']} "
         f"{float(a['frequency_nadir_time']):.4f} s, peak {float(a['frequency_peak_value']):.4f}"
@@ -176,6 +177,20 @@ def frequency_line(stored: StoredResults) -> str | None:
         f"{float(a['frequency_rocof_value']):.3g} Hz/s over "
         f"{1e3 * float(a['frequency_rocof_window_s']):g} ms"
     )
+    if "frequency_window_label" not in a:  # a file written before the windows
+        return [line]
+    band = float(a["frequency_settling_band_hz"])
+    lines = [f"{line}; settled within {band:g} Hz after {float(a['frequency_settling_s']):.4f} s"]
+    labels = [str(x) for x in a["frequency_window_label"]]
+    for k in range(1, len(labels)):
+        value = {n: float(a[f"frequency_window_{n}_value"][k]) for n in ("nadir", "peak", "rocof")}
+        lines.append(
+            f"  {labels[k]}: nadir {value['nadir']:.4f} Hz at {a['frequency_window_nadir_bus'][k]}"
+            f", peak {value['peak']:.4f} Hz at {a['frequency_window_peak_bus'][k]}, RoCoF "
+            f"{value['rocof']:.3g} Hz/s, settled within {band:g} Hz after "
+            f"{float(a['frequency_window_settling_s'][k]):.4f} s"
+        )
+    return lines
 
 
 def print_metrics(stored: StoredResults, console: Console) -> None:
@@ -190,9 +205,8 @@ def print_metrics(stored: StoredResults, console: Console) -> None:
         console.print(f"limiter: {text}", soft_wrap=True)
     for text in stored.switching:
         console.print(f"switching: {text}", soft_wrap=True)
-    frequency = frequency_line(stored)
-    if frequency is not None:
-        console.print(frequency, soft_wrap=True)
+    for text in frequency_lines(stored):
+        console.print(text, soft_wrap=True)
     for text in relay_lines(stored):
         console.print(text, soft_wrap=True)
     for d in stored.resets:

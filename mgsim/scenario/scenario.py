@@ -158,6 +158,16 @@ class PllSettings(StrictModel):
             "Default 0.1 s (NOT from the paper; grid codes use 0.1 to 0.5 s).",
         ),
     ] = 0.1
+    settling_band: Annotated[
+        Frequency,
+        Field(
+            gt=0,
+            le=10,
+            description="Band of the frequency settling time [Hz]: the time after an event's "
+            "start of the last sample at which some bus's frequency lies further than this "
+            "from its own frequency at the window's end. Default 0.02 Hz (NOT from the paper).",
+        ),
+    ] = 0.02
 
 
 class MetricsSettings(StrictModel):
