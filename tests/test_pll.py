@@ -132,12 +132,13 @@ def test_window_frequencies_of_a_decaying_excursion() -> None:
     from mgsim.metrics import event_windows
 
     a, tau, t0, band = 0.3, 0.05, 0.5, 0.01
-    time = np.arange(20001) * T_S
+    time = np.arange(20001, dtype=np.float64) * T_S
     f = np.where(time >= t0, F_N + a * np.exp(-(time - t0) / tau), F_N)[:, None]
     windows = event_windows([t0], float(time[-1]))
     lag = 1000
     overall, event = window_frequencies(f, time, windows, lag, T_S, band)
-    assert event.peak == (pytest.approx(F_N + a), 0, pytest.approx(t0))
+    assert event.peak[0] == pytest.approx(F_N + a) and event.peak[1] == 0
+    assert event.peak[2] == pytest.approx(t0)
     f_end = float(f[-1, 0])
     want = tau * np.log(a / (band + f_end - F_N))
     assert abs(event.settling - want) <= T_S
