@@ -17,6 +17,7 @@ from mgsim.scenario.base import (
     Time,
     Voltage,
 )
+from mgsim.scenario.genset import ExciterSettings, GovernorSettings, MachineSettings, PssSettings
 from mgsim.scenario.impairments import LossModel
 
 
@@ -127,7 +128,8 @@ class DG(StrictModel):
         Literal["inverter", "synchronous_generator"],
         Field(
             description="Source kind. 'inverter': averaged voltage-source inverter. "
-            "'synchronous_generator' is reserved (not implemented yet)."
+            "'synchronous_generator': a genset; its data ('machine', 'governor', 'exciter', "
+            "'pss') are checked, but it is not in the plant yet and the scenario is refused."
         ),
     ] = "inverter"
     filter: Annotated[LCFilter, Field(description="LC output filter.")]
@@ -146,6 +148,23 @@ class DG(StrictModel):
     limits: Annotated[
         InverterLimits | None,
         Field(description="Current and voltage limiters (none by default: the paper's DGs)."),
+    ] = None
+    machine: Annotated[
+        MachineSettings | None,
+        Field(description="A synchronous generator's machine data (source "
+              "'synchronous_generator' only)."),
+    ] = None  # fmt: skip
+    governor: Annotated[
+        GovernorSettings | None,
+        Field(description="A genset's governor (none: constant mechanical torque)."),
+    ] = None
+    exciter: Annotated[
+        ExciterSettings | None,
+        Field(description="A genset's exciter and voltage regulator (none: constant field)."),
+    ] = None
+    pss: Annotated[
+        PssSettings | None,
+        Field(description="A genset's power system stabilizer (needs an exciter)."),
     ] = None
 
 

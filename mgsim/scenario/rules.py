@@ -11,6 +11,7 @@ from mgsim.scenario.consensus_timing import timing_problems
 from mgsim.scenario.delays import delay_problems
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
+from mgsim.scenario.genset import genset_problems
 from mgsim.scenario.limits import limit_problems
 from mgsim.scenario.protection import protection_problems
 from mgsim.scenario.pwm import pwm_problems
@@ -52,11 +53,14 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 
 
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    problems = list(genset_problems(sc.dgs))
+    yield from problems
     for i, dg in enumerate(sc.dgs):
-        if dg.source != "inverter":
+        if dg.source != "inverter" and not any(loc[:2] == ("dgs", i) for loc, _ in problems):
             yield (
                 ("dgs", i, "source"),
-                f"source {dg.source!r} is reserved and not implemented yet; use 'inverter'",
+                f"source {dg.source!r} is not in the plant yet (its data check out: "
+                "mgsim/physics/genset.py models it, the engine does not run it); use 'inverter'",
             )
 
 

@@ -1,0 +1,194 @@
+"""Scenario models of a synchronous-generator genset's data (``dgs[].machine``,
+``governor``, ``exciter``, ``pss``) and their rules.
+
+The equations are those of :mod:`mgsim.physics.machine` and
+:mod:`mgsim.physics.machine_controls`. Defaults: reactances and time constants are ANDES's
+GENROU defaults (CURENT/andes, ``andes/models/synchronous/genrou.py``) with ``x''_q = x''_d``;
+TGOV1, SEXS and the stabilizer's are ANDES's and the roadmap's; the values marked "typical"
+come from no source. The genset is not in the plant yet: a scenario with one is checked here
+and then refused (``mgsim/scenario/rules.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from mgsim.physics.machine import MachineData, data_problems
+from mgsim.scenario.base import Power, StrictModel, Time
+
+Loc = tuple[str | int, ...]
+
+
+class MachineSettings(StrictModel):
+    """A synchronous machine's data, per unit on its own base (``S_rated``, the system's
+    phase-peak voltage base)."""
+
+    model: Annotated[
+        Literal["sauer_pai_6", "two_axis"],
+        Field(
+            description="'sauer_pai_6': sixth order with stator fluxes (needs x_d_st = "
+            "x_q_st); 'two_axis': e'_q, e'_d and the shaft, algebraic stator (for comparison)."
+        ),
+    ] = "sauer_pai_6"
+    S_rated: Annotated[
+        Power,
+        Field(
+            gt=0,
+            le=1e9,
+            description="Rated power, the machine base [VA]. Default 2.5 kVA: "
+            "typical value, not from a source (P_max 0.2 pu of 10 kVA is 80 % of it).",
+        ),
+    ] = 2500.0
+    H: Annotated[
+        float,
+        Field(
+            gt=0,
+            le=100,
+            description="Inertia constant [s]. Default 1.0 s: "
+            "typical of a small diesel genset, not from a source.",
+        ),
+    ] = 1.0
+    D: Annotated[float, Field(ge=0, le=100, description="Damping [pu torque / pu speed].")] = 0.0
+    r_a: Annotated[
+        float,
+        Field(
+            ge=0,
+            le=1,
+            description="Stator resistance [pu]. Default 0.02: typical value, not from a source.",
+        ),
+    ] = 0.02
+    x_l: Annotated[
+        float,
+        Field(
+            ge=0,
+            le=10,
+            description="Leakage reactance [pu]. Default 0.15: typical value, not from a source.",
+        ),
+    ] = 0.15
+    x_d: Annotated[float, Field(gt=0, le=10, description="x_d [pu] (GENROU default).")] = 1.9
+    x_q: Annotated[float, Field(gt=0, le=10, description="x_q [pu] (GENROU default).")] = 1.7
+    x_d_t: Annotated[float, Field(gt=0, le=10, description="x'_d [pu] (GENROU default).")] = 0.302
+    x_q_t: Annotated[float, Field(gt=0, le=10, description="x'_q [pu] (GENROU default).")] = 0.5
+    x_d_st: Annotated[float, Field(gt=0, le=10, description="x''_d [pu] (GENROU default).")] = 0.3
+    x_q_st: Annotated[float, Field(gt=0, le=10, description="x''_q [pu] (= x''_d).")] = 0.3
+    T_d0_t: Annotated[Time, Field(gt=0, le=100, description="T'_d0 [s] (GENROU default).")] = 8.0
+    T_q0_t: Annotated[Time, Field(gt=0, le=100, description="T'_q0 [s] (GENROU default).")] = 0.8
+    T_d0_st: Annotated[Time, Field(gt=0, le=10, description="T''_d0 [s] (GENROU default).")] = 0.04
+    T_q0_st: Annotated[Time, Field(gt=0, le=10, description="T''_q0 [s] (GENROU default).")] = 0.02
+
+    def data(self, omega_b: float) -> MachineData:
+        """The per-unit data of :mod:`mgsim.physics.machine` at base frequency ``omega_b``."""
+        names = (
+            "H",
+            "D",
+            "r_a",
+            "x_l",
+            "x_d",
+            "x_q",
+            "x_d_t",
+            "x_q_t",
+            "x_d_st",
+            "x_q_st",
+            "T_d0_t",
+            "T_q0_t",
+            "T_d0_st",
+            "T_q0_st",
+        )
+        return MachineData(**{n: float(getattr(self, n)) for n in names}, omega_b=omega_b)
+
+
+class GovernorSettings(StrictModel):
+    """TGOV1 (:class:`mgsim.physics.machine_controls.TGOV1`; ANDES defaults)."""
+
+    model: Annotated[Literal["tgov1"], Field(description="Governor model.")] = "tgov1"
+    R: Annotated[float, Field(gt=0, le=1, description="Droop [pu].")] = 0.05
+    T_1: Annotated[Time, Field(gt=0, le=100, description="Valve lag [s].")] = 0.1
+    T_2: Annotated[Time, Field(ge=0, le=100, description="Reheater lead [s].")] = 0.2
+    T_3: Annotated[Time, Field(gt=0, le=100, description="Reheater lag [s].")] = 10.0
+    V_min: Annotated[float, Field(ge=-10, le=10, description="Valve minimum [pu].")] = 0.0
+    V_max: Annotated[float, Field(ge=-10, le=10, description="Valve maximum [pu].")] = 1.2
+    D_t: Annotated[float, Field(ge=0, le=100, description="Turbine damping [pu].")] = 0.0
+
+
+class ExciterSettings(StrictModel):
+    """SEXS (:class:`mgsim.physics.machine_controls.SEXS`; ANDES defaults, limits typical)."""
+
+    model: Annotated[Literal["sexs"], Field(description="Exciter model.")] = "sexs"
+    K: Annotated[float, Field(gt=0, le=1000, description="Gain [pu].")] = 20.0
+    T_a_over_T_b: Annotated[float, Field(gt=0, le=10, description="T_a / T_b [-].")] = 0.4
+    T_b: Annotated[Time, Field(gt=0, le=100, description="Lead-lag lag T_b [s].")] = 5.0
+    T_e: Annotated[Time, Field(gt=0, le=100, description="Exciter time constant [s].")] = 1.0
+    E_min: Annotated[
+        float,
+        Field(
+            ge=-100,
+            le=100,
+            description="Field minimum [pu]. Default -5: typical value, not from a source.",
+        ),
+    ] = -5.0
+    E_max: Annotated[
+        float,
+        Field(
+            ge=-100,
+            le=100,
+            description="Field maximum [pu]. Default 5: typical value, not from a source.",
+        ),
+    ] = 5.0
+
+
+class PssSettings(StrictModel):
+    """The two-lead-lag stabilizer on the speed deviation
+    (:class:`mgsim.physics.machine_controls.LeadLagPSS`; typical values, not from a source)."""
+
+    model: Annotated[Literal["lead_lag"], Field(description="Stabilizer model.")] = "lead_lag"
+    K_s: Annotated[float, Field(ge=0, le=1000, description="Gain [pu / pu speed].")] = 10.0
+    T_w: Annotated[Time, Field(gt=0, le=100, description="Washout [s].")] = 10.0
+    T_1: Annotated[Time, Field(ge=0, le=100, description="First lead [s].")] = 0.05
+    T_2: Annotated[Time, Field(gt=0, le=100, description="First lag [s].")] = 0.02
+    T_3: Annotated[Time, Field(ge=0, le=100, description="Second lead [s].")] = 3.0
+    T_4: Annotated[Time, Field(gt=0, le=100, description="Second lag [s].")] = 5.4
+    L_min: Annotated[float, Field(ge=-10, le=0, description="Output minimum [pu].")] = -0.1
+    L_max: Annotated[float, Field(ge=0, le=10, description="Output maximum [pu].")] = 0.1
+
+
+GENSET_PARTS = ("machine", "governor", "exciter", "pss")
+"""The DG fields of a genset's data."""
+
+
+def genset_problems(dgs: tuple[object, ...]) -> Iterator[tuple[Loc, str]]:
+    """Located problems of the genset data of ``dgs`` (the scenario's DGs): genset fields on
+    an inverter, a genset without machine data, inconsistent machine data, limits the wrong
+    way round, a stabilizer without an exciter, a sixth-order machine with x''_d != x''_q."""
+    for i, dg in enumerate(dgs):
+        source = getattr(dg, "source", "inverter")
+        given = [p for p in GENSET_PARTS if getattr(dg, p, None) is not None]
+        if source != "synchronous_generator":
+            for part in given:
+                yield (("dgs", i, part), f"'{part}' is for source 'synchronous_generator' only")
+            continue
+        machine: MachineSettings | None = getattr(dg, "machine", None)
+        if machine is None:
+            yield (("dgs", i, "source"), "a synchronous generator needs its 'machine' data")
+            continue
+        for field, message in data_problems(machine.data(1.0)):
+            yield (("dgs", i, "machine", field), message)
+        if machine.model == "sauer_pai_6" and machine.x_d_st != machine.x_q_st:
+            yield (
+                ("dgs", i, "machine", "x_q_st"),
+                f"the sixth-order model needs x_q_st = x_d_st ({machine.x_d_st}): its stator "
+                "is an inductor of the network behind the sub-transient voltage",
+            )
+        yield from _limits(i, dg)
+
+
+def _limits(i: int, dg: object) -> Iterator[tuple[Loc, str]]:
+    """Bounds the wrong way round, and a stabilizer with no exciter to act through."""
+    for part, low, high in (("governor", "V_min", "V_max"), ("exciter", "E_min", "E_max")):
+        spec = getattr(dg, part, None)
+        if spec is not None and not getattr(spec, low) < getattr(spec, high):
+            yield (("dgs", i, part, low), f"{low} must be below {high}")
+    if getattr(dg, "pss", None) is not None and getattr(dg, "exciter", None) is None:
+        yield (("dgs", i, "pss"), "a stabilizer acts through the exciter: give 'exciter' too")
