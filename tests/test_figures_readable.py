@@ -183,7 +183,12 @@ def _fake_run(buses: tuple[str, ...], level: float) -> Any:
     i = np.zeros((t.size, 2, 2))
     i[..., 0] = level
     topology = SimpleNamespace(bus_ids=buses, line_ids=("L12", "L23"))
-    model = SimpleNamespace(plant=SimpleNamespace(topology=topology), scenario=None, T_s=0.01)
+    model = SimpleNamespace(
+        plant=SimpleNamespace(topology=topology),
+        scenario=None,
+        T_s=0.01,
+        schedule=SimpleNamespace(event_starts=()),
+    )
     series = SimpleNamespace(time=t, bus_v_dq=v)  # what the PLL panel reads
     return SimpleNamespace(
         time=t, bus_v_dq=v, line_i_dq=i, model=model, metric_series=lambda: series
@@ -193,7 +198,7 @@ def _fake_run(buses: tuple[str, ...], level: float) -> Any:
 def test_fig9_has_one_colour_per_bus_across_runs_and_the_overview_colours() -> None:
     buses = tuple(f"B{k}" for k in range(6))
     runs = [(f"run {k}", _fake_run(buses, 1.0 - 0.02 * k)) for k in range(3)]
-    pll = SimpleNamespace(bandwidth=20.0, damping=0.707, rocof_window=0.1)
+    pll = SimpleNamespace(bandwidth=20.0, damping=0.707, rocof_window=0.1, settling_band=0.02)
     for _, res in runs:
         res.model.scenario = SimpleNamespace(
             base=SimpleNamespace(f_nominal=60.0), metrics=SimpleNamespace(pll=pll)

@@ -17,12 +17,17 @@ from mgsim.cli import app
 from mgsim.engine.closed_loop import measure
 from mgsim.engine.equilibrium import operating_point
 from mgsim.engine.linear import scaled_map
+from mgsim.engine.rest_point import operating_point_at
 from mgsim.engine.run import propagate_states, simulate
 from mgsim.engine.segments import run_segments
 from mgsim.engine.sparse import SparseModelTerms, step
 from mgsim.engine.sparse_path import SparsePath
 from mgsim.engine.steady import steady_state
-from mgsim.scenario.engine_choice import SPARSE_FROM_STATES, plant_state_count
+from mgsim.scenario.engine_choice import (
+    SHARED_NUMBERS_FROM_STATES,
+    SPARSE_FROM_STATES,
+    plant_state_count,
+)
 from mgsim.scenario.errors import InputError
 from mgsim.scenario.generate import grid_scenario
 from mgsim.scenario.loader import load_scenario, parse_override
@@ -127,7 +132,7 @@ def _extended_reference(model: Model) -> Array:
     segs = list(model.schedule.segments())
     assert all(not seg.ramp and seg.reset is None for seg in segs)
     out = np.empty((model.n_samples + 1, len(sc)), dtype=LD)
-    X = operating_point(model, 0).astype(LD) / sc
+    X = operating_point_at(model, 0).astype(LD) / sc
     out[0] = X
     for seg in segs:
         k = seg.first
@@ -139,7 +144,7 @@ def _extended_reference(model: Model) -> Array:
         # deviations of the scaled state: x+ = E_xx x + E_xu (u / V_base), z+ from the law
         plant = np.eye(nx, len(sc), dtype=LD)
         phi = np.vstack([E[:nx, :nx] @ plant + E[:nx, nx:-1] @ G[:nu] / vb, G[nu:] / sc[nx:, None]])
-        rest = operating_point(model, k).astype(LD) / sc
+        rest = operating_point_at(model, k).astype(LD) / sc
         dX = X - rest
         for j in range(k, seg.last):
             dX = phi @ dX
@@ -154,22 +159,35 @@ def test_sparse_and_dense_runs_against_an_extended_precision_reference(name: str
     sharing mode (|lambda| = 1 - 1.1e-4 per sample, eigenvector condition 4e2), along which a
     rounding error of a formed one-sample map (a few 1e-15 projected) is repeated every
     sample and builds up over the mode's 1e4 samples: the dense path, whose maps and powers
-    are formed matrices, is 6e-10 pu off the reference; the sparse path forms no map (its
+    are formed matrices, is 5e-10 to 7e-10 pu off the reference; the sparse path forms no map (its
     rounding falls on the state, differently every sample) and is 1e-11 pu off."""
     dense, sparse = _pair(name)
-    ref = _extended_reference(sparse)
-    assert np.max(np.abs(ref - ref[0]) / sparse.scale) > 1e-3  # the step moves the state
     for model, tol in ((sparse, 1e-10), (dense, 2e-9)):
+        ref = _extended_reference(model)  # from the model's own operating points
+        assert np.max(np.abs(ref - ref[0]) / model.scale) > 1e-3  # the step moves the state
         X = propagate_states(model)[0]
         err = float(np.max(np.abs(X - ref) / model.scale))
         assert err < tol, (model.plant.sparse, err)
 
 
+def _grid_pair(side: int) -> tuple[Model, Model]:
+    """A ``side`` x ``side`` generated grid on the dense and on the sparse engine."""
+    text = grid_scenario(side, side)
+    return tuple(  # type: ignore[return-value]
+        build_model(
+            load_scenario("grid.yaml", text, overrides=(parse_override(f"simulation.engine={e}"),))
+        )
+        for e in ("dense", "sparse")
+    )
+
+
 def test_both_engines_build_the_same_law_and_rest_at_the_same_point() -> None:
-    """The law is assembled once, sparse, and turned dense for the dense engine: the same
-    numbers to the last bit, so both engines' operating points agree to round-off (the slow
-    sharing mode makes the operating point sensitive to the law's rounding, 1e7)."""
-    dense, sparse = _pair("six_dg.yaml")
+    """From SHARED_NUMBERS_FROM_STATES plant states up the law is assembled once, sparse, and
+    turned dense for the dense engine: the same numbers to the last bit, so both engines'
+    operating points agree to round-off (the slow sharing mode makes the operating point
+    sensitive to the law's rounding, condition 1e7: 1.5e-9 pu on this grid otherwise)."""
+    dense, sparse = _grid_pair(10)
+    assert dense.plant.nx >= SHARED_NUMBERS_FROM_STATES
     for name in ("D", "D_z", "F", "F_z"):
         np.testing.assert_array_equal(getattr(dense.law, name), getattr(sparse.law, name).toarray())
     X_dense, X_sparse = steady_state(dense), steady_state(sparse)

@@ -25,6 +25,7 @@ from mgsim.model.components import NetworkMatrices
 from mgsim.model.plant import Plant
 from mgsim.physics.backend import Backend, dense
 from mgsim.scenario.control import ConsensusFBL, PIControl
+from mgsim.scenario.engine_choice import SHARED_NUMBERS_FROM_STATES
 
 Group = tuple[str, ConsensusFBL | PIControl, tuple[str, ...]]
 """``(group name, controller, DG ids)``."""
@@ -204,10 +205,11 @@ def combine(
 def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> ControlLaw:
     """The primary control law of a scenario with a controller per group of DGs.
 
-    The law is always assembled with sparse matrices and turned dense for a dense plant, so
-    both engines see the same numbers to the last bit: the proposed controller's slow
-    sharing mode makes the operating point sensitive to the law's rounding (condition 1e7),
-    and the dense products' rounding (BLAS, fused multiply-adds) would move it by 1e-9 pu.
+    From :data:`~mgsim.scenario.engine_choice.SHARED_NUMBERS_FROM_STATES` plant states up the
+    law is assembled with sparse matrices and turned dense for a dense plant, so both engines
+    see the same numbers to the last bit: the proposed controller's slow sharing mode makes
+    the operating point sensitive to the law's rounding (condition 1e7), and the dense
+    products' rounding (BLAS, fused multiply-adds) moved it by 1.5e-9 pu on the 100-DG grid.
 
     Parameters
     ----------
@@ -218,7 +220,7 @@ def build_primary_law(plant: Plant, groups: Sequence[Group], T_s: float) -> Cont
     T_s
         Control sample time [s].
     """
-    if plant.sparse:
+    if plant.sparse or plant.nx < SHARED_NUMBERS_FROM_STATES:
         return _primary_law(plant, groups, T_s)
     return _densified(_primary_law(_sparse_twin(plant), groups, T_s))
 

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import PlantTerms, plant_terms, ref_angle, sampled_map, to_scaled
 from mgsim.engine.linear import scaled_map
+from mgsim.engine.rest_point import refined_fixed_point
 from mgsim.engine.run import (
     BOUND_PU,
     SimulationError,
@@ -87,9 +88,7 @@ def fixed_points(
     """Scaled fixed points ``X* = Phi X* + c`` of stacked maps ``(B, N+1, N+1)``; ``(X*,
     ok)`` with ``ok`` False (and ``X*`` zero) where ``I - Phi`` is singular. With the points'
     ``models``, each the operating point of its setting at sample ``k`` where it is the map's
-    (:func:`mgsim.engine.equilibrium.refined_fixed_point`, as a single run has it)."""
-    from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
-
+    (:func:`mgsim.engine.rest_point.refined_fixed_point`, as a single run has it)."""
     B, N = phis.shape[0], phis.shape[1] - 1
     out = np.zeros((B, N))
     ok = np.ones(B, dtype=bool)

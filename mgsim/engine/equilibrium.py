@@ -25,17 +25,6 @@ from mgsim.engine.sparse import Sparse, SparseModelTerms
 Array = NDArray[np.float64]
 
 
-def is_fixed_point(model: Model) -> bool:
-    """Whether the equilibrium of the plant with the control held is the fixed point of the
-    model's sampled map: linear loads, sampled control and the rotating-frame hold (with the
-    stationary-frame hold the inverter voltage turns within a sample)."""
-    return (
-        not model.loads.nonlinear
-        and model.control == "sampled"
-        and model.scenario.simulation.hold == "rotating_frame"
-    )
-
-
 def operating_point(model: Model, k: int = 0, terms: SparseModelTerms | None = None) -> Array:
     """Closed-loop steady state ``[x; z]`` [SI] of the loads and references in effect at
     sample ``k`` (linear loads, sampled control, the rotating-frame hold; dense or sparse
@@ -69,34 +58,6 @@ def operating_point(model: Model, k: int = 0, terms: SparseModelTerms | None = N
     sol = _refined_solve(sp.csc_array(sp.diags_array(row_scale) @ cols), row_scale * rhs)
     out: Array = (sol * sc)[: nx + nz]
     return out
-
-
-AGREEMENT_PU = 1e-6
-"""A map's computed fixed point further than this from the operating point [pu] means the
-operating point is not its fixed point (kept as a guard: it never happens where
-:func:`is_fixed_point` holds)."""
-
-
-def refined_fixed_point(
-    model: Model, k: int, computed: Array, terms: SparseModelTerms | None = None
-) -> Array:
-    """The fixed point ``[x; z]`` [SI] of the sampled map in effect at sample ``k``: the
-    operating point (:func:`operating_point`, exact to round-off of the scenario's data)
-    where it is the map's fixed point, else ``computed`` (the solve of ``(I - Phi) X = c``
-    with the computed map, off by up to 1e-9 pu where the loop is ill-conditioned).
-
-    Propagating the deviation from this point (``X_k+1 = X* + Phi (X_k - X*)``) makes every
-    engine rest at the same point, whatever rounding its map carries.
-    """
-    if not is_fixed_point(model):
-        return computed
-    try:
-        exact = operating_point(model, k, terms)
-    except ArithmeticError:
-        return computed
-    if np.max(np.abs(exact - computed) / model.scale) > AGREEMENT_PU:
-        return computed
-    return exact
 
 
 REFINEMENTS = 3

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.limited import LimitedPath
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
+from mgsim.engine.rest_point import refined_fixed_point
 from mgsim.engine.switching import SwitchingPath
 from mgsim.schedule import Segment
 
@@ -140,9 +141,7 @@ class LinearPath:
 
     def _map_and_fixed_point(self, k0: int, ref: Array) -> tuple[Array, Array | None]:
         """The scaled map at sample ``k0`` and its scaled fixed point: the operating point
-        where it is the map's (:func:`mgsim.engine.equilibrium.refined_fixed_point`)."""
-        from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
-
+        where it is the map's (:func:`mgsim.engine.rest_point.refined_fixed_point`)."""
         phi, xs = with_fixed_point(self.segment_map(self.model, k0, ref))
         if xs is None:
             return phi, None

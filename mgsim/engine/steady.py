@@ -24,6 +24,7 @@ from mgsim.control.base import MeasurementIndex
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
 from mgsim.engine.limited import LimitedStartError, active, limited_fixed_point
 from mgsim.engine.linear import scaled_map
+from mgsim.engine.rest_point import refined_fixed_point
 from mgsim.physics.errors import SteadyStateError as SteadyStateError  # re-exported
 
 Array = NDArray[np.float64]
@@ -146,6 +147,4 @@ def _linear_fixed_point(model: Model, ref: Array) -> Array:
         raise SteadyStateError(
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"
         ) from None
-    from mgsim.engine.equilibrium import refined_fixed_point  # scipy.sparse on demand
-
     return refined_fixed_point(model, 0, Xs * model.scale)

@@ -10,6 +10,11 @@ if TYPE_CHECKING:
 SPARSE_FROM_STATES = 2000
 """``simulation.engine: auto`` takes the sparse engine from this many plant states up."""
 
+SHARED_NUMBERS_FROM_STATES = 500
+"""From this many plant states up, a dense model's control law and operating point are
+computed with sparse matrices too, so the dense and the sparse engine see the same numbers
+to the last bit (below, numpy alone: a run does not pay scipy.sparse's import)."""
+
 
 def plant_state_count(sc: Scenario) -> int:
     """Plant states: a dq pair per filter inductor, bus capacitor and line [-]."""

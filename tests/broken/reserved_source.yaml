@@ -1,4 +1,4 @@
-# expect: path=dgs[1].source line=8 msg=not implemented yet
+# expect: path=dgs[1].source line=8 msg=needs its 'machine' data
 schema_version: 1
 name: broken
 base: {s_base: 10 kVA, v_ll_rms: 380 V}
