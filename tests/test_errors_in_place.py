@@ -100,6 +100,7 @@ def test_a_blow_up_of_an_unstable_loop_says_so(tmp_path: Path) -> None:
     quiet = runner.invoke(app, at_rest)
     assert quiet.exit_code == 0, quiet.output
     assert "is unstable (largest |lambda| = 1.12)" in quiet.stderr
+    assert "nothing disturbs the unstable operating point" in quiet.stderr
     out = ["-o", str(tmp_path / "stepped")]
     result = runner.invoke(app, ["run", str(SIX_DG), *out, "--t-end", "0.6", "--no-plots", *sets])
     assert result.exit_code == 1, result.output

@@ -98,9 +98,14 @@ def report_divergence(
     hint = f"{eig_hint(scenario, sets)} --at {verdict.time:g}"
     if controller is not None:
         hint += f" with the controller of {controller}"
+    meaning = (
+        "The metrics describe an unfinished transient"
+        if verdict.growth is not None
+        else "Nothing grows because nothing disturbs the unstable operating point (a run at "
+        "rest stays there exactly); any disturbance would grow"
+    )
     typer.echo(
-        f"{scenario}: warning: the run diverges: {verdict.detail()}. The metrics describe an "
-        f"unfinished transient; see `{hint}`",
+        f"{scenario}: warning: the run diverges: {verdict.detail()}. {meaning}; see `{hint}`",
         err=True,
     )
     if strict:
