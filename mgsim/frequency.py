@@ -59,16 +59,11 @@ Extreme = tuple[float, int, float]
 """``(value, bus index, time [s])``."""
 
 
-def _extremes(f: Array, time: Array, lag: int, T_s: float) -> tuple[Extreme, Extreme, Extreme]:
-    """Nadir, peak and RoCoF over ``lag`` samples of the frequencies ``f`` ``(K, bus)``."""
-    if len(time) > lag and f.size:
-        rate = np.abs(f[lag:] - f[:-lag]) / (lag * T_s)
-        rocof = _at(rate, time[lag:], int(np.argmax(rate)))
-    else:
-        rocof = (0.0, 0, 0.0)
+def _low_high(f: Array, time: Array) -> tuple[Extreme, Extreme]:
+    """Nadir and peak of the frequencies ``f`` ``(K, bus)`` at ``time``."""
     if not f.size:
-        return (np.inf, 0, 0.0), (-np.inf, 0, 0.0), rocof
-    return _at(f, time, int(np.argmin(f))), _at(f, time, int(np.argmax(f))), rocof
+        return (np.inf, 0, 0.0), (-np.inf, 0, 0.0)
+    return _at(f, time, int(np.argmin(f))), _at(f, time, int(np.argmax(f)))
 
 
 @dataclass(frozen=True)
@@ -117,7 +112,7 @@ def window_frequencies(
     for w in windows:
         lo, hi = np.searchsorted(time, [w.start - 0.5 * T_s, w.end + 0.5 * T_s])
         part, when = f[lo:hi], time[lo:hi]
-        low, high, _ = _extremes(part, when, lag, T_s)
+        low, high = _low_high(part, when)
         first = max(lo, lag)  # the RoCoF windows that end inside this window
         if hi > first and f.size:
             rate = np.abs(f[first:hi] - f[first - lag : hi - lag]) / (lag * T_s)
@@ -150,7 +145,8 @@ def frequency_report(res: Results) -> FrequencyReport:
     windows = window_frequencies(
         f, time, _windows(res.model, time), lag, T_s, settings.settling_band
     )
-    return FrequencyReport(time, f, *_extremes(f, time, lag, T_s), lag * T_s, tuple(windows))
+    whole = windows[0]  # the overall window
+    return FrequencyReport(time, f, whole.nadir, whole.peak, whole.rocof, lag * T_s, tuple(windows))
 
 
 def _windows(model: Model, time: Array) -> list[Window]:

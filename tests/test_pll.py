@@ -112,11 +112,13 @@ def test_a_frequency_ride_through_band_trips_on_the_pll_frequency(tmp_path: Path
 
 
 def test_the_rocof_is_the_slope_of_a_frequency_ramp() -> None:
-    from mgsim.frequency import _extremes
+    from mgsim.frequency import window_frequencies
+    from mgsim.metrics import event_windows
 
     t = np.arange(5000, dtype=np.float64) * T_S
     f = np.column_stack([F_N + 0.3 * t, F_N - 0.8 * np.maximum(t - 0.2, 0.0)])
-    nadir, peak, rocof = _extremes(f, t, round(0.1 / T_S), T_S)
+    [whole] = window_frequencies(f, t, event_windows([], float(t[-1])), round(0.1 / T_S), T_S, 0.02)
+    nadir, peak, rocof = whole.nadir, whole.peak, whole.rocof
     assert rocof[0] == pytest.approx(0.8, rel=1e-9) and rocof[1] == 1  # the steeper bus
     assert nadir[0] == pytest.approx(F_N - 0.8 * (t[-1] - 0.2)) and nadir[1:] == (1, t[-1])
     assert peak[0] == pytest.approx(F_N + 0.3 * t[-1]) and peak[1:] == (0, t[-1])

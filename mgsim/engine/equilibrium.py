@@ -20,6 +20,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
+from mgsim.engine.refinement import refined
 from mgsim.engine.sparse import Sparse, SparseModelTerms
 
 Array = NDArray[np.float64]
@@ -60,16 +61,9 @@ def operating_point(model: Model, k: int = 0, terms: SparseModelTerms | None = N
     return out
 
 
-REFINEMENTS = 3
-"""Steps of iterative refinement of the operating point (residuals in extended precision)."""
-
-
 def _refined_solve(lhs: sp.csc_array, rhs: Array) -> Array:
-    """``lhs^-1 rhs`` by sparse LU and :data:`REFINEMENTS` steps of iterative refinement with
-    the residual summed in extended precision (``np.longdouble``): the closed loop's
-    near-integrating sharing mode makes the system ill-conditioned (1e7 on three_dg), and
-    refinement brings the error to the conditioning of the residual's rounding, not of the
-    factorization.
+    """``lhs^-1 rhs`` by sparse LU, refined with extended-precision residuals
+    (:func:`mgsim.engine.refinement.refined`).
 
     Raises
     ------
@@ -83,11 +77,13 @@ def _refined_solve(lhs: sp.csc_array, rhs: Array) -> Array:
     coo = lhs.tocoo()
     data = coo.data.astype(np.longdouble)
     b = rhs.astype(np.longdouble)
-    x: Array = lu.solve(rhs)
-    for _ in range(REFINEMENTS):
+
+    def residual(x: Array) -> NDArray[np.longdouble]:
         r = b.copy()
         np.subtract.at(r, coo.row, data * x[coo.col].astype(np.longdouble))
-        x = x + lu.solve(r.astype(np.float64))
+        return r
+
+    x = refined(lu.solve, residual, rhs)
     if not np.all(np.isfinite(x)):
         raise ArithmeticError("the closed loop has no unique operating point (singular)")
     return x

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle
+from mgsim.engine.refinement import refined
 from mgsim.scenario.engine_choice import SHARED_NUMBERS_FROM_STATES
 
 Array = NDArray[np.float64]
@@ -30,9 +31,6 @@ AGREEMENT_PU = 1e-6
 """A map's computed fixed point further than this from the operating point [pu] means the
 operating point is not its fixed point (kept as a guard: it never happens where
 :func:`is_fixed_point` holds)."""
-
-REFINEMENTS = 3
-"""Steps of iterative refinement of the operating point (residuals in extended precision)."""
 
 
 def is_fixed_point(model: Model) -> bool:
@@ -81,7 +79,7 @@ def refined_fixed_point(model: Model, k: int, computed: Array) -> Array:
 def dense_operating_point(model: Model, k: int = 0) -> Array:
     """The operating point ``[x; z]`` [SI] of a dense model at sample ``k``: the equilibrium
     equations with ``u`` as an unknown, unknowns in per unit, rows scaled to 1, numpy's LU
-    and :data:`REFINEMENTS` steps of refinement with the residual in extended precision.
+    refined with extended-precision residuals (:func:`mgsim.engine.refinement.refined`).
 
     Raises
     ------
@@ -107,12 +105,11 @@ def dense_operating_point(model: Model, k: int = 0) -> Array:
     cols = lhs * sc[None, :]
     row_scale = 1.0 / np.maximum(np.abs(cols).max(axis=1), 1e-300)
     A, b = cols * row_scale[:, None], rhs * row_scale
+    A_ext, b_ext = A.astype(np.longdouble), b.astype(np.longdouble)
     try:
-        x = np.linalg.solve(A, b)
-        A_ext, b_ext = A.astype(np.longdouble), b.astype(np.longdouble)
-        for _ in range(REFINEMENTS):
-            r = b_ext - A_ext @ x.astype(np.longdouble)
-            x = x + np.linalg.solve(A, r.astype(np.float64))
+        x = refined(
+            lambda r: np.linalg.solve(A, r), lambda x: b_ext - A_ext @ x.astype(np.longdouble), b
+        )
     except np.linalg.LinAlgError:
         raise ArithmeticError("the closed loop has no unique operating point (singular)") from None
     if not np.all(np.isfinite(x)):

@@ -144,6 +144,32 @@ def to_common(i: complex | ComplexArray, delta: float | Array) -> ComplexArray:
     return out
 
 
+def _shaft(m: MachineData, omega: Array, tau_m: Array, tau_e: Array) -> tuple[Array, Array]:
+    """``(ddelta/dt, domega/dt)`` [rad/s, pu/s] of the shaft."""
+    return m.omega_b * (omega - 1.0), (tau_m - tau_e - m.D * (omega - 1.0)) / (2.0 * m.H)
+
+
+def _sixth_order_rotor(
+    m: MachineData, r: Array, i_d: Array, i_q: Array, v_f: Array, tau_m: Array
+) -> tuple[Array, Array, Array, Array, Array]:
+    """The sixth-order rotor and shaft at the rotor states ``r = [e'_q, e'_d, psi''_d,
+    psi''_q, delta, omega]`` and the stator current ``i_d, i_q``: their rates ``(6, ...)``
+    [pu/s] and the rotor's flux linkage ``psi_r = (psi_rd, psi_rq)`` with its rate
+    (``psi = -x'' i + psi_r`` when ``x''_d = x''_q``), all from one set of equations."""
+    g_d1, g_d2, g_q1, g_q2 = m.gammas
+    e_q, e_d, p_d, p_q, _, omega = r
+    psi_r = (g_d1 * e_q + (1 - g_d1) * p_d, -g_q1 * e_d + (1 - g_q1) * p_q)
+    de_q = (-e_q - (m.x_d - m.x_d_t) * (g_d1 * i_d - g_d2 * (p_d - e_q)) + v_f) / m.T_d0_t
+    de_d = (-e_d + (m.x_q - m.x_q_t) * (g_q1 * i_q - g_q2 * (p_q + e_d))) / m.T_q0_t
+    dp_d = (-p_d + e_q - (m.x_d_t - m.x_l) * i_d) / m.T_d0_st
+    dp_q = (-p_q - e_d - (m.x_q_t - m.x_l) * i_q) / m.T_q0_st
+    # tau_e = psi_d i_q - psi_q i_d: the x'' i terms of psi cancel
+    tau_e = psi_r[0] * i_q - psi_r[1] * i_d
+    rates = np.array([de_q, de_d, dp_d, dp_q, *_shaft(m, omega, tau_m, tau_e)])
+    dpsi_r = (g_d1 * de_q + (1 - g_d1) * dp_d, -g_q1 * de_d + (1 - g_q1) * dp_q)
+    return rates, psi_r[0], psi_r[1], dpsi_r[0], dpsi_r[1]
+
+
 @dataclass(frozen=True)
 class SixthOrder:
     """The Sauer-Pai sixth-order machine with stator fluxes (module docstring)."""
@@ -178,22 +204,16 @@ class SixthOrder:
         """``dx/dt`` [pu/s] at the states ``x`` with the terminal voltage ``v_d, v_q`` (rotor
         frame) [pu], the field voltage ``v_f`` and the mechanical torque ``tau_m`` [pu]."""
         m = self.data
-        g_d1, g_d2, g_q1, g_q2 = m.gammas
-        psi_d, psi_q, e_q, e_d, p_d, p_q, _, omega = x
+        psi_d, psi_q, omega = x[0], x[1], x[7]
         i_d, i_q = self.currents(x)
-        tau_e = psi_d * i_q - psi_q * i_d
-        return np.array(
+        rotor = _sixth_order_rotor(m, x[2:], i_d, i_q, v_f, tau_m)[0]
+        stator = np.array(
             [
                 m.omega_b * (m.r_a * i_d + omega * psi_q + v_d),
                 m.omega_b * (m.r_a * i_q - omega * psi_d + v_q),
-                (-e_q - (m.x_d - m.x_d_t) * (g_d1 * i_d - g_d2 * (p_d - e_q)) + v_f) / m.T_d0_t,
-                (-e_d + (m.x_q - m.x_q_t) * (g_q1 * i_q - g_q2 * (p_q + e_d))) / m.T_q0_t,
-                (-p_d + e_q - (m.x_d_t - m.x_l) * i_d) / m.T_d0_st,
-                (-p_q - e_d - (m.x_q_t - m.x_l) * i_q) / m.T_q0_st,
-                m.omega_b * (omega - 1.0),
-                (tau_m - tau_e - m.D * (omega - 1.0)) / (2.0 * m.H),
             ]
         )
+        return np.concatenate([stator, rotor])
 
     def steady(self, v: complex, i: complex) -> tuple[Array, float, float]:
         """The states at rest (``omega = 1``) for the terminal voltage ``v`` and the current
@@ -234,8 +254,7 @@ class TwoAxis:
             [
                 (-e_q - (m.x_d - m.x_d_t) * i_d + v_f) / m.T_d0_t,
                 (-e_d + (m.x_q - m.x_q_t) * i_q) / m.T_q0_t,
-                m.omega_b * (omega - 1.0),
-                (tau_m - tau_e - m.D * (omega - 1.0)) / (2.0 * m.H),
+                *_shaft(m, omega, tau_m, tau_e),
             ]
         )
 
@@ -290,24 +309,13 @@ class StatorCurrentForm:
         stator current ``i`` [pu, common frame, out of the machine], field voltage and
         mechanical torque [pu]."""
         m = self.data
-        g_d1, g_d2, g_q1, g_q2 = m.gammas
-        e_q, e_d, p_d, p_q, delta, omega = r
+        delta, omega = r[4], r[5]
         im = complex(to_machine(i, delta))
-        i_d, i_q = im.real, im.imag
-        psi_rd = g_d1 * e_q + (1 - g_d1) * p_d
-        psi_rq = -g_q1 * e_d + (1 - g_q1) * p_q
-        de_q = (-e_q - (m.x_d - m.x_d_t) * (g_d1 * i_d - g_d2 * (p_d - e_q)) + v_f) / m.T_d0_t
-        de_d = (-e_d + (m.x_q - m.x_q_t) * (g_q1 * i_q - g_q2 * (p_q + e_d))) / m.T_q0_t
-        dp_d = (-p_d + e_q - (m.x_d_t - m.x_l) * i_d) / m.T_d0_st
-        dp_q = (-p_q - e_d - (m.x_q_t - m.x_l) * i_q) / m.T_q0_st
-        tau_e = psi_rd * i_q - psi_rq * i_d
-        rates = np.array(
-            [de_q, de_d, dp_d, dp_q, m.omega_b * (omega - 1.0),
-             (tau_m - tau_e - m.D * (omega - 1.0)) / (2.0 * m.H)]
-        )  # fmt: skip
-        dpsi_r = complex(g_d1 * de_q + (1 - g_d1) * dp_d, -g_q1 * de_d + (1 - g_q1) * dp_q)
-        emf = complex(to_common(1j * omega * complex(psi_rd, psi_rq) + dpsi_r / m.omega_b, delta))
-        return rates, emf
+        rates, psi_rd, psi_rq, dpsi_rd, dpsi_rq = _sixth_order_rotor(
+            m, r, np.array(im.real), np.array(im.imag), np.array(v_f), np.array(tau_m)
+        )
+        inner = 1j * omega * complex(psi_rd, psi_rq) + complex(dpsi_rd, dpsi_rq) / m.omega_b
+        return rates, complex(to_common(inner, delta))
 
     def steady(self, v: complex, i: complex) -> tuple[Array, float, float]:
         """Rotor states, field voltage and torque at rest (as :meth:`SixthOrder.steady`)."""
