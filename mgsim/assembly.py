@@ -154,9 +154,9 @@ class Model:
 
     def per_sample(self, segment: Segment) -> bool:
         """Whether a segment needs the general per-sample path (its system is nonlinear:
-        constant-power loads today) rather than the exact linear maps."""
-        del segment  # every segment of a model with constant-power loads, for now
-        return self.loads.nonlinear
+        constant-power loads, gensets) rather than the exact linear maps."""
+        del segment  # every segment of a model with constant-power loads or gensets
+        return self.loads.nonlinear or self.plant.gensets is not None
 
     def breakpoints(self) -> list[int]:
         """Samples where the closed-loop map changes (see :meth:`Schedule.breakpoints`)."""
@@ -167,6 +167,15 @@ def _default_secondary(sc: Scenario) -> tuple[Any, Sequence[float]]:
     from mgsim.secondary import SecondaryController, update_times
 
     return SecondaryController(sc), list(update_times(sc))
+
+
+def inverter_groups(sc: Scenario) -> tuple[tuple[str, Any, tuple[str, ...]], ...]:
+    """The controller groups with the gensets left out (a genset runs no primary
+    controller: its law rows stay zero, :func:`mgsim.control.build_primary_law`)."""
+    gensets = {dg.id for dg in sc.dgs if dg.source == "synchronous_generator"}
+    groups = ((name, spec, tuple(d for d in dgs if d not in gensets))
+              for name, spec, dgs in sc.controller_groups())  # fmt: skip
+    return tuple(g for g in groups if g[2])
 
 
 def control_layout(plant: Plant, law: ControlLaw) -> StateLayout:
@@ -201,7 +210,7 @@ def build_model(
         branch = np.zeros(plant.n, dtype=bool)
         branch[plant.branches.at] = True
         loads = dataclasses.replace(loads, branch=branch)
-    law = build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
+    law = build_primary_law(plant, inverter_groups(sc), sc.simulation.T_s)
     controller, times = (secondary or _default_secondary)(sc)
     updates = []
     for t in sorted(times):
@@ -224,6 +233,7 @@ def build_model(
         updates=tuple(updates[i] for i in order),
         control=sc.simulation.control,
         between_samples=not plant.sparse
+        and plant.gensets is None  # nonlinear: no exact continuous solution to take peaks of
         and sc.simulation.model == "averaged"
         and _between_samples(sc.metrics.between_samples, layout.size),
         limits=build_limits(sc, plant.pu),
@@ -264,7 +274,7 @@ def _law_without(
     cut = dataclasses.replace(topo, a_ij=a_ij, comm_adjacency=adjacency, comm_lost=missing)
     plant = dataclasses.replace(model.plant, topology=cut)
     sc = model.scenario
-    return build_primary_law(plant, sc.controller_groups(), sc.simulation.T_s)
+    return build_primary_law(plant, inverter_groups(sc), sc.simulation.T_s)
 
 
 def line_resets(

@@ -60,6 +60,7 @@ from mgsim.frequency import frequency_of_results
 from mgsim.metrics import MetricsReport
 from mgsim.physics.power import magnitude
 from mgsim.results import Discarded, Results
+from mgsim.results_genset import write_gensets
 from mgsim.results_secondary import write_secondary
 from mgsim.results_switching import write_switching
 from mgsim.scenario.dump import scenario_yaml
@@ -382,6 +383,7 @@ def write_results(
         frequency_of_results(w, f, res)
         write_secondary(w, res.model)
         write_switching(w, f, res)
+        write_gensets(w, f, res)
         write_metrics(w, res.model, report)
         write_resets(w, res.discarded)
         for key, value in (attrs or {}).items():

@@ -29,6 +29,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "results_file",
         "results_secondary",
         "results_switching",
+        "results_genset",
         "results_read",
         "plots",
         "figure_set",

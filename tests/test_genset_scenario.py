@@ -1,13 +1,14 @@
 """A genset's data in a scenario (mgsim/scenario/genset.py): inconsistent machine data, a
 genset without its machine, genset data on an inverter, limits the wrong way round and a
-stabilizer without an exciter are each one located message and exit 2; consistent data are
-checked and then refused (the genset is not in the plant yet)."""
+stabilizer without an exciter are each one located message and exit 2, and so is each setting
+the genset path does not run; consistent data validate."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from mgsim.cli import app
@@ -71,12 +72,63 @@ def test_bad_genset_data_is_one_located_message(
     assert str(tmp_path / "genset.yaml") in line and what in line, message
 
 
-def test_consistent_genset_data_are_checked_then_refused(tmp_path: Path) -> None:
-    """Good machine, governor, exciter and stabilizer data: only the one refusal remains."""
+def test_consistent_genset_data_validate(tmp_path: Path) -> None:
+    """Good machine, governor, exciter and stabilizer data: the scenario validates."""
     extra = (
         "    source: synchronous_generator\n    machine: {S_rated: 2.5 kVA, H: 1.0}\n"
         "    governor: {}\n    exciter: {}\n    pss: {}\n"
     )
-    message = _refusal(tmp_path, extra)
-    assert "dgs[2].source" in message and "is not in the plant yet" in message, message
-    assert "machine." not in message
+    path = _scenario(tmp_path, GENSET + extra)
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 0, result.output
+
+
+GOOD = "    source: synchronous_generator\n    machine: {}\n"
+
+
+@pytest.mark.parametrize(
+    ("extra", "sets", "where", "what"),
+    [
+        ("    source: synchronous_generator\n    machine: {model: two_axis}\n", [],
+         "dgs[2].machine.model", "'two_axis' runs standalone only"),
+        (GOOD + "    limits: {current: 1.5}\n", [],
+         "dgs[2].limits", "inverter limits are for inverters"),
+        (GOOD, ["buses.0.load.model=constant_power"],
+         "buses[0].load.model", "constant-power loads do not run with a genset"),
+        (GOOD, ["simulation.control=continuous"],
+         "simulation.control", "continuous control does not run with a genset"),
+        (GOOD, ["simulation.model=switching"],
+         "simulation.model", "the switch-level model does not run with a genset"),
+        (GOOD, ["simulation.engine=sparse"],
+         "simulation.engine", "gensets run on the dense engine"),
+    ],
+)  # fmt: skip
+def test_what_the_genset_path_does_not_run_is_located(
+    tmp_path: Path, extra: str, sets: list[str], where: str, what: str
+) -> None:
+    path = _scenario(tmp_path, GENSET + extra)
+    doc = yaml.safe_load(path.read_text())
+    for setting in sets:  # PATH=VALUE, list items by index
+        where_, value = setting.split("=")
+        *parents, leaf = where_.split(".")
+        node = doc
+        for key in parents:
+            node = node[int(key)] if key.isdigit() else node[key]
+        node[leaf] = value
+    path.write_text(yaml.safe_dump(doc))
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    line = next((ln for ln in result.stderr.splitlines() if where in ln), "")
+    assert what in line, result.stderr
+
+
+def test_a_genset_in_a_controller_group_is_refused(tmp_path: Path) -> None:
+    path = _scenario(tmp_path, GENSET + GOOD)
+    path.write_text(path.read_text() + "\ncontrollers:\n  - {name: g, dgs: [DG3], "
+                    "controller: {kind: pi}}\n")  # fmt: skip
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2, result.output
+    assert "controllers[0].dgs[0]" in result.stderr and "runs no primary controller" in (
+        result.stderr
+    ), result.stderr

@@ -107,13 +107,20 @@ def outputs(
 ) -> tuple[Array, Array]:
     """``(y, u)`` at the samples ``ks`` from the SI states ``X = [x; z]`` (one row each),
     each sample measured and controlled by the model of its network (a tripped line's
-    plant, a failed link's law)."""
+    plant, a failed link's law); a genset's ``u`` is the sub-transient voltage behind its
+    stator."""
     nx = model.plant.nx
     y = np.empty((len(ks), MeasurementIndex(nx, model.plant.n).size))
     u = np.empty((len(ks), 2 * model.plant.n))
     for there, rows in network_groups(model, ks):
         y[rows] = measure(there, X[rows, :nx], p[rows], q[rows], ref[rows])
         u[rows] = control_output(there, y[rows], X[rows, nx:])
+    rotors = model.plant.gensets
+    if rotors is not None and len(ks):  # a genset's branch voltage is its e''
+        from mgsim.engine.genset_field import GensetField
+
+        cols = np.concatenate([rotors.at, model.plant.n + rotors.at])
+        u[:, cols] = GensetField(model).voltages(X[:, :nx])
     return y, u
 
 

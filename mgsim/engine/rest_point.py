@@ -78,14 +78,23 @@ def refined_fixed_point(model: Model, k: int, computed: Array) -> Array:
 
 def dense_operating_point(model: Model, k: int = 0) -> Array:
     """The operating point ``[x; z]`` [SI] of a dense model at sample ``k``: the equilibrium
-    equations with ``u`` as an unknown, unknowns in per unit, rows scaled to 1, numpy's LU
-    refined with extended-precision residuals (:func:`mgsim.engine.refinement.refined`).
+    equations with ``u`` as an unknown (:func:`equilibrium_system`), solved by
+    :func:`solve_scaled`.
 
     Raises
     ------
     ArithmeticError
         If the system is singular.
     """
+    lhs, rhs, sc = equilibrium_system(model, k)
+    out: Array = solve_scaled(lhs, rhs, sc)[: model.size]
+    return out
+
+
+def equilibrium_system(model: Model, k: int = 0) -> tuple[Array, Array, Array]:
+    """``(lhs, rhs, scale)`` of the equilibrium of the plant with the control held at sample
+    ``k``: ``A_cl x + B_u u + e = 0``, ``z = F y + F_z z``, ``u = D y + D_z z``, unknowns
+    ``[x; z; u]`` [SI] and their per-unit bases ``scale``."""
     pl, law = model.plant, model.law
     nx, nz, nu = pl.nx, law.nz, 2 * pl.n
     p, q = model.loads.powers(np.array([k]))
@@ -102,6 +111,19 @@ def dense_operating_point(model: Model, k: int = 0) -> Array:
     )
     rhs = np.concatenate([-e, law.F @ my, law.D @ my])
     sc = np.concatenate([model.scale, np.full(nu, pl.pu.v_base)])
+    return lhs, rhs, sc
+
+
+def solve_scaled(lhs: Array, rhs: Array, sc: Array) -> Array:
+    """The solution of ``lhs x = rhs``: unknowns in per unit (bases ``sc``), rows scaled to
+    1, numpy's LU refined with extended-precision residuals
+    (:func:`mgsim.engine.refinement.refined`).
+
+    Raises
+    ------
+    ArithmeticError
+        If the system is singular.
+    """
     cols = lhs * sc[None, :]
     row_scale = 1.0 / np.maximum(np.abs(cols).max(axis=1), 1e-300)
     A, b = cols * row_scale[:, None], rhs * row_scale
@@ -114,5 +136,5 @@ def dense_operating_point(model: Model, k: int = 0) -> Array:
         raise ArithmeticError("the closed loop has no unique operating point (singular)") from None
     if not np.all(np.isfinite(x)):
         raise ArithmeticError("the closed loop has no unique operating point (singular)")
-    out: Array = (x * sc)[: nx + nz]
+    out: Array = x * sc
     return out

@@ -151,11 +151,14 @@ def full_resolution(
 
 def engine_path(model: Model) -> str:
     """Which path advances the model: ``"switching"`` (PWM bridges, the switch-level
-    model), ``"continuous"`` (continuous-time control, linear loads), ``"constant_power"``
+    model), ``"genset"`` (synchronous generators, :mod:`mgsim.engine.genset_path`),
+    ``"continuous"`` (continuous-time control, linear loads), ``"constant_power"``
     (the per-sample path), ``"sparse"`` (the action of the exact map, large networks) or
     ``"linear"`` (exact maps)."""
     if model.switching:
         return "switching"
+    if model.plant.gensets is not None:
+        return "genset"
     if model.control == "continuous":
         if model.loads.nonlinear:
             raise SimulationError(

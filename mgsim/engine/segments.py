@@ -10,8 +10,10 @@ advances by the path its system needs:
 * linear, ramp: the maps of the samples come from a Chebyshev interpolant of the family;
 * sparse (large networks, ``simulation.engine``): :class:`mgsim.engine.sparse.SparsePath`,
   the action of the exact one-sample map on the state, sample by sample;
-* per sample (a nonlinear system: constant-power loads today; limiters, machines and
-  switching next): :class:`mgsim.engine.nonlinear.PerSamplePath`, one sample at a time;
+* per sample (constant-power loads): :class:`mgsim.engine.nonlinear.PerSamplePath`, one
+  sample at a time;
+* gensets: :class:`mgsim.engine.genset_path.GensetPath`, an exponential method with a frozen
+  Jacobian, one sample at a time;
 * switch level (``simulation.model: switching``): :class:`mgsim.engine.switching.SwitchingPath`,
   the controllers on PWM bridges, exact between switching instants, one sample at a time.
 
@@ -38,6 +40,7 @@ from mgsim.engine.switching import SwitchingPath
 from mgsim.schedule import Segment
 
 if TYPE_CHECKING:
+    from mgsim.engine.genset_path import GensetPath
     from mgsim.engine.sparse_path import SparsePath
 
 Array = NDArray[np.float64]
@@ -208,10 +211,11 @@ class _Paths:
         self.per_sample: dict[object, ScaledPerSample] = {}
         self.limited: dict[object, LimitedPath] = {}
         self.switching: dict[object, SwitchingPath] = {}
+        self.gensets: dict[object, GensetPath] = {}
 
     def of(
         self, model: Model, seg: Segment
-    ) -> LinearPath | SparsePath | ScaledPerSample | LimitedPath | SwitchingPath:
+    ) -> LinearPath | SparsePath | ScaledPerSample | LimitedPath | SwitchingPath | GensetPath:
         """The path of ``seg`` on ``model`` (the model of the segment's network)."""
         key = seg.network
         if model.switching:
@@ -222,6 +226,12 @@ class _Paths:
             if key not in self.limited:
                 self.limited[key] = LimitedPath(model, LinearPath(model, self.segment_map))
             return self.limited[key]
+        if model.plant.gensets is not None:
+            if key not in self.gensets:
+                from mgsim.engine.genset_path import GensetPath
+
+                self.gensets[key] = GensetPath(model)
+            return self.gensets[key]
         if model.per_sample(seg):
             if key not in self.per_sample:
                 self.per_sample[key] = ScaledPerSample(model)
@@ -279,7 +289,8 @@ def run_segments(
     for seg in model.schedule.segments():
         path = paths.of(model.in_network(seg.network), seg)
         X = apply_reset(model, X, seg)
-        step = PER_SAMPLE_CHUNK if isinstance(path, ScaledPerSample | SwitchingPath) else chunk
+        one_by_one = isinstance(path, ScaledPerSample | SwitchingPath)
+        step = PER_SAMPLE_CHUNK if one_by_one or model.plant.gensets is not None else chunk
         if step is not None:
             step = chunk_samples(size, step)
         for part in split([seg], step, not isinstance(path, LinearPath | LimitedPath)):

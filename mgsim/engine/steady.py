@@ -40,6 +40,10 @@ def steady_state(model: Model, tol: float = 1e-13, max_iter: int = 50) -> Array:
         Newton iteration for constant-power loads does not converge.
     """
     ref = model.references(np.array([0]))[0]
+    if model.plant.gensets is not None:
+        from mgsim.engine.genset_start import genset_operating_point
+
+        return _unlimited(model, genset_operating_point(model))
     if not model.loads.nonlinear:
         X0 = _linear_fixed_point(model, ref)
         if model.plant.sparse:  # no limited fixed point on the sparse engine

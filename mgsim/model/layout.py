@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-BASES = ("i", "v")
-"""Per-unit bases a state can scale with: a current (I_base) or a voltage (V_base)."""
+BASES = ("i", "v", "pu")
+"""Per-unit bases a state can scale with: a current (I_base), a voltage (V_base), or none
+(``"pu"``: a state already in per unit, a genset's rotor and controls, scale 1)."""
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,8 @@ class Block:
     start
         Index of the first state.
     base
-        ``"i"`` or ``"v"``: the per-unit base of the quantity (integrator states of a
-        current scale with I_base too).
+        ``"i"``, ``"v"`` or ``"pu"``: the per-unit base of the quantity (integrator states
+        of a current scale with I_base too; ``"pu"`` states are stored in per unit).
     """
 
     name: str
@@ -136,7 +137,7 @@ class StateLayout:
 
     def scale(self, i_base: float, v_base: float) -> NDArray[np.float64]:
         """Per-unit base of every state [A or V], shape ``(size,)``: ``x_pu = x / scale``."""
-        base = {"i": i_base, "v": v_base}
+        base = {"i": i_base, "v": v_base, "pu": 1.0}
         out = np.empty(self.size)
         for b in self.blocks:
             out[b.slice] = base[b.base]

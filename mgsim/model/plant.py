@@ -17,6 +17,7 @@ from mgsim.model.components import (
     assemble,
 )
 from mgsim.model.faults import FaultBranches
+from mgsim.model.gensets import GensetRotors, build_gensets, stator_branch
 from mgsim.model.layout import StateLayout
 from mgsim.model.load_branches import LoadBranches, build_branches
 from mgsim.model.topology import Topology, build_topology
@@ -111,6 +112,12 @@ class Plant:
         return found[0] if found else None
 
     @property
+    def gensets(self) -> GensetRotors | None:
+        """The gensets' rotor and control states, if the plant has gensets."""
+        found = [c for c in self.components if isinstance(c, GensetRotors)]
+        return found[0] if found else None
+
+    @property
     def C_bus(self) -> Array:
         """Node capacitance of each bus [F] (bus order)."""
         nodes = [c for c in self.components if isinstance(c, BusNodes)]
@@ -134,11 +141,17 @@ def build_plant(sc: Scenario, topology: Topology | None = None, sparse: bool = F
     L_l = np.array([ln.L for ln in sc.lines])
     bus_index = {b: k for k, b in enumerate(topo.bus_ids)}
     dg_bus = np.array([bus_index[dg.bus] for dg in sc.dgs], dtype=np.intp)
+    rotors = build_gensets(sc, topo.pu.v_base, w)
+    if rotors is not None:  # a genset's inductor branch is its stator
+        for k, unit, s_rated in zip(rotors.at, rotors.units, rotors.s_rated, strict=True):
+            r_f[k], L_f[k] = stator_branch(unit, float(s_rated), topo.pu.v_base)
     components: tuple[Component, ...] = (
         FilterInductors(topo.dg_ids, dg_bus, r_f, L_f, w),
         BusNodes(topo.bus_ids, C_f[np.argsort(dg_bus)], w),
         RLLines(topo.line_ids, topo.line_from, topo.line_to, r_l, L_l, w),
     )
+    if rotors is not None:
+        components += (rotors,)
     branches = build_branches(sc, topo.bus_ids, w)
     if branches is not None:  # switch level: reactive loads as series branches with states
         components += (branches,)

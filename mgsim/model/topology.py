@@ -37,7 +37,8 @@ class Topology:
         Symmetric matrix of primary-consensus weights a_ij on the communication links
         [1/s, before the controller's a_ij_scale]; zero off the links and on links with a DG
         that does not run ``consensus_fbl`` (the consensus term only couples DGs that run
-        it). A link without its own ``a_ij`` takes its first DG's controller's.
+        it; a genset runs no primary controller). A link without its own ``a_ij`` takes its
+        first DG's controller's.
     comm_delay
         Symmetric matrix of link transport delays in control samples
         (:func:`mgsim.scenario.delays.link_delays`); zero off the links and where ``a_ij``
@@ -78,7 +79,8 @@ def build_topology(sc: Scenario) -> Topology:
     n = len(dg_ids)
 
     specs = sc.dg_controllers()
-    runs = np.array([isinstance(c, ConsensusFBL) for c in specs])
+    runs = np.array([isinstance(c, ConsensusFBL) and dg.source == "inverter"
+                     for c, dg in zip(specs, sc.dgs, strict=True)])  # fmt: skip
     own_a = np.array([c.a_ij if isinstance(c, ConsensusFBL) else 0.0 for c in specs])
     if sc.communication.edges is None:
         ca, cb = line_from, line_to

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,19 +62,7 @@ class Genset:
         vm = complex(to_machine(v, delta))
         v_d, v_q = np.array(vm.real), np.array(vm.imag)
         out = np.empty(len(x))
-        V_s = self.pss.output(x[sp], omega) if self.pss is not None else np.array(0.0)
-        if self.pss is not None:
-            out[sp] = self.pss.rates(x[sp], omega)
-        if self.exciter is not None:
-            out[se] = self.exciter.rates(x[se], np.array(abs(v)), np.array(V_ref), V_s)
-            v_f = self.exciter.field(x[se])
-        else:
-            v_f = np.array(V_ref)
-        if self.governor is not None:
-            out[sg] = self.governor.rates(x[sg], omega, np.array(P_ref))
-            tau_m = self.governor.torque(x[sg], omega)
-        else:
-            tau_m = np.array(P_ref)
+        v_f, tau_m = control_rates(self, x, out, (sg, se, sp), omega, abs(v), P_ref, V_ref)
         out[sm] = self.machine.rates(xm, v_d, v_q, v_f, tau_m)
         if isinstance(self.machine, SixthOrder):
             i_d, i_q = self.machine.currents(xm)
@@ -85,18 +74,73 @@ class Genset:
         """``(x, P_ref, V_ref)`` at rest for the terminal voltage ``v`` and the stator current
         ``i`` [pu, common frame] (module docstring)."""
         xm, v_f, tau_m = self.machine.steady(v, i)
-        parts = [xm]
-        P_ref = tau_m
-        if self.governor is not None:
-            xg, P_ref = self.governor.steady(tau_m)
-            parts.append(xg)
-        V_ref = v_f
-        if self.exciter is not None:
-            V_s = 0.0
-            if self.pss is not None:
-                V_s = float(self.pss.output(self.pss.steady(), np.array(1.0)))
-            xe, V_ref = self.exciter.steady(v_f, abs(v), V_s)
-            parts.append(xe)
-        if self.pss is not None:
-            parts.append(self.pss.steady())
-        return np.concatenate(parts), P_ref, V_ref
+        controls, P_ref, V_ref = control_steady(self, v_f, tau_m, abs(v))
+        return np.concatenate([xm, controls]), P_ref, V_ref
+
+
+class _Controls(Protocol):
+    """A genset's controls (any may be absent)."""
+
+    @property
+    def governor(self) -> TGOV1 | None:
+        """The governor."""
+
+    @property
+    def exciter(self) -> SEXS | None:
+        """The exciter."""
+
+    @property
+    def pss(self) -> LeadLagPSS | None:
+        """The stabilizer."""
+
+
+def control_rates(
+    g: _Controls,
+    x: Array,
+    out: Array,
+    at: tuple[slice, slice, slice],
+    omega: Array,
+    V_t: float,
+    P_ref: float,
+    V_ref: float,
+) -> tuple[Array, Array]:
+    """Write the rates of the governor's, exciter's and stabilizer's states ``x[at]`` into
+    ``out[at]`` [pu/s] at the speed ``omega`` and terminal voltage magnitude ``V_t`` [pu];
+    return the field voltage and the mechanical torque [pu] they give the machine."""
+    sg, se, sp = at
+    V_s = g.pss.output(x[sp], omega) if g.pss is not None else np.array(0.0)
+    if g.pss is not None:
+        out[sp] = g.pss.rates(x[sp], omega)
+    v_f = np.array(V_ref)
+    if g.exciter is not None:
+        out[se] = g.exciter.rates(x[se], np.array(V_t), np.array(V_ref), V_s)
+        v_f = g.exciter.field(x[se])
+    tau_m = np.array(P_ref)
+    if g.governor is not None:
+        out[sg] = g.governor.rates(x[sg], omega, np.array(P_ref))
+        tau_m = g.governor.torque(x[sg], omega)
+    return v_f, tau_m
+
+
+def control_steady(
+    g: _Controls, v_f: float, tau_m: float, V_t: float
+) -> tuple[Array, float, float]:
+    """The governor's, exciter's and stabilizer's states at rest (in that order) and the
+    references ``(P_ref, V_ref)`` [pu] giving the field voltage ``v_f`` and the torque
+    ``tau_m`` at the terminal voltage magnitude ``V_t`` (the stabilizer's output at rest
+    enters ``V_ref``)."""
+    parts = []
+    P_ref = tau_m
+    if g.governor is not None:
+        xg, P_ref = g.governor.steady(tau_m)
+        parts.append(xg)
+    V_ref = v_f
+    if g.exciter is not None:
+        V_s = 0.0
+        if g.pss is not None:
+            V_s = float(g.pss.output(g.pss.steady(), np.array(1.0)))
+        xe, V_ref = g.exciter.steady(v_f, V_t, V_s)
+        parts.append(xe)
+    if g.pss is not None:
+        parts.append(g.pss.steady())
+    return (np.concatenate(parts) if parts else np.zeros(0)), P_ref, V_ref

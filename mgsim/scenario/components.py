@@ -128,8 +128,9 @@ class DG(StrictModel):
         Literal["inverter", "synchronous_generator"],
         Field(
             description="Source kind. 'inverter': averaged voltage-source inverter. "
-            "'synchronous_generator': a genset; its data ('machine', 'governor', 'exciter', "
-            "'pss') are checked, but it is not in the plant yet and the scenario is refused."
+            "'synchronous_generator': a genset ('machine', 'governor', 'exciter', 'pss'); "
+            "its stator replaces the filter inductor (filter r and L are not used), the "
+            "filter capacitor stays its terminal capacitance; it runs no primary controller."
         ),
     ] = "inverter"
     filter: Annotated[LCFilter, Field(description="LC output filter.")]

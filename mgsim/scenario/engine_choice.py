@@ -37,6 +37,8 @@ def sparse_limits(sc: Scenario) -> list[tuple[tuple[str | int, ...], str]]:
         out.append((("simulation", "control"), "continuous control runs on the dense engine"))
     if sim.hold != "rotating_frame":
         out.append((("simulation", "hold"), "the stationary-frame hold runs on the dense engine"))
+    if any(dg.source == "synchronous_generator" for dg in sc.dgs):
+        out.append(((), "gensets run on the dense engine's genset path"))
     if sc.metrics.between_samples is True:
         out.append(
             (("metrics", "between_samples"), "the peaks between samples need the dense maps")

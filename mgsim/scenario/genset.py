@@ -12,12 +12,18 @@ and then refused (``mgsim/scenario/rules.py``).
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field
 
-from mgsim.physics.machine import MachineData, data_problems
+from mgsim.physics.machine import MachineData, StatorCurrentForm, data_problems
+from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+from mgsim.physics.network_genset import NetworkGenset
 from mgsim.scenario.base import Power, StrictModel, Time
+
+if TYPE_CHECKING:
+    from mgsim.scenario.components import DG
+    from mgsim.scenario.scenario import Scenario
 
 Loc = tuple[str | int, ...]
 
@@ -192,3 +198,73 @@ def _limits(i: int, dg: object) -> Iterator[tuple[Loc, str]]:
             yield (("dgs", i, part, low), f"{low} must be below {high}")
     if getattr(dg, "pss", None) is not None and getattr(dg, "exciter", None) is None:
         yield (("dgs", i, "pss"), "a stabilizer acts through the exciter: give 'exciter' too")
+
+
+def network_genset(dg: DG, omega_b: float) -> NetworkGenset:
+    """The physics model of a genset DG (validated data) at base frequency ``omega_b``
+    [rad/s]: its machine in stator-current form and its controls."""
+    assert dg.machine is not None
+    gov, exc, pss = dg.governor, dg.exciter, dg.pss
+    return NetworkGenset(
+        StatorCurrentForm(dg.machine.data(omega_b)),
+        None
+        if gov is None
+        else TGOV1(gov.R, gov.T_1, gov.T_2, gov.T_3, gov.V_min, gov.V_max, gov.D_t),
+        None
+        if exc is None
+        else SEXS(exc.K, exc.T_a_over_T_b, exc.T_b, exc.T_e, exc.E_min, exc.E_max),
+        None
+        if pss is None
+        else LeadLagPSS(pss.K_s, pss.T_w, pss.T_1, pss.T_2, pss.T_3, pss.T_4, pss.L_min, pss.L_max),
+    )
+
+
+def genset_engine_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """What the engine's genset path does not run, located: another machine model than the
+    sixth order, inverter limits or a primary controller on a genset, a plant of gensets
+    only, and the simulation settings the path does not take (switch level, continuous
+    control, the stationary-frame hold, constant-power loads)."""
+    dgs = sc.dgs
+    at = [i for i, dg in enumerate(dgs) if dg.source == "synchronous_generator"]
+    if not at:
+        return
+    for i in at:
+        dg = dgs[i]
+        if dg.machine is not None and dg.machine.model != "sauer_pai_6":
+            yield (
+                ("dgs", i, "machine", "model"),
+                f"'{dg.machine.model}' runs standalone only (mgsim.physics.machine); in the "
+                "plant a genset is 'sauer_pai_6' (its stator is a network branch)",
+            )
+        if dg.limits is not None:
+            yield (("dgs", i, "limits"), "inverter limits are for inverters, not a genset")
+    ids = {dgs[i].id for i in at}
+    for g, group in enumerate(sc.controllers):
+        for j, d in enumerate(group.dgs):
+            if d in ids:
+                yield (("controllers", g, "dgs", j),
+                       f"{d} is a genset: it runs no primary controller (its governor and "
+                       "exciter are its controls)")  # fmt: skip
+    if len(at) == len(dgs):
+        yield (("dgs",), "a plant of gensets only has no inverter to run the primary control")
+    yield from _genset_simulation(sc)
+
+
+def _genset_simulation(sc: Scenario) -> Iterator[tuple[Loc, str]]:
+    """The simulation settings the genset path does not take."""
+    sim = sc.simulation
+    why = "with a genset"
+    if sim.model != "averaged":
+        yield (
+            ("simulation", "model"),
+            f"the switch-level model does not run {why}: use 'averaged'",
+        )
+    if sim.control != "sampled":
+        yield (("simulation", "control"), f"continuous control does not run {why}: use 'sampled'")
+    if sim.hold != "rotating_frame":
+        yield (("simulation", "hold"), f"the stationary-frame hold does not run {why}")
+    for b, bus in enumerate(sc.buses):
+        if bus.load is not None and bus.load.model == "constant_power":
+            yield (("buses", b, "load", "model"),
+                   f"constant-power loads do not run {why} yet: use constant_impedance or "
+                   "constant_current")  # fmt: skip

@@ -11,7 +11,7 @@ from mgsim.scenario.consensus_timing import timing_problems
 from mgsim.scenario.delays import delay_problems
 from mgsim.scenario.engine_choice import constant_power_buses, sparse_limits
 from mgsim.scenario.events import EventBase, LoadRamp, LoadShed, LoadStep
-from mgsim.scenario.genset import genset_problems
+from mgsim.scenario.genset import genset_engine_problems, genset_problems
 from mgsim.scenario.limits import limit_problems
 from mgsim.scenario.protection import protection_problems
 from mgsim.scenario.pwm import pwm_problems
@@ -55,13 +55,8 @@ def cross_field_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
 def _reserved_options(sc: Scenario) -> Iterator[tuple[Loc, str]]:
     problems = list(genset_problems(sc.dgs))
     yield from problems
-    for i, dg in enumerate(sc.dgs):
-        if dg.source != "inverter" and not any(loc[:2] == ("dgs", i) for loc, _ in problems):
-            yield (
-                ("dgs", i, "source"),
-                f"source {dg.source!r} is not in the plant yet (its data check out: "
-                "mgsim/physics/genset.py models it, the engine does not run it); use 'inverter'",
-            )
+    if not problems:
+        yield from genset_engine_problems(sc)
 
 
 def _engine_support(sc: Scenario) -> Iterator[tuple[Loc, str]]:

@@ -1,0 +1,72 @@
+"""``/genset`` of the results file: each genset's rotor speed and angle, its mechanical and
+electrical power and its field voltage at the stored samples (nothing without a genset)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mgsim.model.gensets import PREFIX
+
+if TYPE_CHECKING:
+    from mgsim.results import Results
+    from mgsim.results_file import ScaleWriter
+
+Array = NDArray[np.float64]
+
+SIGNALS = {
+    "omega": ("pu", "rotor speed (1 pu: the nominal frequency)"),
+    "f_rotor": ("Hz", "rotor speed as an electrical frequency, omega f_nominal"),
+    "delta": ("rad", "rotor angle: the q axis against the common frame's d axis"),
+    "p_m": ("pu", "mechanical power tau_m omega, pu of the scenario base s_base"),
+    "p_e": ("pu", "electrical power at the terminal, pu of the scenario base s_base"),
+    "v_f": ("pu", "field voltage, pu of the machine base"),
+}
+"""The datasets of ``/genset`` (time, genset): unit and meaning."""
+
+
+def genset_signals(res: Results) -> dict[str, Array]:
+    """The :data:`SIGNALS` of every genset at the stored samples, ``(time, genset)``."""
+    model = res.model
+    rotors = model.plant.gensets
+    assert rotors is not None
+    lay, topo = model.plant.layout, model.plant.topology
+    f_n = model.scenario.base.f_nominal
+    s_base = model.plant.pu.s_base
+    out: dict[str, list[Array]] = {name: [] for name in SIGNALS}
+    for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(lay), strict=True)):
+        xg = res.x[:, idx]
+        omega = xg[:, 5]
+        drive = np.array([unit.drive(row) for row in xg])
+        share = float(rotors.s_rated[g]) / s_base
+        out["omega"].append(omega)
+        out["f_rotor"].append(omega * f_n)
+        out["delta"].append(xg[:, 4])
+        out["p_m"].append(drive[:, 0] * omega * share)
+        out["v_f"].append(drive[:, 1])
+        k = int(rotors.at[g])
+        v = res.x[:, [lay.index("v_od", topo.bus_ids[k]), lay.index("v_oq", topo.bus_ids[k])]]
+        i = res.x[:, [lay.index("i_ad", topo.dg_ids[k]), lay.index("i_aq", topo.dg_ids[k])]]
+        pu = model.plant.pu
+        out["p_e"].append(np.sum(v * i, axis=1) / (pu.v_base * pu.i_base))
+    return {name: np.stack(cols, axis=1) for name, cols in out.items()}
+
+
+def write_gensets(w: ScaleWriter, f: Any, res: Results) -> None:
+    """``/genset`` (nothing without a genset): the :data:`SIGNALS` ``(time, genset)``, each
+    with its ``description``; attributes ``S_rated_VA`` per genset and the state names
+    ``states`` (the plant layout's ``gen_*`` blocks)."""
+    rotors = res.model.plant.gensets
+    if rotors is None:
+        return
+    g = f.require_group("genset")
+    g.attrs["S_rated_VA"] = np.asarray(rotors.s_rated)
+    g.attrs["states"] = [PREFIX + s for s in rotors.names()]
+    w.scale("genset", "time", res.time, "s")
+    w.scale("genset", "genset", list(rotors.ids))
+    for name, values in genset_signals(res).items():
+        unit, meaning = SIGNALS[name]
+        w.data("genset", name, values, ("time", "genset"), unit)
+        f[f"genset/{name}"].attrs["description"] = meaning
