@@ -7,8 +7,8 @@ Measured here, in the same run, with each model built once:
    constant-power, on the compiled kernel (:mod:`mgsim.engine.cpl_kernel`, numba) and on the
    numpy fallback (``MGSIM_NO_NUMBA=1``'s path), against the unmodified scenario (impedance
    loads) on the linear path.
-2. scenarios/six_dg.yaml (2.5 s) with the load at B1 made constant-power (kernel) against the
-   unmodified scenario.
+2. scenarios/six_dg_inverter.yaml (2.5 s) with the load at B1 made constant-power (kernel)
+   against the unmodified scenario.
 
 Each time is the median of 3 runs of ``simulate`` after one warm-up run, which is reported
 separately: for the kernel it compiles, or loads the compiled code from numba's cache in
@@ -108,7 +108,7 @@ def main() -> None:
         for path in kernel_cache():
             path.unlink()
     compare("three_dg.yaml", with_numpy=True)
-    compare("six_dg.yaml", with_numpy=False)
+    compare("six_dg_inverter.yaml", with_numpy=False)
 
 
 if __name__ == "__main__":

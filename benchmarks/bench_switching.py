@@ -1,4 +1,4 @@
-"""Switch-level benchmark (run by ``make bench``): scenarios/six_dg.yaml, 3 s, on the
+"""Switch-level benchmark (run by ``make bench``): scenarios/six_dg_inverter.yaml, 3 s, on the
 averaged model and on PWM bridges (``simulation.model: switching``) at 10 kHz (one carrier
 per 100 us sample) and 40 kHz, wall time of ``build_model`` + ``simulate`` in the same run,
 and the ratios. Also the PI scenario scenarios/three_dg_pi.yaml, 1 s, and the cost of
@@ -30,7 +30,7 @@ def wall(name: str, *sets: str) -> float:
 def main() -> None:
     wall("three_dg_pi.yaml", "simulation.model=switching")  # warm up imports and caches
     rows = [
-        ("six_dg 3 s", "six_dg.yaml", ()),
+        ("six_dg 3 s", "six_dg_inverter.yaml", ()),
         ("three_dg_pi 1 s", "three_dg_pi.yaml", ("simulation.horizon=1",)),
     ]
     for label, name, sets in rows:

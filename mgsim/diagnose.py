@@ -26,7 +26,7 @@ def stability_note(sc: Scenario, hint: str, time: float = 0.0) -> str:
     sc
         The scenario that failed (as run: after overrides).
     hint
-        The command that lists the modes, e.g. ``mgsim eig scenarios/six_dg.yaml``.
+        The command that lists the modes, e.g. ``mgsim eig scenarios/six_dg_inverter.yaml``.
     time
         Operating point: the loads and references in effect at this time [s].
 

@@ -214,6 +214,24 @@ def end_growth(model: Model, samples: NDArray[np.int64], x: Array) -> Growth | N
     return growth(*last_stretch(model, samples, x))
 
 
+def _genset_radius(model: Model, final: Array) -> tuple[float | None, str]:
+    """Spectral radius of the sampled loop with the gensets linearized at the final state
+    ``final`` [SI], and the unstable mode's largest participants ('' when stable)."""
+    from mgsim.analysis.eigen import linearized_matrix, modes_of
+
+    k = max(model.n_samples - 1, 0)
+    try:
+        matrix, names = linearized_matrix(model.at(k), k, final)
+        with np.errstate(all="ignore"):
+            radius = float(np.max(np.abs(np.linalg.eigvals(matrix))))
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return None, ""
+    if not np.isfinite(radius) or radius <= 1.0 + RADIUS_TOL:
+        return (radius if np.isfinite(radius) else None), ""
+    worst = max(modes_of(matrix, model.T_s, names, False).modes, key=lambda m: abs(m.lam))
+    return radius, ", ".join(name for name, _ in worst.participation)
+
+
 @blas_limited  # BLAS threads by problem size: on 2 busy cores, 15x faster at 180 states
 def _radius(model: Model, time: float) -> tuple[float | None, str]:
     """Spectral radius at ``time`` and the unstable mode's largest participants ('' when
@@ -246,18 +264,27 @@ def check_run(res: Results) -> Verdict:
     stretch, and one dense eigenvalue problem for loops of at most :data:`EIG_MAX_STATES`)."""
     model = res.model
     x, t = last_stretch(model, res.sample, res.x / model.plant.scale)
-    return verdict_of(model, growth(x, t), len(x))
+    final = np.concatenate([res.x[-1], res.z[-1]])
+    return verdict_of(model, growth(x, t), len(x), final)
 
 
-def verdict_of(model: Model, found: Growth | None, stretch_rows: int) -> Verdict:
+def verdict_of(
+    model: Model, found: Growth | None, stretch_rows: int, final: Array | None = None
+) -> Verdict:
     """The verdict from the growth of the last stretch (``found``, of ``stretch_rows``
-    stored samples) and the spectral radius at the final operating point."""
+    stored samples) and the spectral radius at the final operating point; a model with
+    gensets is linearized at its final state ``final`` [SI] (without it: growth only)."""
     time = model.n_samples * model.T_s
     notes: list[str] = []
     radius: float | None = None
     mode = ""
     if model.switching:
         notes.append("switch-level run: growth check only (no linear map to take eigenvalues of)")
+    elif model.plant.gensets is not None and final is None:
+        notes.append("genset run streamed: growth check only (no final state to linearize at)")
+    elif model.plant.gensets is not None and final is not None:
+        radius, mode = _genset_radius(model, final)
+        notes.append("gensets linearized at the final state")
     elif model.size > EIG_MAX_STATES:
         notes.append(
             f"eigenvalues not computed ({model.size} states > {EIG_MAX_STATES}): growth check only"

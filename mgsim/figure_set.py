@@ -163,14 +163,21 @@ def save_figures(
 
 
 def frequency_figure(stored: StoredResults) -> Figure:
-    """The PLL frequency of every bus [Hz] (like Fig 9 (a)), the events marked, the nadir,
-    peak and RoCoF of the run in the title."""
+    """The PLL frequency of every bus [Hz] (like Fig 9 (a)) and each genset's rotor speed
+    as a frequency (dashed), the events marked, the nadir, peak and RoCoF of the run in the
+    title."""
     assert stored.bus_f is not None
     data, attrs = stored.overview, stored.attrs
     fig = Figure(figsize=(10, 3.8), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
     drawn = draw_components(ax, data.time, data.bus_names, [Family(stored.bus_f, "")])
+    entries = list(drawn.entries)
+    if stored.rotor_f is not None:  # the gensets' rotor speed, the machine's own frequency
+        for g, name in enumerate(stored.genset_names):
+            (line,) = ax.plot(data.time, stored.rotor_f[:, g], color="k", linewidth=1.6,
+                              linestyle="--")  # fmt: skip
+            entries.append((line, f"{name} rotor"))
     for t in data.event_times:
         ax.axvline(t, color="0.3", linestyle=":", linewidth=0.9)
     nadir, peak = attrs.get("frequency_nadir_value"), attrs.get("frequency_peak_value")
@@ -189,6 +196,6 @@ def frequency_figure(stored: StoredResults) -> Figure:
     ax.set_xlabel("time [s]")
     ax.set_xlim(float(data.time[0]), float(data.time[-1]))
     ax.grid(True, linewidth=0.4, alpha=0.6)
-    legend(ax, drawn.entries, bool(drawn.note), fontsize=7, ncol=3, framealpha=0.8)
+    legend(ax, entries, bool(drawn.note), fontsize=7, ncol=3, framealpha=0.8)
     fig.suptitle(data.title)
     return fig

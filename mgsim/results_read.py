@@ -68,6 +68,10 @@ class StoredResults:
     """PLL frequency of each bus [Hz], ``(time, bus)`` (None in files without ``/bus/f``)."""
     switching: tuple[str, ...] = ()
     """The switch-level model's settings, over-modulation and windows, in words."""
+    rotor_f: Array | None = None
+    """Each genset's rotor speed as a frequency [Hz], ``(time, genset)`` (``/genset``)."""
+    genset_names: tuple[str, ...] = ()
+    """The gensets of ``rotor_f``."""
 
 
 def read_results_file(path: Path, time_step: int = 1) -> StoredResults:
@@ -160,7 +164,13 @@ def _read(path: Path, f: Any, step: int = 1) -> StoredResults:
         path, attrs, overview, secondary, metrics, labels, periodic, as_read, effective,
         trips, relays, margins, _resets(f), *_faults(f, every), _limiters(f),
         f["bus/f"][every] if "bus/f" in f else None, _switching(f),
+        f["genset/f_rotor"][every] if "genset" in f else None,
+        tuple(_decoded(f["genset/genset"][()])) if "genset" in f else (),
     )  # fmt: skip
+
+
+def _decoded(values: Array) -> list[str]:
+    return [v.decode() if isinstance(v, bytes) else str(v) for v in values]
 
 
 def _percent(values: Array, names: Sequence[str]) -> str:

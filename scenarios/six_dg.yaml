@@ -1,6 +1,7 @@
 # yaml-language-server: $schema=../docs/scenario.schema.json
 #
-# The 6-DG microgrid of Duan et al., section IV-B (Figs 6-9), proposed controller.
+# The 6-DG microgrid of Duan et al., section IV-B (Figs 6-9), proposed controller, with DG6
+# the synchronous-generator genset the paper has (six_dg_inverter.yaml: an inverter instead).
 #
 # Where every value comes from:
 #   lines r_l, L_l ............... Table IV (r_l12, r_l23, r_l31, r_l41, r_l52, r_l63; the
@@ -18,8 +19,12 @@
 #     chosen so the utilization level stays near 0.7 and DG6's small share is realistic.
 #   * filters of DG4, DG5, DG6: Table I gives three; DG4, DG5, DG6 reuse those of DG1, DG2,
 #     DG3.
-#   * DG6 is a synchronous generator (genset with governor, AVR/exciter, PSS) in the paper.
-#     mgsim has no machine model yet, so DG6 is an INVERTER DG here, like the others.
+#   * DG6 is the paper's genset (governor, AVR/exciter, PSS), but the paper gives none of its
+#     data: the machine is ANDES's GENROU default (x''_q = x''_d), the governor TGOV1, the
+#     exciter SEXS and the stabilizer a two-lead-lag PSS, each with its defaults
+#     (mgsim/scenario/genset.py names the sources and flags the typical values); rated
+#     2.5 kVA (P_max 0.2 pu of 10 kVA is 80 % of it), H = 1 s. Its filter capacitor is its
+#     terminal capacitance; the stator replaces the filter inductor.
 #   * the paper's 6-DG model is switch-level (PWM); this scenario uses the averaged model.
 #   * horizon 3.0 s: the paper's figures are not legible enough to read it; 3.0 s covers the
 #     ramp's end at 2.5 s with 0.5 s to settle.
@@ -29,8 +34,9 @@
 schema_version: 1
 name: six_dg
 description: >
-  Duan et al. 6-DG microgrid (Table IV lines, Table I filters), proposed primary control,
-  periodic secondary control every 0.2 s, a load step at 0.5 s and a load ramp 1.5-2.5 s.
+  Duan et al. 6-DG microgrid (Table IV lines, Table I filters) with DG6 a synchronous-generator
+  genset (governor, exciter, stabilizer), proposed primary control on DG1-DG5, periodic
+  secondary control every 0.2 s, a load step at 0.5 s and a load ramp 1.5-2.5 s.
 
 base:
   s_base: 10 kVA          # NOT from the paper
@@ -49,8 +55,16 @@ dgs:
   - {id: DG3, bus: B3, P_max: 0.8, filter: {r: 0.52 ohm, L: 4.215 mH, C: 20 uF}}
   - {id: DG4, bus: B4, P_max: 0.6, filter: {r: 0.50 ohm, L: 4.21 mH, C: 20 uF}}   # filter NOT from the paper
   - {id: DG5, bus: B5, P_max: 0.6, filter: {r: 0.51 ohm, L: 4.20 mH, C: 20 uF}}   # filter NOT from the paper
-  # DG6 is a synchronous generator in the paper; an inverter DG here (NOT from the paper).
-  - {id: DG6, bus: B6, P_max: 0.2, source: inverter, filter: {r: 0.52 ohm, L: 4.215 mH, C: 20 uF}}
+  # DG6: the paper's genset; its data are NOT from the paper (see the header).
+  - id: DG6
+    bus: B6
+    P_max: 0.2
+    source: synchronous_generator
+    filter: {r: 0.52 ohm, L: 4.215 mH, C: 20 uF}   # C: its terminal capacitance (r, L unused)
+    machine: {model: sauer_pai_6, S_rated: 2.5 kVA, H: 1.0}
+    governor: {model: tgov1}
+    exciter: {model: sexs}
+    pss: {model: lead_lag}
 
 buses:
   - {id: B1, load: {P: 0.75}}
@@ -83,7 +97,7 @@ events:
   - {kind: load_ramp, start: 1.5 s, end: 2.5 s, bus: B2, P_from: 0.52, P_to: 0.60}
 
 outputs:
-  figures: [overview, secondary]
+  figures: [overview, secondary, frequency]
 
 # NOT from the paper: the paper asks whether the transient line currents "might trigger false
 # protection" but gives no settings. These are common practice, stated in docs/protection.md:

@@ -67,7 +67,7 @@ def test_more_than_the_lines_carry_is_reported() -> None:
     assert isinstance(info.value, SteadyStateError)  # a run reports it as such (exit 1)
 
 
-@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg.yaml"])
+@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg_inverter.yaml"])
 def test_every_dg_but_the_slack_delivers_its_reference(name: str) -> None:
     """At the closed loop's operating point with the AC references every DG but the slack
     generates its ``P_G*`` (to the operating point's own round-off); with the DC flow they

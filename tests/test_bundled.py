@@ -158,9 +158,10 @@ def test_scenarios_without_any_says_so(monkeypatch: pytest.MonkeyPatch, tmp_path
 
 def test_commands_take_a_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    result = runner.invoke(app, ["validate", "three_dg", "six_dg.yaml"])
+    result = runner.invoke(app, ["validate", "three_dg", "six_dg_inverter.yaml"])
     assert result.exit_code == 0, result.output
-    assert "scenario 'three_dg'" in result.output and "scenario 'six_dg'" in result.output
+    assert "scenario 'three_dg'" in result.output
+    assert "scenario 'six_dg_inverter'" in result.output
     result = runner.invoke(app, ["run", "three_dg", "-o", "out", "--t-end", "0.01", "--no-plots"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "out" / "three_dg.h5").is_file()

@@ -26,7 +26,7 @@ def test_version() -> None:
 
 
 def test_validate_prints_one_summary_line_per_file(root: Path) -> None:
-    files = [str(root / "scenarios" / n) for n in ("three_dg.yaml", "six_dg.yaml")]
+    files = [str(root / "scenarios" / n) for n in ("three_dg.yaml", "six_dg_inverter.yaml")]
     result = runner.invoke(app, ["validate", *files])
     assert result.exit_code == 0, result.output
     lines = result.output.strip().splitlines()

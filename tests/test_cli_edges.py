@@ -145,10 +145,17 @@ def test_a_damaged_file_is_one_clear_line(
 def six_dg_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """six_dg to 1.6 s: two events, so three windows in the metrics table."""
     folder = tmp_path_factory.mktemp("six")
-    args = ["run", str(ROOT / "scenarios" / "six_dg.yaml"), "-o", str(folder), "--t-end", "1.6"]
+    args = [
+        "run",
+        str(ROOT / "scenarios" / "six_dg_inverter.yaml"),
+        "-o",
+        str(folder),
+        "--t-end",
+        "1.6",
+    ]
     result = runner.invoke(app, [*args, "--no-plots", "-q"])
     assert result.exit_code == 0, result.output
-    return folder / "six_dg.h5"
+    return folder / "six_dg_inverter.h5"
 
 
 @pytest.mark.parametrize("width", [50, 80, 110])

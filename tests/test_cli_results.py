@@ -16,7 +16,7 @@ from mgsim.cli import app
 
 ROOT = Path(__file__).resolve().parent.parent
 THREE_DG = ROOT / "scenarios" / "three_dg.yaml"
-SIX_DG = ROOT / "scenarios" / "six_dg.yaml"
+SIX_DG = ROOT / "scenarios" / "six_dg_inverter.yaml"
 runner = CliRunner()
 
 

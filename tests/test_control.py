@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from support import closed_loop_measurements, fake_secondary, scenario
 
+from mgsim.analysis.eigen import spectrum
 from mgsim.api import build_model, load_scenario
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
@@ -43,6 +44,8 @@ def test_fbl_applied_continuously_has_the_designed_eigenvalues(sign: str) -> Non
 
 
 def _spectral_radius(model: Model) -> float:
+    if model.plant.gensets is not None:  # the machines linearized at the operating point
+        return spectrum(model, 0.0).radius
     phi = scaled_map(model, 0, model.references(np.array([0]))[0])
     N = phi.shape[0] - 1
     return float(np.abs(np.linalg.eigvals(phi[:N, :N])).max())
@@ -131,7 +134,7 @@ def test_two_sample_difference_is_stable_on_every_shipped_scenario(path: Path) -
 def test_two_sample_difference_fixes_six_dg_where_backward_difference_diverges() -> None:
     from mgsim.scenario.loader import parse_override
 
-    path = ROOT / "scenarios" / "six_dg.yaml"
+    path = ROOT / "scenarios" / "six_dg_inverter.yaml"
     bd = parse_override("controller.di_ref_dt=backward_difference")
     assert _spectral_radius(build_model(load_scenario(path, overrides=(bd,)))) > 1.1
     ts = parse_override(TWO_SAMPLE)

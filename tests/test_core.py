@@ -145,7 +145,7 @@ def test_a_dg_runs_one_controller(tmp_path: Path) -> None:
 
 
 def test_schedule_of_six_dg() -> None:
-    sc = load_scenario(ROOT / "scenarios" / "six_dg.yaml")
+    sc = load_scenario(ROOT / "scenarios" / "six_dg_inverter.yaml")
     sched = build_schedule(sc)
     T_s = sc.simulation.T_s
     expected = {0, sched.n_samples}

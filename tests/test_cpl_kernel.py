@@ -31,7 +31,7 @@ CASES = {
     "three_dg, at B2": ("three_dg.yaml", ("buses[1].load.model=constant_power", *SHORT)),
     # a load step at B1 and a ramp at B2 (impedance: the kernel re-reduces every sample)
     "six_dg, one": (
-        "six_dg.yaml",
+        "six_dg_inverter.yaml",
         (CPL, *SHORT, "events[1].start=0.02 s", "events[1].end=0.03 s"),
     ),
     "three_dg_pi, one (controller states)": ("three_dg_pi.yaml", (CPL, *SHORT)),

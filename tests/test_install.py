@@ -98,7 +98,7 @@ def test_the_package_is_imported_from_the_venv(installed: Installed) -> None:
 def test_scenarios_lists_the_shipped_files_inside_the_venv(installed: Installed) -> None:
     proc = installed.mgsim("scenarios")
     _checked(proc, "mgsim scenarios")
-    assert "three_dg.yaml" in proc.stdout and "six_dg.yaml" in proc.stdout
+    assert "three_dg.yaml" in proc.stdout and "six_dg_inverter.yaml" in proc.stdout
     paths = installed.mgsim("scenarios", "--paths").stdout.split()
     assert sorted(Path(p).name for p in paths) == sorted(p.name for p in ROOT.glob("scenarios/*"))
     assert all(Path(p).resolve().is_relative_to(installed.venv.resolve()) for p in paths)

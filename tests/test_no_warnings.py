@@ -21,7 +21,7 @@ CASES = [
     # numerical failures: overflow inside the run, then the eigenvalues of the failed loop
     ("three_dg.yaml", ("controller.consensus_sign=plus", "controller.a_ij=1000"), 1),
     ("three_dg.yaml", ("controller.K_v=1e7",), 1),
-    ("six_dg.yaml", ("controller.di_ref_dt=backward_difference",), 1),
+    ("six_dg_inverter.yaml", ("controller.di_ref_dt=backward_difference",), 1),
     ("three_dg.yaml", ("base.v_ll_rms=1e6 V",), 1),
     (
         "three_dg.yaml",

@@ -50,8 +50,10 @@ def test_secondary_numbers_follow_the_paper_formula() -> None:
 
 
 def test_variant_is_stable_where_backward_difference_is_not() -> None:
-    bd = build_case(Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",)))
-    var = build_case(Case("v", "six_dg.yaml", (TWO_SAMPLE,)))
+    bd = build_case(
+        Case("bd", "six_dg_inverter.yaml", ("controller.di_ref_dt=backward_difference",))
+    )
+    var = build_case(Case("v", "six_dg_inverter.yaml", (TWO_SAMPLE,)))
     assert spectrum(bd).radius > 1.1
     assert spectrum(var).radius < 1.0
 

@@ -58,7 +58,7 @@ def _scenario(root: Path, name: str, *sets: str) -> Scenario:
     [
         ("three_dg.yaml", ()),
         ("three_dg_pi.yaml", ()),
-        ("six_dg.yaml", ()),
+        ("six_dg_inverter.yaml", ()),
         ("three_dg_mixed.yaml", ()),
         ("three_dg.yaml", ("controller.di_ref_dt=backward_difference",)),
         ("three_dg.yaml", ("controller.di_ref_dt=two_sample_difference",)),
@@ -240,7 +240,7 @@ def test_a_sweep_point_costs_what_its_samples_and_ramps_cost(root: Path) -> None
     from mgsim.resources import T_SWEEP_RAMP_SAMPLE, sweep_point_seconds
     from mgsim.scenario.loader import load_scenario, parse_override
 
-    path = root / "scenarios" / "six_dg.yaml"
+    path = root / "scenarios" / "six_dg_inverter.yaml"
     base = load_scenario(path)
     no_ramp = load_scenario(path, overrides=(parse_override("events=[]"),))
     # the 1 s ramp at T_s = 100 us: 10,000 samples on the per-sample path, on top of the rest

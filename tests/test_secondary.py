@@ -312,7 +312,7 @@ def test_three_dg_generation_references_match_the_paper() -> None:
 
 
 def test_controller_angles_solve_the_scenario_dc_power_flow() -> None:
-    sc = load_scenario(SCENARIOS / "six_dg.yaml")
+    sc = load_scenario(SCENARIOS / "six_dg_inverter.yaml")
     ctrl = SecondaryController(sc)
     load = bus_loads(sc, ctrl.topology.bus_ids)
     update = ctrl.update(0.2, load)
@@ -369,7 +369,7 @@ def test_loss_estimate_is_shared_and_absorbed_by_the_slack() -> None:
 
 def test_slack_auto_picks_the_largest_capacity_and_an_explicit_id_is_honoured() -> None:
     three = load_scenario(SCENARIOS / "three_dg.yaml")
-    six = load_scenario(SCENARIOS / "six_dg.yaml")
+    six = load_scenario(SCENARIOS / "six_dg_inverter.yaml")
     c3, c6 = SecondaryController(three), SecondaryController(six)
     assert c3.topology.dg_ids[c3.slack] == "DG3"
     assert c6.topology.dg_ids[c6.slack] == "DG1"
@@ -398,7 +398,7 @@ def test_update_times() -> None:
     three = load_scenario(SCENARIOS / "three_dg.yaml")
     np.testing.assert_array_equal(update_times(three), [0.0, 0.5])
 
-    six = load_scenario(SCENARIOS / "six_dg.yaml")
+    six = load_scenario(SCENARIOS / "six_dg_inverter.yaml")
     assert isinstance(six.secondary.update, Periodic)
     times = update_times(six)
     assert len(times) == 15  # 0, 0.2, ..., 2.8 (3.0 is the horizon, excluded)

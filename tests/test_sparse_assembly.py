@@ -37,7 +37,7 @@ def _grid(rows: int, cols: int) -> Scenario:
 
 
 def _cases() -> list[tuple[str, Scenario]]:
-    cases = [(name, bundled(name)) for name in (*SHIPPED, "six_dg.yaml")]
+    cases = [(name, bundled(name)) for name in (*SHIPPED, "six_dg_inverter.yaml")]
     cases += [(s, bundled("three_dg.yaml", s)) for s in FBL_READINGS]
     cases.append(("grid 4x5", _grid(4, 5)))
     return cases

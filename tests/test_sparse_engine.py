@@ -200,13 +200,13 @@ def test_sparse_path_follows_the_ramp_and_the_periodic_updates() -> None:
     sample) and the periodic secondary updates, against plain iteration: the maps' fixed
     points differ by about 1e-9 pu here (the proposed controller's slow sharing mode, as in
     the test above), and the runs drift apart by that over the 3 s."""
-    dense, sparse = _pair("six_dg.yaml")
+    dense, sparse = _pair("six_dg_inverter.yaml")
     X0 = steady_state(dense)
     ref, b = _plain_iteration(dense, X0), _trajectory(sparse, X0)
     assert np.max(np.abs(ref - b)) < 3e-9, np.max(np.abs(ref - b))
 
 
-@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg.yaml"])
+@pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg_inverter.yaml"])
 def test_operating_point_solves_the_equilibrium_equations(name: str) -> None:
     """The equations of the plant with the control held, evaluated with the dense matrices:
     ``dx/dt = 0`` and ``z = F y + F_z z`` to round-off; the dense fixed point of the sampled
@@ -300,7 +300,7 @@ def test_what_the_sparse_engine_cannot_run_is_refused(
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("name", ["three_dg.yaml", "six_dg.yaml"])
+@pytest.mark.parametrize("name", ["three_dg.yaml", "six_dg_inverter.yaml"])
 def test_sparse_eig_finds_the_slowest_modes_of_the_dense_spectrum(name: str) -> None:
     """ARPACK on the one-sample map as an operator (mgsim/analysis/sparse_eigen.py) against
     the dense decomposition of the same loop: the modes it finds are the slowest, to 1e-10."""

@@ -89,13 +89,16 @@ class Collect:
     [
         ("three_dg", [f"controller.a_ij={a}" for a in (0.0, 0.35, 1.0)]),
         ("three_dg_pi", ["controller.feedforward=0.9", "controller.feedforward=0.95"]),
-        ("six_dg", ["controller.a_ij=0.4", "controller.a_ij=0.8"]),  # ramp, periodic updates
+        (
+            "six_dg_inverter",
+            ["controller.a_ij=0.4", "controller.a_ij=0.8"],
+        ),  # ramp, periodic updates
     ],
 )
 def test_streamed_states_match_the_per_sample_engine(
     root: Path, name: str, sets: list[str]
 ) -> None:
-    horizon = 2.6 if name == "six_dg" else 0.6  # six_dg: its ramp runs 1.5-2.5 s
+    horizon = 2.6 if name == "six_dg_inverter" else 0.6  # six_dg: its ramp runs 1.5-2.5 s
     models = _models(root, name, sets, horizon)
     runs = run_points(models, 40, Collect)
     for model, run in zip(models, runs, strict=True):
@@ -129,11 +132,11 @@ def _assert_metrics(got: dict[str, float], want: dict[str, float], rel: float) -
         ("three_dg", ["metrics.overcurrent_pickup=0.9", "metrics.overcurrent_pickup=5"]),
         ("three_dg_pi", ["controller.feedforward=0.9"]),
         ("three_dg_mixed", ["simulation.T_s=100 us"]),
-        ("six_dg", ["controller.a_ij=0.5"]),
+        ("six_dg_inverter", ["controller.a_ij=0.5"]),
     ],
 )
 def test_sweep_metrics_equal_what_mgsim_run_reports(root: Path, name: str, sets: list[str]) -> None:
-    models = _models(root, name, sets, 2.6 if name == "six_dg" else 0.6)
+    models = _models(root, name, sets, 2.6 if name == "six_dg_inverter" else 0.6)
     runs = run_points(models, None, HeadlineSink)
     points = [point_result(m, r, None) for m, r in zip(models, runs, strict=True)]  # type: ignore[arg-type]
     for model, point in zip(models, points, strict=True):

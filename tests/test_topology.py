@@ -40,7 +40,7 @@ def test_laplacian_rows_sum_to_zero() -> None:
 
 
 def test_six_dg_topology(root: Path) -> None:
-    topo = build_topology(load_scenario(root / "scenarios" / "six_dg.yaml"))
+    topo = build_topology(load_scenario(root / "scenarios" / "six_dg_inverter.yaml"))
     assert topo.dg_ids == ("DG1", "DG2", "DG3", "DG4", "DG5", "DG6")
     assert topo.bus_ids == ("B1", "B2", "B3", "B4", "B5", "B6")
     # the default communication graph is the line graph

@@ -13,7 +13,7 @@ from mgsim.schedule.truncate import with_horizon
 
 
 def test_events_after_t_end_are_dropped_and_ramps_cut(root: Path) -> None:
-    sc = load_scenario(root / "scenarios" / "six_dg.yaml")
+    sc = load_scenario(root / "scenarios" / "six_dg_inverter.yaml")
     short = with_horizon(sc, 2.0)
     assert short.simulation.horizon == 2.0
     assert len(short.events) == 2
@@ -24,7 +24,7 @@ def test_events_after_t_end_are_dropped_and_ramps_cut(root: Path) -> None:
 
 
 def test_short_run_matches_the_full_run_on_its_span(root: Path) -> None:
-    sc = load_scenario(root / "scenarios" / "six_dg.yaml")
+    sc = load_scenario(root / "scenarios" / "six_dg_inverter.yaml")
     sc = with_horizon(sc, 1.8)  # keeps a ramp 1.5 -> 1.8 s
     full = simulate(build_model(sc))
     cut = simulate(build_model(with_horizon(sc, 1.6)))

@@ -25,8 +25,8 @@ CASES = (
     ),
     PROPOSED.with_overrides("controller.di_ref_dt=backward_difference", label="backward 0.7"),
     Case("variant 0.7", "three_dg.yaml", (TWO_SAMPLE,)),
-    Case("six_dg defaults", "six_dg.yaml"),
-    Case("six_dg variant", "six_dg.yaml", (TWO_SAMPLE,)),
+    Case("six_dg defaults", "six_dg_inverter.yaml"),
+    Case("six_dg variant", "six_dg_inverter.yaml", (TWO_SAMPLE,)),
 )
 """The pinned cases (a_ij = 0.7 where not stated: the scenarios' value)."""
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.analysis.eigen import spectrum
+from mgsim.analysis.eigen import Spectrum, spectrum
 from mgsim.analysis.variant import with_split_derivative
 from mgsim.api import build_model, load_scenario, simulate
 from mgsim.assembly import Model
@@ -117,8 +117,8 @@ def steady_line_current(model: Model) -> float:
     from mgsim.engine.continuous import continuous_scaled_map
     from mgsim.engine.linear import scaled_map
 
-    if model.loads.nonlinear or not model.plant.m:
-        return float("nan")
+    if model.loads.nonlinear or model.plant.gensets is not None or not model.plant.m:
+        return float("nan")  # no linear map's fixed point to take
     sched = model.schedule
     starts = sorted(sched.sample(t) for t in sched.event_starts)
     k0 = starts[0] if starts else 0
@@ -211,6 +211,33 @@ def run_case(case: Case, horizon: float | None = None) -> tuple[Record, Results 
         sharing_error=head["max_sharing_error_pu"],
         peak_line_between=head["peak_line_current_continuous_pu"],
         peak_v_dev_between=head["peak_voltage_deviation_continuous_pu"],
-        extra=peak_times(res),
+        extra=peak_times(res) | genset_facts(res, spec),
         **common,  # type: ignore[arg-type]
     ), res
+
+
+def genset_facts(res: Results, spec: Spectrum) -> dict[str, float]:
+    """A run's genset numbers (none without a genset): its electromechanical mode (the mode
+    led by its rotor angle or speed: ``swing_hz``, ``swing_zeta``), its rotor frequency's
+    extremes [Hz] (``rotor_f_min``, ``rotor_f_max``) and the bus frequencies' nadir and
+    peak [Hz] (``bus_f_min``, ``bus_f_max``)."""
+    from mgsim.frequency import frequency_report
+    from mgsim.results_genset import genset_signals
+
+    if res.model.plant.gensets is None:
+        return {}
+    swing = next(
+        (m for m in spec.modes if m.s.imag > 0
+         and any(k in m.participation[0][0] for k in ("gen_delta", "gen_omega"))),
+        None,
+    )  # fmt: skip
+    rotor = genset_signals(res)["f_rotor"]
+    buses = frequency_report(res)
+    return {
+        "swing_hz": swing.frequency_hz if swing is not None else float("nan"),
+        "swing_zeta": swing.damping if swing is not None else float("nan"),
+        "rotor_f_min": float(rotor.min()),
+        "rotor_f_max": float(rotor.max()),
+        "bus_f_min": buses.nadir[0],
+        "bus_f_max": buses.peak[0],
+    }

@@ -24,6 +24,8 @@ from mgsim.assembly import Model
 from mgsim.engine.closed_loop import affine_load_map, ref_angle
 from mgsim.engine.continuous import scaled_generator
 from mgsim.engine.linear import scaled_map
+from mgsim.model.gensets import PREFIX
+from mgsim.physics.network_genset import REFERENCES
 
 __all__ = [
     "Mode",
@@ -41,8 +43,25 @@ CArray = NDArray[np.complex128]
 
 
 def _operating_map(model: Model, k: int) -> Array:
-    """``Phi~`` (scaled) at sample ``k``; constant-power loads linearized at the fixed point."""
+    """``Phi~`` (scaled) at sample ``k``; constant-power loads linearized at the fixed point,
+    gensets at the initial operating point (:func:`mgsim.engine.genset_field.linearized`).
+
+    Raises
+    ------
+    ValueError
+        For a model with gensets at ``k > 0``.
+    """
     ref = model.references(np.array([k]))[0]
+    if model.plant.gensets is not None:
+        if k != 0:
+            raise ValueError(
+                "with a genset the machines are linearized at the initial operating point "
+                "only: use --at 0"
+            )
+        from mgsim.engine.genset_field import linearized
+        from mgsim.engine.steady import steady_state
+
+        return scaled_map(linearized(model, steady_state(model)), k, ref)
     if not model.loads.nonlinear:
         return scaled_map(model, k, ref)
     p, q = model.loads.powers(np.array([k]))
@@ -135,9 +154,31 @@ def spectrum(model: Model, time: float = 0.0, top: int = 3) -> Spectrum:
 
         return sparse_spectrum(model, time, top=top)
     cont = model.scenario.simulation.control == "continuous"
-    return modes_of(
-        closed_loop_matrix(model, time), model.T_s, model.layout.names(), cont, time, top
-    )
+    matrix, names = closed_loop_matrix(model, time), model.layout.names()
+    if model.plant.gensets is not None:
+        matrix, names = _without_references(model, matrix)
+    return modes_of(matrix, model.T_s, names, cont, time, top)
+
+
+def _without_references(model: Model, matrix: Array) -> tuple[Array, list[str]]:
+    """A scaled closed-loop matrix and the state names without the gensets' reference
+    states (constants, not modes: an eigenvalue 1 each)."""
+    rotors, names = model.plant.gensets, model.layout.names()
+    assert rotors is not None
+    fixed = {model.layout.index(PREFIX + r, d) for r in REFERENCES for d in rotors.ids}
+    keep = np.array([i for i in range(len(names)) if i not in fixed], dtype=np.intp)
+    return matrix[np.ix_(keep, keep)], [names[i] for i in keep]
+
+
+def linearized_matrix(model: Model, k: int, X: Array) -> tuple[Array, list[str]]:
+    """The scaled one-sample map at sample ``k`` of a model with gensets linearized at the
+    closed-loop state ``X`` [SI] (:func:`mgsim.engine.genset_field.linearized`), without the
+    reference states, and the state names."""
+    from mgsim.engine.genset_field import linearized
+
+    ref = model.references(np.array([k]))[0]
+    phi = scaled_map(linearized(model, X), k, ref)[:-1, :-1]
+    return _without_references(model, phi)
 
 
 def mode_table(spec: Spectrum, limit: int | None = 12) -> list[list[str]]:

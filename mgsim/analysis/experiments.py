@@ -178,15 +178,18 @@ def _si(text: str) -> float:
 
 
 def six_dg(horizon: float | None = None) -> list[tuple[Record, Results | None]]:
-    """The 6-DG case with mgsim's defaults, backward difference and the variant."""
+    """The 6-DG case with DG6 an inverter stand-in (mgsim's defaults, backward difference,
+    the variant), then with DG6 the genset (defaults, the variant)."""
     cases = (
-        Case("6-DG, mgsim defaults", "six_dg.yaml"),
+        Case("6-DG, mgsim defaults", "six_dg_inverter.yaml"),
         Case(
             "6-DG, backward difference",
-            "six_dg.yaml",
+            "six_dg_inverter.yaml",
             ("controller.di_ref_dt=backward_difference",),
         ),
-        Case("6-DG, variant: two-sample difference", "six_dg.yaml", (TWO_SAMPLE,)),
+        Case("6-DG, variant: two-sample difference", "six_dg_inverter.yaml", (TWO_SAMPLE,)),
+        Case("6-DG with its genset, mgsim defaults", "six_dg.yaml"),
+        Case("6-DG with its genset, variant", "six_dg.yaml", (TWO_SAMPLE,)),
     )
     return [run_case(c, horizon) for c in cases]
 

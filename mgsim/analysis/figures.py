@@ -112,20 +112,28 @@ def line_zoom(
 def six_dg_figure(runs: Sequence[tuple[str, Results]]) -> Figure:
     """Like Fig 9: (a) frequency, (b) bus-voltage magnitudes, (c) current of line L12.
 
-    Panel (a) is the mean of the bus PLL frequencies of each run (:mod:`mgsim.frequency`):
-    in this inverter-only averaged model the frequency is what the PLLs read of the phase
-    transients, not the speed of a machine.
+    Panel (a) is the mean of the bus PLL frequencies of each run (:mod:`mgsim.frequency`),
+    what the PLLs read of the phase transients, and, for a run with a genset, its rotor speed
+    as a frequency (red, :mod:`mgsim.results_genset`).
     """
+    from mgsim.results_genset import genset_signals
+
     fig = Figure(figsize=(9, 7), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 1, sharex=True, height_ratios=(0.8, 1.2, 1.2))
     for (label, res), style in zip(runs, RUN_STYLES, strict=False):
         report = frequency_report(res)
         axes[0].plot(report.time, report.f.mean(axis=1), "k", linestyle=style, linewidth=1.0,
-                     label=label)  # fmt: skip
+                     label=f"{label}: bus PLLs")  # fmt: skip
+        if res.model.plant.gensets is not None:
+            rotor = genset_signals(res)["f_rotor"]
+            for g, name in enumerate(res.model.plant.gensets.ids):
+                axes[0].plot(res.time, rotor[:, g], color="tab:red", linestyle=style,
+                             linewidth=1.0, label=f"{label}: {name} rotor")  # fmt: skip
     bw = runs[0][1].model.scenario.metrics.pll.bandwidth
     axes[0].set_ylabel("f [Hz]")
-    axes[0].set_title(f"(a) frequency: mean of the bus PLLs ({bw:g} Hz SRF-PLL)", loc="left")
+    axes[0].set_title(f"(a) frequency: mean of the bus PLLs ({bw:g} Hz SRF-PLL), rotors",
+                      loc="left")  # fmt: skip
     axes[0].legend(fontsize=7)
     _six_dg_panels(axes[1], axes[2], runs)
     axes[2].set_xlabel("time [s]")

@@ -138,7 +138,7 @@ ROWS: tuple[tuple[str, str, str], ...] = (
         (
             "Table I has three filters for six DGs; loads 3-6 are given only as "
             "curves (Fig 7); the horizon is not legible; mgsim's choices are "
-            "flagged in `six_dg.yaml`"
+            "flagged in `six_dg_inverter.yaml`"
         ),
     ),
     (

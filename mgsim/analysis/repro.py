@@ -134,7 +134,13 @@ def _figures(
                 folder / "fig8_six_dg.png",
             )
         )
-        out.append(fg.save(fg.six_dg_figure(six_runs), folder / "fig9_six_dg.png"))
+        stand_in = [(label, r) for label, r in six_runs if r.model.plant.gensets is None]
+        genset = [(label, r) for label, r in six_runs if r.model.plant.gensets is not None]
+        out.append(fg.save(fg.six_dg_figure(stand_in), folder / "fig9_six_dg.png"))
+        if genset:
+            out.append(
+                fg.save(fg.six_dg_figure(genset + stand_in[:1]), folder / "fig9_six_dg_genset.png")
+            )
     del eig_variant
     d = eig_default
     out.append(

@@ -39,7 +39,7 @@ def intro(st: Study) -> str:
 
 This report runs the paper's experiments on mgsim's averaged model (eqs 1-6) and sets our
 numbers beside the paper's. Nothing here is fitted to the paper: every value comes from the
-shipped scenarios (`scenarios/three_dg.yaml`, `three_dg_pi.yaml`, `six_dg.yaml`, whose
+shipped scenarios (`scenarios/three_dg.yaml`, `three_dg_pi.yaml`, `six_dg_inverter.yaml`, whose
 comment blocks cite the paper for each value) and the overrides named in each table.
 Regenerate with `make repro` (or `mgsim repro -o DIR`); the headline numbers are pinned by
 `tests/test_repro_baseline.py`.

@@ -36,22 +36,49 @@ have r ≈ x, so b = x/(r²+x²) ≈ 1/(2x)); what it does to the final sharing 
 
 
 def six_dg(st: Study) -> str:
-    """Section 4: the 6-DG case (section IV-B)."""
+    """Section 4: the 6-DG case (section IV-B), with DG6 an inverter stand-in and with DG6
+    the genset."""
     six = st.six
     return f"""## 4. The 6-DG case (section IV-B)
+
+The first three rows have DG6 an inverter stand-in (`six_dg_inverter.yaml`), the last two the
+paper's system, DG6 a synchronous-generator genset with its governor, exciter and stabilizer
+(`six_dg.yaml`; peaks between samples are not computed with a genset, nan).
 
 {rp.record_table([r for r, _ in six])}
 
 ![secondary control of the 6-DG case, like Fig 8](figures/fig8_six_dg.png)
 
-![6-DG case, like Fig 9](figures/fig9_six_dg.png)
+![6-DG case with the inverter stand-in, like Fig 9](figures/fig9_six_dg.png)
 
-Fig 9(a) of the paper shows the system frequency, with DG6 a synchronous generator. Here DG6 is
-an inverter (no machine model yet), and the averaged model turns in one dq frame at a fixed
-60 Hz. Our panel (a) is the mean of the bus frequencies that a 20 Hz SRF-PLL reads at every
-bus: what a measurement sees of the phase transients. It is not the speed of a machine, so
-it is not comparable with the paper's panel. Loads 3-6 and the filters of DG4-DG6 are not in
-the paper (flagged in `six_dg.yaml`).
+{_genset_text(st)}
+Loads 3-6 and the filters of DG4-DG6 are not in the paper (flagged in `six_dg.yaml`), nor
+are the genset's data.
+"""
+
+
+def _genset_text(st: Study) -> str:
+    """What the genset changes, from the runs with it (nothing if they failed)."""
+    runs = [r for r, res in st.six_genset if res is not None]
+    if not runs:
+        return "The runs with the genset failed: " + "; ".join(
+            str(r.error) for r, _ in st.six_genset
+        )
+    g, stand_in = runs[0], st.six_records[0]
+    e = g.extra
+    return f"""![6-DG case with the genset, like Fig 9](figures/fig9_six_dg_genset.png)
+
+Fig 9(a) of the paper shows the system frequency with DG6 a synchronous generator. With the
+genset (mgsim defaults) the rotor swings at {e["swing_hz"]:.3g} Hz with damping ratio
+{e["swing_zeta"]:.3f} (the mode `mgsim eig` finds led by the rotor angle and speed), its speed
+between {e["rotor_f_min"]:.4f} and {e["rotor_f_max"]:.4f} Hz; the buses' PLLs read
+{e["bus_f_min"]:.4f} to {e["bus_f_max"]:.4f} Hz. The inverters hold their voltages in one dq
+frame at 60 Hz, so the buses' frequency moves only in the phase transients: the machine swings
+against an inverter-held network, not with a system frequency that load changes drag down.
+Against the stand-in the genset changes the peak line current from
+{stand_in.peak_line:.4f} to {g.peak_line:.4f} pu and the peak |v - v*| from
+{stand_in.peak_v_dev:.4f} to {g.peak_v_dev:.4f} pu; the sharing error at the end is
+{g.sharing_error:.4f} pu (stand-in {stand_in.sharing_error:.4f} pu).
 """
 
 

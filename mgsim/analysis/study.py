@@ -106,8 +106,13 @@ class Study:
     @property
     def six_records(self) -> tuple[Record, Record, Record]:
         """The 6-DG records: defaults, backward difference, variant."""
-        default, bd, var = (r for r, _ in self.six)
+        default, bd, var = (r for r, _ in self.six[:3])
         return default, bd, var
+
+    @property
+    def six_genset(self) -> list[tuple[Record, Results | None]]:
+        """The 6-DG runs with DG6 the genset: defaults, variant."""
+        return self.six[3:]
 
 
 def by_a(recs: list[Record], a: float) -> Record:
@@ -136,10 +141,10 @@ def run_study(
         ("eig_default", "eigenvalues over a_ij", lambda: ex.eig_aij(ex.PROPOSED)),
         ("eig_variant", "eigenvalues of the variant", lambda: ex.eig_aij(VARIANT)),
         ("nyq_bd", "Nyquist radius, backward difference", lambda: ex.nyquist_radius(
-            Case("bd", "six_dg.yaml", ("controller.di_ref_dt=backward_difference",))
+            Case("bd", "six_dg_inverter.yaml", ("controller.di_ref_dt=backward_difference",))
         )),
         ("nyq_var", "Nyquist radius, variant", lambda: ex.nyquist_radius(
-            Case("v", "six_dg.yaml", (TWO_SAMPLE,))
+            Case("v", "six_dg_inverter.yaml", (TWO_SAMPLE,))
         )),
         ("plus_at", "stability threshold of the '+' sign", lambda: ex.stability_threshold(
             Case("plus", "three_dg.yaml", ("controller.consensus_sign=plus",)), 0.0, 1.0

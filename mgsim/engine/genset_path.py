@@ -20,6 +20,8 @@ docs/engine.md gives the error against ``solve_ivp`` Radau by substeps and refre
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,6 +29,7 @@ from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle
 from mgsim.engine.genset_field import GensetField
 from mgsim.engine.nonlinear import limited_control
+from mgsim.model.gensets import PREFIX
 from mgsim.physics.backend import dense
 from mgsim.physics.expm import expm
 from mgsim.schedule import Segment
@@ -54,6 +57,29 @@ def phi_functions(L: Array, h: float) -> tuple[Array, Array]:
     return h * E[first, second], h * E[first, third]
 
 
+def dispatch_steps(model: Model) -> Callable[[int, Array], Array]:
+    """``step(k, x)``: the plant state ``x`` [SI] at sample ``k`` with each genset's power
+    reference moved by the change of its ``P_G*`` at a secondary update applied there (the
+    governor follows the secondary's dispatch; ``x`` unchanged elsewhere)."""
+    rotors = model.plant.gensets
+    assert rotors is not None
+    lay = model.plant.layout
+    at = np.array([lay.index(PREFIX + "P_ref", d) for d in rotors.ids], dtype=np.intp)
+    shares = np.stack([u.P_ref[rotors.at] for u in model.updates])  # [pu of s_base]
+    per_machine = model.plant.pu.s_base / rotors.s_rated
+    applies = {int(k): j for j, k in enumerate(model.apply_k) if j > 0}
+
+    def step(k: int, x: Array) -> Array:
+        j = applies.get(k)
+        if j is None:
+            return x
+        out = x.copy()
+        out[at] += (shares[j] - shares[j - 1]) * per_machine
+        return out
+
+    return step
+
+
 class GensetPath:
     """The genset path of one model (one network): :meth:`advance` steps the scaled
     homogeneous state ``[X / scale; 1]`` through a segment, sample by sample."""
@@ -73,6 +99,7 @@ class GensetPath:
         self._age = 0
         self._last: tuple[Array, int, Array, Array | None] | None = None
         self._starts = {s.first for s in model.schedule.segments()}
+        self._dispatch = dispatch_steps(model)
 
     def _load_terms(self, p: Array, q: Array, ref: Array) -> tuple[Array, Array, Array, Array]:
         """``(A_cl, e, M_y, m_y)`` of one load setting and references (cached)."""
@@ -116,6 +143,7 @@ class GensetPath:
         R = model.references(ks)
         out = np.empty((k1 - k0, len(si)))
         for i in range(k1 - k0):
+            x = self._dispatch(k0 + i, x)
             A_cl, e, My, my = self._load_terms(P[i], Q[i], R[i])
             if self._frozen is None or self._age >= self.refresh or (i == 0 and not carried):
                 self._freeze(A_cl, x)

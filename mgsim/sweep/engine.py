@@ -269,6 +269,7 @@ def run_points(
     for i, m in enumerate(models):
         if (
             m.loads.nonlinear
+            or m.plant.gensets is not None
             or m.switching
             or m.limits is not None
             or m.control != "sampled"
