@@ -130,9 +130,9 @@ def test_the_shaft_balances_its_energy_along_the_run() -> None:
     g_q1 = (m.x_q_st - m.x_l) / (m.x_q_t - m.x_l)
     psi_rd = g_d1 * e_q + (1 - g_d1) * p_d
     psi_rq = -g_q1 * e_d + (1 - g_q1) * p_q
-    i: NDArray[np.complex128] = (
-        X[:, lay.index("i_ad", "DG3")] + 1j * X[:, lay.index("i_aq", "DG3")]
-    ) / i_base
+    i = np.empty(len(X), dtype=np.complex128)
+    i.real = X[:, lay.index("i_ad", "DG3")] / i_base
+    i.imag = X[:, lay.index("i_aq", "DG3")] / i_base
     im = to_machine(i, delta)
     p_e = (psi_rd * im.imag - psi_rq * im.real) * omega
     p_m = np.array([unit.drive(row)[0] for row in g]) * omega
