@@ -39,15 +39,16 @@ def genset_signals(res: Results) -> dict[str, Array]:
     for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(lay), strict=True)):
         xg = res.x[:, idx]
         omega = xg[:, 5]
-        drive = np.array([unit.drive(row) for row in xg])
+        k = int(rotors.at[g])
+        v = res.x[:, [lay.index("v_od", topo.bus_ids[k]), lay.index("v_oq", topo.bus_ids[k])]]
+        V_t = np.hypot(v[:, 0], v[:, 1]) / rotors.v_base
+        drive = np.array([unit.drive(row, float(vt)) for row, vt in zip(xg, V_t, strict=True)])
         share = float(rotors.s_rated[g]) / s_base
         out["omega"].append(omega)
         out["f_rotor"].append(omega * f_n)
         out["delta"].append(xg[:, 4])
         out["p_m"].append(drive[:, 0] * omega * share)
         out["v_f"].append(drive[:, 1])
-        k = int(rotors.at[g])
-        v = res.x[:, [lay.index("v_od", topo.bus_ids[k]), lay.index("v_oq", topo.bus_ids[k])]]
         i = res.x[:, [lay.index("i_ad", topo.dg_ids[k]), lay.index("i_aq", topo.dg_ids[k])]]
         pu = model.plant.pu
         out["p_e"].append(np.sum(v * i, axis=1) / (pu.v_base * pu.i_base))

@@ -114,7 +114,10 @@ class FluxFormReference:
         R = m.references(ks)
         w, z = self.w0.copy(), self.z0.copy()
         xs, ms = [self.plant_state(w)], [self._machines(w)]
+        index = m.reference_index(np.arange(m.n_samples + 1))
         for k in ks:
+            if k > 0 and index[k] != index[k - 1]:  # the governor follows the dispatch
+                self._dispatch(index[k - 1], index[k])
             Y, i0 = m.loads.linear_terms(P[k], Q[k], ref_angle(m, R[k]))
             A_cl, e, My, my = load_terms(m, Y, i0, R[k])
             y = My @ xs[-1] + my
@@ -127,6 +130,17 @@ class FluxFormReference:
             xs.append(self.plant_state(w))
             ms.append(self._machines(w))
         return np.array(xs), np.array(ms)
+
+    def _dispatch(self, before: int, after: int) -> None:
+        """Move each genset's power reference by the change of its ``P_G*`` between two
+        secondary updates, on the machine's base."""
+        rotors = self.model.plant.gensets
+        assert rotors is not None
+        s_base = self.model.plant.pu.s_base
+        for g, k in enumerate(rotors.at):
+            change = self.model.updates[after].P_ref[k] - self.model.updates[before].P_ref[k]
+            P_ref, V_ref = self.refs[g]
+            self.refs[g] = (P_ref + change * s_base / float(rotors.s_rated[g]), V_ref)
 
     def _machines(self, w: Array) -> Array:
         return np.array([xg[:8] for xg in self._split(w)[1:]])

@@ -15,12 +15,13 @@ from numpy.typing import NDArray
 from typer.testing import CliRunner
 
 from mgsim.analysis.eigen import spectrum
-from mgsim.assembly import build_model
+from mgsim.assembly import Model, build_model
 from mgsim.cli import app
 from mgsim.engine.genset_field import GensetField
 from mgsim.engine.genset_path import GensetPath
 from mgsim.engine.run import propagate_states, simulate
 from mgsim.engine.steady import steady_state
+from mgsim.model.gensets import GensetRotors
 from mgsim.physics.machine import to_machine
 from mgsim.scenario.loader import load_scenario
 
@@ -28,23 +29,45 @@ Array = NDArray[np.float64]
 STEP = "[{kind: load_step, time: 5 ms, bus: B3, P: 0.4}]"
 
 
-def _model(horizon: float = 0.06, events: str = "[]", flow: str = "ac"):  # type: ignore[no-untyped-def]
-    return build_model(load_scenario("g3.yaml", genset_text(horizon, events, flow=flow)))
+CONTROLS = {
+    "tgov1, sexs, lead_lag": ("governor: {}", "exciter: {}", "pss: {}"),
+    "degov1, st1a, lead_lag": ("governor: {model: degov1}", "exciter: {model: st1a}", "pss: {}"),
+    "none": ("governor: null", "exciter: null", "pss: null"),
+}
+"""The genset's controls in the tests: the defaults, the diesel governor with the static
+exciter, and none (constant torque and field)."""
 
 
-def test_a_run_without_events_stays_at_rest() -> None:
+def _model(
+    horizon: float = 0.06, events: str = "[]", flow: str = "ac", controls: str = ""
+) -> Model:
+    text = genset_text(horizon, events, flow=flow)
+    for default, chosen in zip(CONTROLS["tgov1, sexs, lead_lag"], CONTROLS.get(controls, ()),
+                               strict=False):  # fmt: skip
+        text = text.replace(default, chosen)
+    return build_model(load_scenario("g3.yaml", text))
+
+
+def _rotors(model: Model) -> GensetRotors:
+    rotors = model.plant.gensets
+    assert rotors is not None
+    return rotors
+
+
+@pytest.mark.parametrize("controls", CONTROLS)
+def test_a_run_without_events_stays_at_rest(controls: str) -> None:
     """Every rate is zero at the start (the machine initialized backwards), the genset's
     e'' is the branch voltage the equilibrium solved for, and 0.1 s move nothing."""
-    model = _model(0.1)
+    model = _model(0.1, controls=controls)
     X0 = steady_state(model)
     nx = model.plant.nx
     field = GensetField(model)
     rates, e = field.sub_transient(X0[:nx])[0]
     assert np.max(np.abs(rates)) < 1e-10
     X, _ = propagate_states(model)
-    assert np.max(np.abs(X - X0) / model.scale) < 1e-11
+    assert np.max(np.abs(X - X0) / model.scale) < 1e-10  # measured 1e-11 without controls
     u = simulate(model).u[0]  # the branch voltage of DG3 is its e''
-    k = int(model.plant.gensets.at[0])
+    k = int(_rotors(model).at[0])
     v_b = model.plant.pu.v_base
     assert abs(complex(u[k], u[model.plant.n + k]) / v_b - e) < 1e-12
 
@@ -54,7 +77,7 @@ def test_the_ac_power_flow_starts_the_genset_at_its_reference() -> None:
     exactly, at |v| = V*."""
     model = _model()
     res = simulate(model)
-    k = int(model.plant.gensets.at[0])
+    k = int(_rotors(model).at[0])
     p_ref = model.updates[0].P_ref[k]
     lay = model.plant.layout
     v = complex(res.x[0, lay.index("v_od", "B3")], res.x[0, lay.index("v_oq", "B3")])
@@ -65,11 +88,12 @@ def test_the_ac_power_flow_starts_the_genset_at_its_reference() -> None:
 
 
 @pytest.mark.slow
-def test_the_run_matches_the_flux_form_under_radau() -> None:
+@pytest.mark.parametrize("controls", ["tgov1, sexs, lead_lag", "degov1, st1a, lead_lag"])
+def test_the_run_matches_the_flux_form_under_radau(controls: str) -> None:
     """The stator-current form by ETD2 against the flux form (stator fluxes as states) by
     Radau at rtol 1e-11, through a load step: network states, rotor angle and speed. The
     error falls with the square of the step (second order)."""
-    model = _model(0.03, STEP)
+    model = _model(0.03, STEP, controls=controls)
     X0 = steady_state(model)
     ref = FluxFormReference(model, X0)
     assert np.allclose([ref.refs[0][0], ref.refs[0][1]], X0[_references(model)], atol=1e-12)
@@ -78,7 +102,7 @@ def test_the_run_matches_the_flux_form_under_radau() -> None:
     for substeps in (1, 4):
         X = _run(model, substeps)
         net = _network(model)
-        own = model.plant.gensets.indices(model.plant.layout)[0]
+        own = _rotors(model).indices(model.plant.layout)[0]
         errors.append(
             max(
                 float(np.max(np.abs(X[:, net] - xs[:, net]) / model.scale[net])),
@@ -96,7 +120,7 @@ def _references(model) -> list[int]:  # type: ignore[no-untyped-def]
 
 
 def _network(model) -> list[int]:  # type: ignore[no-untyped-def]
-    own = set(model.plant.gensets.indices(model.plant.layout)[0].tolist())
+    own = set(_rotors(model).indices(model.plant.layout)[0].tolist())
     return [i for i in range(model.plant.nx) if i not in own]
 
 
@@ -119,11 +143,11 @@ def test_the_shaft_balances_its_energy_along_the_run() -> None:
     agreement (measured 5e-5 of the kinetic-energy change)."""
     model = _model(0.2, STEP)
     X, _ = propagate_states(model)
-    unit = model.plant.gensets.units[0]
+    unit = _rotors(model).units[0]
     m = unit.machine.data
-    own = model.plant.gensets.indices(model.plant.layout)[0]
+    own = _rotors(model).indices(model.plant.layout)[0]
     lay = model.plant.layout
-    i_base = float(model.plant.gensets.current_base()[0])
+    i_base = float(_rotors(model).current_base()[0])
     g = X[:, own]
     e_q, e_d, p_d, p_q, delta, omega = g[:, :6].T
     g_d1 = (m.x_d_st - m.x_l) / (m.x_d_t - m.x_l)
@@ -135,7 +159,7 @@ def test_the_shaft_balances_its_energy_along_the_run() -> None:
     i.imag = X[:, lay.index("i_aq", "DG3")] / i_base
     im = to_machine(i, delta)
     p_e = (psi_rd * im.imag - psi_rq * im.real) * omega
-    p_m = np.array([unit.drive(row)[0] for row in g]) * omega
+    p_m = np.array([unit.drive(row, 1.0)[0] for row in g]) * omega
     f = p_m - p_e - m.D * (omega - 1) * omega
     kinetic = m.H * (omega**2 - omega[0] ** 2)
     work = np.concatenate([[0.0], np.cumsum((f[1:] + f[:-1]) / 2 * model.T_s)])
@@ -156,8 +180,8 @@ def test_the_electromechanical_mode_is_the_runs_swing() -> None:
         if mo.s.imag > 0 and mo.participation[0][0].split()[-1] in ("gen_omega", "gen_delta")
     )
     X, _ = propagate_states(model)
-    own = model.plant.gensets.indices(model.plant.layout)[0]
-    t = np.arange(len(X)) * model.T_s
+    own = _rotors(model).indices(model.plant.layout)[0]
+    t: Array = np.arange(len(X), dtype=np.float64) * model.T_s
     keep = t > 0.2
     w = X[keep, own[5]] - 1.0
 

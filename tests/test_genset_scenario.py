@@ -60,6 +60,14 @@ def _refusal(tmp_path: Path, extra: str) -> str:
          "dgs[2].exciter.E_min", "E_min must be below E_max"),
         ("    source: synchronous_generator\n    machine: {}\n    pss: {}\n",
          "dgs[2].pss", "a stabilizer acts through the exciter"),
+        ("    source: synchronous_generator\n    machine: {}\n"
+         "    governor: {model: degov1, T_min: 2}\n",
+         "dgs[2].governor.T_min", "T_min must be below T_max"),
+        ("    source: synchronous_generator\n    machine: {}\n"
+         "    exciter: {model: st1a, V_Rmin: 7}\n",
+         "dgs[2].exciter.V_Rmin", "V_Rmin must be below V_Rmax"),
+        ("    source: synchronous_generator\n    machine: {}\n    governor: {model: degov9}\n",
+         "dgs[2].governor.model", "'degov9' is not a valid choice"),
         ("    source: synchronous_generator\n    machine: {T_q0_t: -1 s}\n",
          "dgs[2].machine.T_q0_t", "greater than 0"),
     ],

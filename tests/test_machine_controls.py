@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from scipy import signal
 from scipy.integrate import solve_ivp
 
-from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
 Array = NDArray[np.float64]
 T_END = 30.0
@@ -76,7 +76,7 @@ def test_exciter_reference_step_follows_its_transfer_function() -> None:
     y = _run(lambda t, x: avr.rates(x, one, np.array(V_ref + 0.01), zero), x0)
     T_a = avr.T_a_over_T_b * avr.T_b
     want = 2.0 + avr.K * 0.01 * _step([T_a, 1.0], _conv([avr.T_b, 1.0], [avr.T_e, 1.0]))
-    assert np.max(np.abs(avr.field(y) - want)) < 1e-8
+    assert np.max(np.abs(avr.field(y, 1.0) - want)) < 1e-8
 
 
 def test_exciter_field_holds_at_its_ceiling() -> None:
@@ -84,8 +84,8 @@ def test_exciter_field_holds_at_its_ceiling() -> None:
     avr = SEXS()
     x0, V_ref = avr.steady(2.0, 1.0, 0.0)
     y = _run(lambda t, x: avr.rates(x, np.array(0.5), np.array(V_ref), np.array(0.0)), x0)
-    assert np.max(avr.field(y)) <= avr.E_max + 1e-9
-    assert avr.field(y)[-1] == pytest.approx(avr.E_max, abs=1e-9)
+    assert np.max(avr.field(y, 1.0)) <= avr.E_max + 1e-9
+    assert avr.field(y, 1.0)[-1] == pytest.approx(avr.E_max, abs=1e-9)
 
 
 def test_stabilizer_speed_step_follows_its_transfer_function() -> None:
@@ -103,3 +103,61 @@ def test_stabilizer_speed_step_follows_its_transfer_function() -> None:
     big = np.array(1.05)
     y = _run(lambda t, x: pss.rates(x, big), pss.steady())
     assert np.max(pss.output(y, big)) == pytest.approx(pss.L_max)
+
+
+def test_diesel_governor_speed_step_follows_its_transfer_function() -> None:
+    """DEGOV1 from rest at tau_m = 0.5, speed 1 % low (throttle limit not reached): the
+    loop closed by the droop on the throttle, ``a = 0.01 G / (1 + R G)`` with ``G`` the
+    control box times the actuator, then the dead time's Pade approximant."""
+    gov = DEGOV1(T_max=5.0)
+    x0, P_ref = gov.steady(0.5)
+    assert np.max(np.abs(gov.rates(x0, np.array(1.0), np.array(P_ref)))) < 1e-15
+    assert float(gov.torque(x0, np.array(1.0))) == pytest.approx(0.5, abs=1e-15)
+    y = _run(lambda t, x: gov.rates(x, np.array(0.99), np.array(P_ref)), x0)
+    tau = gov.torque(y, np.array(0.99))
+    n_g = _conv([gov.T_3, 1.0], [gov.K * gov.T_4, gov.K])
+    d_g = _conv([gov.T_1 * gov.T_2, gov.T_1, 1.0], [1.0, 0.0], [gov.T_5, 1.0], [gov.T_6, 1.0])
+    closed = np.polyadd(d_g, gov.R * np.array(n_g))
+    h = gov.T_D
+    n_p, d_p = [h * h / 12, -h / 2, 1.0], [h * h / 12, h / 2, 1.0]
+    want = 0.5 + 0.01 * _step(_conv(n_g, n_p), _conv([float(c) for c in closed], d_p))
+    assert np.max(np.abs(tau - want)) < 1e-8
+    assert tau[-1] == pytest.approx(0.5 + 0.01 / gov.R, rel=1e-6)  # the droop's share
+
+
+def test_diesel_governor_throttle_holds_at_its_limit() -> None:
+    """A 10 % speed drop asks 0.5 + 2 pu of the throttle: it stops at T_max and stays; the
+    delayed torque follows it there."""
+    gov = DEGOV1()
+    x0, P_ref = gov.steady(0.5)
+    y = _run(lambda t, x: gov.rates(x, np.array(0.9), np.array(P_ref)), x0)
+    assert np.max(y[4]) <= gov.T_max + 1e-9
+    assert y[4, -1] == pytest.approx(gov.T_max, abs=1e-9)
+    assert float(gov.torque(y[:, -1], np.array(0.9))) == pytest.approx(gov.T_max, abs=1e-8)
+
+
+def test_static_exciter_reference_step_follows_its_transfer_function() -> None:
+    """ST1A, a 0.01 pu reference step from rest (limits not reached): ``v_f - v_f0 = 0.01
+    K_A (1 + T_C s)(1 + T_C1 s) / ((1 + T_B s)(1 + T_B1 s)(1 + T_A s))``; a terminal-voltage
+    step acts through the transducer lag too, with the opposite sign."""
+    avr = ST1A(T_C1=0.5, T_B1=0.2)
+    x0, V_ref = avr.steady(1.5, 1.0, 0.0)
+    assert np.max(np.abs(avr.rates(x0, np.array(1.0), np.array(V_ref), np.array(0.0)))) < 1e-12
+    num = _conv([avr.T_C, 1.0], [avr.T_C1, 1.0])
+    den = _conv([avr.T_B, 1.0], [avr.T_B1, 1.0], [avr.T_A, 1.0])
+    y = _run(lambda t, x: avr.rates(x, np.array(1.0), np.array(V_ref + 0.01), np.array(0.0)), x0)
+    want = 1.5 + 0.01 * avr.K_A * _step(num, den)
+    assert np.max(np.abs(avr.field(y, np.array(1.0)) - want)) < 1e-8
+    y = _run(lambda t, x: avr.rates(x, np.array(1.01), np.array(V_ref), np.array(0.0)), x0)
+    want = 1.5 - 0.01 * avr.K_A * _step(num, _conv(den, [avr.T_R, 1.0]))
+    assert np.max(np.abs(avr.field(y, np.array(1.01)) - want)) < 1e-8
+
+
+def test_static_exciter_ceiling_scales_with_the_terminal_voltage() -> None:
+    """The bridge is fed from the terminal: at V_t = 0.5 the field stops at 0.5 V_Rmax,
+    while the amplifier holds at its own limit V_Amax."""
+    avr = ST1A(V_Amax=5.0, V_Rmax=6.0)
+    x0, V_ref = avr.steady(1.5, 1.0, 0.0)
+    y = _run(lambda t, x: avr.rates(x, np.array(0.5), np.array(V_ref), np.array(0.0)), x0)
+    assert y[3, -1] == pytest.approx(avr.V_Amax, abs=1e-9)
+    assert float(avr.field(y[:, -1], np.array(0.5))) == pytest.approx(0.5 * 6.0, abs=1e-12)

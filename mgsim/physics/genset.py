@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.physics.machine import SixthOrder, TwoAxis, to_common, to_machine
-from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
 Array = NDArray[np.float64]
 
@@ -34,8 +34,8 @@ class Genset:
     """A machine and its controls (any of them may be absent)."""
 
     machine: SixthOrder | TwoAxis
-    governor: TGOV1 | None = None
-    exciter: SEXS | None = None
+    governor: TGOV1 | DEGOV1 | None = None
+    exciter: SEXS | ST1A | None = None
     pss: LeadLagPSS | None = None
 
     @property
@@ -82,11 +82,11 @@ class _Controls(Protocol):
     """A genset's controls (any may be absent)."""
 
     @property
-    def governor(self) -> TGOV1 | None:
+    def governor(self) -> TGOV1 | DEGOV1 | None:
         """The governor."""
 
     @property
-    def exciter(self) -> SEXS | None:
+    def exciter(self) -> SEXS | ST1A | None:
         """The exciter."""
 
     @property
@@ -114,7 +114,7 @@ def control_rates(
     v_f = np.array(V_ref)
     if g.exciter is not None:
         out[se] = g.exciter.rates(x[se], np.array(V_t), np.array(V_ref), V_s)
-        v_f = g.exciter.field(x[se])
+        v_f = g.exciter.field(x[se], np.array(V_t))
     tau_m = np.array(P_ref)
     if g.governor is not None:
         out[sg] = g.governor.rates(x[sg], omega, np.array(P_ref))

@@ -129,8 +129,9 @@ class SEXS:
         return np.array([lead_lag_rate(V_r, V_in, T_a, self.T_b), r_f])
 
     @staticmethod
-    def field(x: Array) -> Array:
-        """The field voltage ``v_f`` [pu]."""
+    def field(x: Array, V_t: Array | float) -> Array:
+        """The field voltage ``v_f`` [pu] (whatever the terminal voltage ``V_t``)."""
+        del V_t
         out: Array = x[1]
         return out
 
@@ -196,3 +197,121 @@ class LeadLagPSS:
     def steady() -> Array:
         """States at rest (no speed deviation: every stage at zero)."""
         return np.zeros(3)
+
+
+def second_order_rates(w: Array, u: Array, a1: float, a2: float) -> Array:
+    """Rates of ``1 / (1 + a1 s + a2 s^2)`` realised as ``w_1' = w_2``,
+    ``a2 w_2' = u - w_1 - a1 w_2`` (``w_1`` the output, ``w_2`` its rate)."""
+    return np.array([w[1], (u - w[0] - a1 * w[1]) / a2])
+
+
+@dataclass(frozen=True)
+class DEGOV1:
+    """The Woodward diesel governor DEGOV1 with droop on the throttle; states ``[c_1, c_2,
+    x_5, x_6, a, p_1, p_2]`` (the last two only with a dead time).
+
+    Speed error ``e = 1 - omega - R (a - P_ref)`` (isochronous with ``R = 0``); electric
+    control box ``(1 + T_3 s) / (1 + T_1 s + T_1 T_2 s^2)``; actuator ``K (1 + T_4 s) /
+    (s (1 + T_5 s) (1 + T_6 s))`` whose integrator ``a`` (the throttle) is held in
+    ``[T_min, T_max]``; the engine's dead time ``T_D`` by its second-order Pade approximant
+    ``(1 - s T_D/2 + (s T_D)^2/12) / (1 + s T_D/2 + (s T_D)^2/12)`` (exact in gain, its
+    phase within 1 degree of the delay's up to ``omega T_D = 1.9``); ``tau_m`` is the
+    delayed throttle. (PSS/E's DEGOV1; PowerWorld's block diagram. Defaults: typical values,
+    not from a source.)
+    """
+
+    R: float = 0.05
+    T_1: float = 0.2
+    T_2: float = 0.3
+    T_3: float = 0.5
+    K: float = 20.0
+    T_4: float = 1.0
+    T_5: float = 0.1
+    T_6: float = 0.2
+    T_D: float = 0.02
+    T_min: float = 0.0
+    T_max: float = 1.1
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """State names (the dead time's two only when ``T_D > 0``)."""
+        own = ("gov_c1", "gov_c2", "gov_x5", "gov_x6", "gov_a")
+        return own + (("gov_p1", "gov_p2") if self.T_D > 0 else ())
+
+    def rates(self, x: Array, omega: Array, P_ref: Array) -> Array:
+        """``dx/dt`` [pu/s] at speed ``omega`` [pu] and power reference ``P_ref`` [pu]."""
+        c, x5, x6, a = x[0:2], x[2], x[3], x[4]
+        e = 1.0 - omega - self.R * (a - P_ref)
+        box = c[0] + self.T_3 * c[1]
+        out = [*second_order_rates(c, e, self.T_1, self.T_1 * self.T_2)]
+        out.append((box - x5) / self.T_5)
+        out.append(lead_lag_rate(x6, x5, self.T_4, self.T_6))
+        out.append(non_windup(a, self.K * lead_lag_output(x6, x5, self.T_4, self.T_6),
+                              self.T_min, self.T_max))  # fmt: skip
+        if self.T_D > 0:
+            h = self.T_D
+            out += [*second_order_rates(x[5:7], a, h / 2, h * h / 12)]
+        return np.array(out)
+
+    def torque(self, x: Array, omega: Array) -> Array:
+        """Mechanical torque ``tau_m`` [pu]: the throttle after the dead time."""
+        del omega
+        if self.T_D <= 0:
+            out: Array = x[4]
+            return out
+        delayed: Array = x[4] - self.T_D * x[6]
+        return delayed
+
+    def steady(self, tau_m: float) -> tuple[Array, float]:
+        """States and ``P_ref`` at rest (``omega = 1``) delivering ``tau_m`` [pu]."""
+        own = [0.0, 0.0, 0.0, 0.0, tau_m] + ([tau_m, 0.0] if self.T_D > 0 else [])
+        return np.array(own), tau_m
+
+
+@dataclass(frozen=True)
+class ST1A:
+    """The static exciter IEEE ST1A (IEEE Std 421.5), without rate feedback, commutation
+    drop or limiters other than its own; states ``[V_m, x_1, x_2, V_a]``.
+
+    Transducer ``1 / (1 + T_R s)`` on the terminal voltage; ``V_in = V_ref + V_s - V_m``
+    through two lead-lags ``(1 + T_C s) / (1 + T_B s)``, ``(1 + T_C1 s) / (1 + T_B1 s)``;
+    amplifier ``K_A / (1 + T_A s)`` held in ``[V_Amin, V_Amax]``; the field voltage is the
+    amplifier's output clamped to ``[V_t V_Rmin, V_t V_Rmax]`` (the bridge is fed from the
+    terminal). Defaults: typical values, not from a source.
+    """
+
+    T_R: float = 0.02
+    T_C: float = 1.0
+    T_B: float = 10.0
+    T_C1: float = 1.0
+    T_B1: float = 1.0
+    K_A: float = 200.0
+    T_A: float = 0.02
+    V_Amin: float = -6.0
+    V_Amax: float = 6.0
+    V_Rmin: float = -6.0
+    V_Rmax: float = 6.4
+    states: tuple[str, ...] = ("avr_vm", "avr_x1", "avr_x2", "avr_va")
+
+    def rates(self, x: Array, V_t: Array, V_ref: Array, V_s: Array) -> Array:
+        """``dx/dt`` [pu/s] at terminal voltage ``V_t``, reference ``V_ref`` and stabilizer
+        signal ``V_s`` [pu]."""
+        V_m, x1, x2, V_a = x
+        V_in = V_ref + V_s - V_m
+        y1 = lead_lag_output(x1, V_in, self.T_C, self.T_B)
+        y2 = lead_lag_output(x2, y1, self.T_C1, self.T_B1)
+        r_a = non_windup(V_a, (self.K_A * y2 - V_a) / self.T_A, self.V_Amin, self.V_Amax)
+        return np.array([(V_t - V_m) / self.T_R, lead_lag_rate(x1, V_in, self.T_C, self.T_B),
+                         lead_lag_rate(x2, y1, self.T_C1, self.T_B1), r_a])  # fmt: skip
+
+    def field(self, x: Array, V_t: Array | float) -> Array:
+        """The field voltage ``v_f`` [pu] at terminal voltage ``V_t``."""
+        out: Array = np.clip(x[3], V_t * self.V_Rmin, V_t * self.V_Rmax)
+        return out
+
+    def steady(self, v_f: float, V_t: float, V_s: float) -> tuple[Array, float]:
+        """States and ``V_ref`` at rest giving ``v_f`` at ``V_t`` and ``V_s`` [pu]."""
+        V_in = v_f / self.K_A
+        x1 = (1.0 - self.T_C / self.T_B) * V_in
+        x2 = (1.0 - self.T_C1 / self.T_B1) * V_in
+        return np.array([V_t, x1, x2, v_f]), V_in + V_t - V_s

@@ -13,6 +13,7 @@ can reset them like any other state.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -21,7 +22,7 @@ from numpy.typing import NDArray
 
 from mgsim.physics.genset import control_rates, control_steady
 from mgsim.physics.machine import StatorCurrentForm
-from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
 Array = NDArray[np.float64]
 
@@ -34,8 +35,8 @@ class NetworkGenset:
     """A machine in stator-current form and its controls (any control may be absent)."""
 
     machine: StatorCurrentForm
-    governor: TGOV1 | None = None
-    exciter: SEXS | None = None
+    governor: TGOV1 | DEGOV1 | None = None
+    exciter: SEXS | ST1A | None = None
     pss: LeadLagPSS | None = None
 
     @property
@@ -45,7 +46,9 @@ class NetworkGenset:
         own = tuple(name for p in parts if p is not None for name in p.states)
         return own + REFERENCES
 
+    @functools.cached_property
     def _control_slices(self) -> tuple[slice, slice, slice]:
+        """Where the governor's, exciter's and stabilizer's states are (computed once)."""
         sizes = [len(p.states) if p is not None else 0
                  for p in (self.governor, self.exciter, self.pss)]  # fmt: skip
         edges = np.cumsum([len(self.machine.states), *sizes])
@@ -57,19 +60,20 @@ class NetworkGenset:
         ``i`` (out of the machine) and the terminal voltage ``v`` [pu, common frame]."""
         out = np.zeros(len(x))
         omega = x[5]
-        at = self._control_slices()
+        at = self._control_slices
         v_f, tau_m = control_rates(self, x, out, at, omega, abs(v), float(x[-2]), float(x[-1]))
         rotor, e_st = self.machine.rates(x[:6], i, v_f, tau_m)  # type: ignore[arg-type]
         out[:6] = rotor
         return out, e_st
 
-    def drive(self, x: Array) -> tuple[float, float]:
-        """``(tau_m, v_f)`` [pu]: the mechanical torque and the field voltage at ``x`` (the
-        references themselves where a governor or an exciter is absent)."""
-        sg, se, _ = self._control_slices()
+    def drive(self, x: Array, V_t: float) -> tuple[float, float]:
+        """``(tau_m, v_f)`` [pu]: the mechanical torque and the field voltage at ``x`` and
+        the terminal voltage magnitude ``V_t`` [pu] (the references themselves where a
+        governor or an exciter is absent)."""
+        sg, se, _ = self._control_slices
         omega = np.array(x[5])
         tau_m = float(x[-2]) if self.governor is None else float(self.governor.torque(x[sg], omega))
-        v_f = float(x[-1]) if self.exciter is None else float(self.exciter.field(x[se]))
+        v_f = float(x[-1]) if self.exciter is None else float(self.exciter.field(x[se], V_t))
         return tau_m, v_f
 
     def steady(self, v: complex, i: complex) -> Array:

@@ -17,7 +17,7 @@ from mgsim.scenario.base import (
     Time,
     Voltage,
 )
-from mgsim.scenario.genset import ExciterSettings, GovernorSettings, MachineSettings, PssSettings
+from mgsim.scenario.genset import ExciterChoice, GovernorChoice, MachineSettings, PssSettings
 from mgsim.scenario.impairments import LossModel
 
 
@@ -156,12 +156,18 @@ class DG(StrictModel):
               "'synchronous_generator' only)."),
     ] = None  # fmt: skip
     governor: Annotated[
-        GovernorSettings | None,
-        Field(description="A genset's governor (none: constant mechanical torque)."),
+        GovernorChoice | None,
+        Field(
+            description="A genset's governor: 'tgov1' or 'degov1' (none: constant mechanical "
+            "torque)."
+        ),
     ] = None
     exciter: Annotated[
-        ExciterSettings | None,
-        Field(description="A genset's exciter and voltage regulator (none: constant field)."),
+        ExciterChoice | None,
+        Field(
+            description="A genset's exciter and voltage regulator: 'sexs' or 'st1a' (none: "
+            "constant field)."
+        ),
     ] = None
     pss: Annotated[
         PssSettings | None,

@@ -257,7 +257,8 @@ def explain(exc: ValidationError, model: type[BaseModel], data: Any) -> list[tup
     for error in exc.errors():
         loc = _strip_tags(tuple(error["loc"]), data)
         if error["type"] in ("union_tag_invalid", "union_tag_not_found"):
-            loc = (*loc, str(error.get("ctx", {}).get("discriminator", "kind")).strip("'"))
+            tag = str(error.get("ctx", {}).get("discriminator", "kind")).strip("'")
+            loc = (*loc, tag.removesuffix("()"))  # a callable discriminator is named "f()"
         out.append((loc, _message(error, model, loc, data)))
     return out
 

@@ -11,13 +11,13 @@ and then refused (``mgsim/scenario/rules.py``).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Annotated, Literal
 
-from pydantic import Field
+from pydantic import Discriminator, Field, Tag
 
 from mgsim.physics.machine import MachineData, StatorCurrentForm, data_problems
-from mgsim.physics.machine_controls import SEXS, TGOV1, LeadLagPSS
+from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 from mgsim.physics.network_genset import NetworkGenset
 from mgsim.scenario.base import Power, StrictModel, Time
 
@@ -145,6 +145,49 @@ class ExciterSettings(StrictModel):
     ] = 5.0
 
 
+class DieselGovernorSettings(StrictModel):
+    """DEGOV1 (:class:`mgsim.physics.machine_controls.DEGOV1`): a diesel governor with the
+    engine's dead time. Typical values, not from a source."""
+
+    model: Annotated[Literal["degov1"], Field(description="Governor model.")]
+    R: Annotated[float, Field(ge=0, le=1, description="Droop on the throttle [pu].")] = 0.05
+    T_1: Annotated[Time, Field(gt=0, le=100, description="Control box T_1 [s].")] = 0.2
+    T_2: Annotated[Time, Field(gt=0, le=100, description="Control box T_2 [s].")] = 0.3
+    T_3: Annotated[Time, Field(ge=0, le=100, description="Control box lead T_3 [s].")] = 0.5
+    K: Annotated[float, Field(gt=0, le=1000, description="Actuator gain [pu/s].")] = 20.0
+    T_4: Annotated[Time, Field(ge=0, le=100, description="Actuator lead T_4 [s].")] = 1.0
+    T_5: Annotated[Time, Field(gt=0, le=100, description="Actuator lag T_5 [s].")] = 0.1
+    T_6: Annotated[Time, Field(gt=0, le=100, description="Actuator lag T_6 [s].")] = 0.2
+    T_D: Annotated[
+        Time,
+        Field(ge=0, le=1, description="Engine dead time [s] (second-order Pade approximant)."),
+    ] = 0.02
+    T_min: Annotated[float, Field(ge=-10, le=10, description="Throttle minimum [pu].")] = 0.0
+    T_max: Annotated[float, Field(ge=-10, le=10, description="Throttle maximum [pu].")] = 1.1
+
+
+class StaticExciterSettings(StrictModel):
+    """IEEE ST1A (:class:`mgsim.physics.machine_controls.ST1A`) without rate feedback or
+    commutation drop. Typical values, not from a source."""
+
+    model: Annotated[Literal["st1a"], Field(description="Exciter model.")]
+    T_R: Annotated[Time, Field(gt=0, le=10, description="Transducer lag [s].")] = 0.02
+    T_C: Annotated[Time, Field(ge=0, le=100, description="First lead [s].")] = 1.0
+    T_B: Annotated[Time, Field(gt=0, le=100, description="First lag [s].")] = 10.0
+    T_C1: Annotated[Time, Field(ge=0, le=100, description="Second lead [s].")] = 1.0
+    T_B1: Annotated[Time, Field(gt=0, le=100, description="Second lag [s].")] = 1.0
+    K_A: Annotated[float, Field(gt=0, le=10000, description="Amplifier gain [pu].")] = 200.0
+    T_A: Annotated[Time, Field(gt=0, le=10, description="Amplifier lag [s].")] = 0.02
+    V_Amin: Annotated[float, Field(ge=-100, le=100, description="Amplifier minimum [pu].")] = -6.0
+    V_Amax: Annotated[float, Field(ge=-100, le=100, description="Amplifier maximum [pu].")] = 6.0
+    V_Rmin: Annotated[
+        float, Field(ge=-100, le=100, description="Field minimum per pu terminal voltage [pu].")
+    ] = -6.0
+    V_Rmax: Annotated[
+        float, Field(ge=-100, le=100, description="Field maximum per pu terminal voltage [pu].")
+    ] = 6.4
+
+
 class PssSettings(StrictModel):
     """The two-lead-lag stabilizer on the speed deviation
     (:class:`mgsim.physics.machine_controls.LeadLagPSS`; typical values, not from a source)."""
@@ -159,6 +202,14 @@ class PssSettings(StrictModel):
     L_min: Annotated[float, Field(ge=-10, le=0, description="Output minimum [pu].")] = -0.1
     L_max: Annotated[float, Field(ge=0, le=10, description="Output maximum [pu].")] = 0.1
 
+
+LIMITS = {
+    "tgov1": (("V_min", "V_max"),),
+    "degov1": (("T_min", "T_max"),),
+    "sexs": (("E_min", "E_max"),),
+    "st1a": (("V_Amin", "V_Amax"), ("V_Rmin", "V_Rmax")),
+}
+"""Each control model's bounds, ``(lower, upper)`` pairs."""
 
 GENSET_PARTS = ("machine", "governor", "exciter", "pss")
 """The DG fields of a genset's data."""
@@ -192,10 +243,11 @@ def genset_problems(dgs: tuple[object, ...]) -> Iterator[tuple[Loc, str]]:
 
 def _limits(i: int, dg: object) -> Iterator[tuple[Loc, str]]:
     """Bounds the wrong way round, and a stabilizer with no exciter to act through."""
-    for part, low, high in (("governor", "V_min", "V_max"), ("exciter", "E_min", "E_max")):
+    for part in ("governor", "exciter"):
         spec = getattr(dg, part, None)
-        if spec is not None and not getattr(spec, low) < getattr(spec, high):
-            yield (("dgs", i, part, low), f"{low} must be below {high}")
+        for low, high in LIMITS.get(getattr(spec, "model", ""), ()):
+            if not getattr(spec, low) < getattr(spec, high):
+                yield (("dgs", i, part, low), f"{low} must be below {high}")
     if getattr(dg, "pss", None) is not None and getattr(dg, "exciter", None) is None:
         yield (("dgs", i, "pss"), "a stabilizer acts through the exciter: give 'exciter' too")
 
@@ -204,19 +256,34 @@ def network_genset(dg: DG, omega_b: float) -> NetworkGenset:
     """The physics model of a genset DG (validated data) at base frequency ``omega_b``
     [rad/s]: its machine in stator-current form and its controls."""
     assert dg.machine is not None
-    gov, exc, pss = dg.governor, dg.exciter, dg.pss
+    pss = dg.pss
     return NetworkGenset(
         StatorCurrentForm(dg.machine.data(omega_b)),
-        None
-        if gov is None
-        else TGOV1(gov.R, gov.T_1, gov.T_2, gov.T_3, gov.V_min, gov.V_max, gov.D_t),
-        None
-        if exc is None
-        else SEXS(exc.K, exc.T_a_over_T_b, exc.T_b, exc.T_e, exc.E_min, exc.E_max),
+        _governor(dg.governor),
+        _exciter(dg.exciter),
         None
         if pss is None
         else LeadLagPSS(pss.K_s, pss.T_w, pss.T_1, pss.T_2, pss.T_3, pss.T_4, pss.L_min, pss.L_max),
     )
+
+
+def _governor(g: GovernorSettings | DieselGovernorSettings | None) -> TGOV1 | DEGOV1 | None:
+    """The physics model of a governor's settings."""
+    if g is None:
+        return None
+    if isinstance(g, DieselGovernorSettings):
+        return DEGOV1(g.R, g.T_1, g.T_2, g.T_3, g.K, g.T_4, g.T_5, g.T_6, g.T_D, g.T_min, g.T_max)
+    return TGOV1(g.R, g.T_1, g.T_2, g.T_3, g.V_min, g.V_max, g.D_t)
+
+
+def _exciter(e: ExciterSettings | StaticExciterSettings | None) -> SEXS | ST1A | None:
+    """The physics model of an exciter's settings."""
+    if e is None:
+        return None
+    if isinstance(e, StaticExciterSettings):
+        return ST1A(e.T_R, e.T_C, e.T_B, e.T_C1, e.T_B1, e.K_A, e.T_A, e.V_Amin, e.V_Amax,
+                    e.V_Rmin, e.V_Rmax)  # fmt: skip
+    return SEXS(e.K, e.T_a_over_T_b, e.T_b, e.T_e, e.E_min, e.E_max)
 
 
 def genset_engine_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
@@ -268,3 +335,27 @@ def _genset_simulation(sc: Scenario) -> Iterator[tuple[Loc, str]]:
             yield (("buses", b, "load", "model"),
                    f"constant-power loads do not run {why} yet: use constant_impedance or "
                    "constant_current")  # fmt: skip
+
+
+def _tag(default: str) -> Callable[[object], str]:
+    """The ``model`` of a control's settings (a mapping or a model), ``default`` if absent."""
+
+    def model(value: object) -> str:  # the name error paths show: "...governor.model"
+        if isinstance(value, dict):
+            return str(value.get("model", default))
+        return str(getattr(value, "model", default))
+
+    return model
+
+
+GovernorChoice = Annotated[
+    Annotated[GovernorSettings, Tag("tgov1")] | Annotated[DieselGovernorSettings, Tag("degov1")],
+    Discriminator(_tag("tgov1")),
+]
+"""A governor's settings by its ``model`` (``tgov1`` when not given)."""
+
+ExciterChoice = Annotated[
+    Annotated[ExciterSettings, Tag("sexs")] | Annotated[StaticExciterSettings, Tag("st1a")],
+    Discriminator(_tag("sexs")),
+]
+"""An exciter's settings by its ``model`` (``sexs`` when not given)."""
