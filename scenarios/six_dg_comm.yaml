@@ -1,13 +1,13 @@
 # yaml-language-server: $schema=../docs/scenario.schema.json
 #
-# The 6-DG microgrid of Duan et al. (six_dg.yaml) under communication and plug-and-play
+# The 6-DG microgrid of Duan et al. (six_dg_inverter.yaml) under communication and plug-and-play
 # events (NOT from the paper, which leaves "cyber uncertainties" to future work): the link
 # DG1-DG2 fails at 0.8 s and is restored at 2.2 s; DG4 leaves the network and the
 # communication graph at 1.2 s and joins again at 1.8 s; every link delays the neighbours'
 # errors by 0.2 ms (2 control samples), the DG3-DG6 link by 1 ms; the paper's load step and
 # ramp stay. Packet loss is not modelled yet (docs/communication.md).
 #
-# The base scenario, six_dg.yaml:
+# The base scenario, six_dg_inverter.yaml:
 #
 # Where every value comes from:
 #   lines r_l, L_l ............... Table IV (r_l12, r_l23, r_l31, r_l41, r_l52, r_l63; the
@@ -26,7 +26,8 @@
 #   * filters of DG4, DG5, DG6: Table I gives three; DG4, DG5, DG6 reuse those of DG1, DG2,
 #     DG3.
 #   * DG6 is a synchronous generator (genset with governor, AVR/exciter, PSS) in the paper.
-#     mgsim has no machine model yet, so DG6 is an INVERTER DG here, like the others.
+#     DG6 is an INVERTER DG here, like the others (six_dg.yaml has the genset; this study of
+#     the communication is of the inverter-only system).
 #   * the paper's 6-DG model is switch-level (PWM); this scenario uses the averaged model.
 #   * horizon 3.0 s: the paper's figures are not legible enough to read it; 3.0 s covers the
 #     ramp's end at 2.5 s with 0.5 s to settle.

@@ -5,8 +5,9 @@ The equations are those of :mod:`mgsim.physics.machine` and
 :mod:`mgsim.physics.machine_controls`. Defaults: reactances and time constants are ANDES's
 GENROU defaults (CURENT/andes, ``andes/models/synchronous/genrou.py``) with ``x''_q = x''_d``;
 TGOV1, SEXS and the stabilizer's are ANDES's and the roadmap's; the values marked "typical"
-come from no source. The genset is not in the plant yet: a scenario with one is checked here
-and then refused (``mgsim/scenario/rules.py``).
+come from no source. :func:`network_genset` turns a genset DG's settings into the physics
+model the plant runs (:mod:`mgsim.model.gensets`); :func:`genset_engine_problems` the
+settings the engine's genset path does not run.
 """
 
 from __future__ import annotations
