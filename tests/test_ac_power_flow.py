@@ -8,6 +8,8 @@ DGs' generation ``3/2 v_o . i_a`` against their references.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -64,7 +66,7 @@ def test_more_than_the_lines_carry_is_reported() -> None:
     p = np.array([0.0, -20.0, 5.0, -6.0, 4.0])
     with pytest.raises(PowerFlowError, match="did not converge") as info:
         ac_power_flow(p, FROM, TO, R, X, 0, np.ones(5))
-    assert isinstance(info.value, SteadyStateError)  # a run reports it as such (exit 1)
+    assert isinstance(info.value, SteadyStateError)  # mgsim run: located, exit 2 (below)
 
 
 @pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg_inverter.yaml"])
@@ -91,3 +93,32 @@ def test_every_dg_but_the_slack_delivers_its_reference(name: str) -> None:
         misses[kind] = float(np.max(np.abs(p_gen[keep] - update.P_ref[keep])))
     assert misses["ac"] < 1e-8, misses  # measured 2.7e-10 / 2.7e-13 / 1.3e-9
     assert misses["dc"] > 1e3 * misses["ac"], misses  # measured 5.1e-6 / 5.1e-6 / 1.5e-5
+
+
+def test_mgsim_run_reports_a_power_flow_that_does_not_converge_where_it_is_asked(
+    tmp_path: Path,
+) -> None:
+    """Lines far too weak for the dispatch: one located line at ``power_flow.kind``, exit 2,
+    no file (with a genset at B3, whose bus the flow makes a PV bus)."""
+    from genset_reference import genset_text
+    from typer.testing import CliRunner
+
+    from mgsim.cli import app
+
+    text = genset_text(0.01).replace("P_max: 0.3", "P_max: 3.0")
+    for weak in (
+        "r: 0.151 ohm, L: 0.42 mH",
+        "r: 0.152 ohm, L: 0.41 mH",
+        "r: 0.154 ohm, L: 0.414 mH",
+    ):
+        text = text.replace(weak, "r: 5 ohm, L: 60 mH")
+    text = text.replace("{P: 0.51, Q: 0.1}", "{P: 1.9}").replace("{P: 0.30, Q: 0.05}", "{P: 0.01}")
+    path = tmp_path / "weak.yaml"
+    path.write_text(text)
+    out = CliRunner().invoke(app, ["run", str(path), "-o", str(tmp_path / "o"), "--no-plots"])
+    assert out.exit_code == 2, out.output
+    assert "Traceback" not in out.output
+    line = out.stderr.strip()
+    assert line.startswith(f"{path}:") and "secondary.power_flow.kind:" in line, line
+    assert "did not converge" in line and len(out.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o" / "g3.h5").exists()

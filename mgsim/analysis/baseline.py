@@ -27,6 +27,7 @@ CASES = (
     Case("variant 0.7", "three_dg.yaml", (TWO_SAMPLE,)),
     Case("six_dg defaults", "six_dg_inverter.yaml"),
     Case("six_dg variant", "six_dg_inverter.yaml", (TWO_SAMPLE,)),
+    Case("six_dg genset defaults", "six_dg.yaml"),
 )
 """The pinned cases (a_ij = 0.7 where not stated: the scenarios' value)."""
 

@@ -145,8 +145,15 @@ def run(
     from mgsim.resources import streams
     from mgsim.results_read import figure_step, read_results_file
     from mgsim.scenario.files import preset_override
-    from mgsim.scenario.loader import InputError, load_scenario, parse_override, read_text
+    from mgsim.scenario.loader import (
+        InputError,
+        load_scenario,
+        located_problem,
+        parse_override,
+        read_text,
+    )
     from mgsim.schedule.truncate import with_horizon
+    from mgsim.secondary.ac_power_flow import PowerFlowError
     from mgsim.text import tidy
 
     sets = tuple(set_ or ())
@@ -205,6 +212,11 @@ def run(
             if step > 1:
                 notes.append(f"figures drawn from every {step}th stored sample (a large run)")
         raise_if_requested()  # an interrupt swallowed on the way still stops the run
+    except PowerFlowError as exc:  # the scenario's references cannot be met: its input
+        loc = ("secondary", "power_flow", "kind")
+        overrides = (*preset, *(parse_override(s) for s in sets))
+        problem = located_problem(scenario, text, loc, f"{exc}; no results written", overrides)
+        report_input_error(InputError([problem]))
     except (SimulationError, SteadyStateError) as exc:
         # the loop in effect when it failed (after a line trip, the network then)
         when = exc.time if isinstance(exc, SimulationError) else 0.0

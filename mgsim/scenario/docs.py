@@ -149,7 +149,7 @@ def markdown_reference() -> str:
         "total load (plus `secondary.loss_estimate`) never above the total `P_max`.",
         "`source: synchronous_generator` makes a DG a genset (`machine`, `governor`: `tgov1` or",
         "`degov1`, `exciter`: `sexs` or `st1a`, `pss`; defaults and their sources in",
-        "`mgsim/scenario/genset.py`; docs/engine.md, \"Genset path\"). Its data are checked",
+        '`mgsim/scenario/genset.py`; docs/engine.md, "Genset path"). Its data are checked',
         "(reactances `x_d >= x'_d > x''_d > x_l`, sub-transient time constants below the",
         "transient ones, `x''_q = x''_d` for the sixth-order model, limits in order, a",
         "stabilizer only with an exciter), and so is what the genset path does not run (the",

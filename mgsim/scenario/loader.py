@@ -231,3 +231,11 @@ def load_scenario(
     """
     path = Path(path)
     return scenario_from_document(read_document(path, text), str(path), overrides)
+
+
+def located_problem(
+    path: str | Path, text: str, loc: Loc, message: str, overrides: tuple[Override, ...] = ()
+) -> Problem:
+    """A problem found after validation (e.g. the AC power flow not converging) at the field
+    ``loc`` of the scenario ``path`` read as ``text`` (or of the ``--set`` that gave it)."""
+    return _SourceMap(read_document(Path(path), text), str(path), overrides).problem(loc, message)
