@@ -76,8 +76,8 @@ def accuracy() -> None:
             X, _ = propagate_states(model)
             took = time.perf_counter() - t0
             e_net = np.max(np.abs(X[:, net] - xs[:, net]) / sc)
-            e_delta = np.max(np.abs(X[:, own[4]] - machines[:, 0, 6]))
-            e_omega = np.max(np.abs(X[:, own[5]] - machines[:, 0, 7]))
+            e_delta = np.max(np.abs(X[:, own[4]] - machines[:, 0, 0]))
+            e_omega = np.max(np.abs(X[:, own[5]] - machines[:, 0, 1]))
             print(f"{substeps:8d}  {refresh:7d}  {e_net:12.2e}  {e_delta:11.2e}  "
                   f"{e_omega:10.2e}  {took:15.2f}")  # fmt: skip
     finally:

@@ -38,7 +38,7 @@ def genset_signals(res: Results) -> dict[str, Array]:
     out: dict[str, list[Array]] = {name: [] for name in SIGNALS}
     for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(lay), strict=True)):
         xg = res.x[:, idx]
-        omega = xg[:, 5]
+        omega, delta = xg[:, unit.states.index("omega")], xg[:, unit.states.index("delta")]
         k = int(rotors.at[g])
         v = res.x[:, [lay.index("v_od", topo.bus_ids[k]), lay.index("v_oq", topo.bus_ids[k])]]
         V_t = np.hypot(v[:, 0], v[:, 1]) / rotors.v_base
@@ -46,7 +46,7 @@ def genset_signals(res: Results) -> dict[str, Array]:
         share = float(rotors.s_rated[g]) / s_base
         out["omega"].append(omega)
         out["f_rotor"].append(omega * f_n)
-        out["delta"].append(xg[:, 4])
+        out["delta"].append(delta)
         out["p_m"].append(drive[:, 0] * omega * share)
         out["v_f"].append(drive[:, 1])
         i = res.x[:, [lay.index("i_ad", topo.dg_ids[k]), lay.index("i_aq", topo.dg_ids[k])]]

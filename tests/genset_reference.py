@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import load_terms, ref_angle
 from mgsim.physics.genset import Genset
-from mgsim.physics.machine import SixthOrder
+from mgsim.physics.machine import SixthOrder, StatorCurrentForm, TwoAxisCurrentForm
 
 Array = NDArray[np.float64]
 
@@ -61,6 +61,13 @@ def genset_text(horizon: float = 0.06, events: str = "[]", H: float = 1.0, flow:
     return GENSET_THREE_DG.format(horizon=horizon, events=events, H=H, flow=flow)
 
 
+def _independent(machine: StatorCurrentForm | TwoAxisCurrentForm) -> SixthOrder:
+    """The flux form of a plant's sixth-order machine (stator fluxes as states)."""
+    if not isinstance(machine, StatorCurrentForm):
+        raise TypeError("the flux-form reference is for the sixth-order machine")
+    return SixthOrder(machine.data)
+
+
 class FluxFormReference:
     """The model's network with each genset in flux form (module docstring)."""
 
@@ -70,7 +77,7 @@ class FluxFormReference:
         assert rotors is not None
         self.model, self.nx = model, pl.nx
         lay, topo = pl.layout, pl.topology
-        self.units = [Genset(SixthOrder(u.machine.data), u.governor, u.exciter, u.pss)
+        self.units = [Genset(_independent(u.machine), u.governor, u.exciter, u.pss)
                       for u in rotors.units]  # fmt: skip
         self.own = rotors.indices(lay)
         self.i_base = rotors.current_base()
@@ -106,8 +113,8 @@ class FluxFormReference:
         return x
 
     def run(self, rtol: float = 1e-11) -> tuple[Array, Array]:
-        """``(plant states (N + 1, nx) [SI], machine states (N + 1, n_g, 8))`` at every
-        sample."""
+        """``(plant states (N + 1, nx) [SI], each genset's rotor angle and speed (N + 1, n_g,
+        2))`` at every sample."""
         m = self.model
         ks = np.arange(m.n_samples)
         P, Q = m.loads.powers(ks)
@@ -143,7 +150,12 @@ class FluxFormReference:
             self.refs[g] = (P_ref + change * s_base / float(rotors.s_rated[g]), V_ref)
 
     def _machines(self, w: Array) -> Array:
-        return np.array([xg[:8] for xg in self._split(w)[1:]])
+        """Each genset's ``(delta, omega)``."""
+        out = []
+        for unit, xg in zip(self.units, self._split(w)[1:], strict=True):
+            names = unit.machine.states
+            out.append((xg[names.index("delta")], xg[names.index("omega")]))
+        return np.array(out)
 
     def _field(self, A_cl: Array, b: Array) -> Callable[[float, Array], Array]:
         return lambda t, w: self._rates(w, A_cl, b)

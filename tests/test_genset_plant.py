@@ -33,6 +33,7 @@ CONTROLS = {
     "tgov1, sexs, lead_lag": ("governor: {}", "exciter: {}", "pss: {}"),
     "degov1, st1a, lead_lag": ("governor: {model: degov1}", "exciter: {model: st1a}", "pss: {}"),
     "none": ("governor: null", "exciter: null", "pss: null"),
+    "two_axis": ("governor: {}", "exciter: {}", "pss: {}"),
 }
 """The genset's controls in the tests: the defaults, the diesel governor with the static
 exciter, and none (constant torque and field)."""
@@ -42,6 +43,8 @@ def _model(
     horizon: float = 0.06, events: str = "[]", flow: str = "ac", controls: str = ""
 ) -> Model:
     text = genset_text(horizon, events, flow=flow)
+    if controls == "two_axis":  # the lower-order machine, its transient reactances equal
+        text = text.replace("H: 1.0}", "H: 1.0, model: two_axis, x_q_t: 0.302}")
     for default, chosen in zip(CONTROLS["tgov1, sexs, lead_lag"], CONTROLS.get(controls, ()),
                                strict=False):  # fmt: skip
         text = text.replace(default, chosen)
@@ -106,8 +109,8 @@ def test_the_run_matches_the_flux_form_under_radau(controls: str) -> None:
         errors.append(
             max(
                 float(np.max(np.abs(X[:, net] - xs[:, net]) / model.scale[net])),
-                float(np.max(np.abs(X[:, own[4]] - machines[:, 0, 6]))),
-                float(np.max(np.abs(X[:, own[5]] - machines[:, 0, 7]))),
+                float(np.max(np.abs(X[:, own[4]] - machines[:, 0, 0]))),
+                float(np.max(np.abs(X[:, own[5]] - machines[:, 0, 1]))),
             )
         )
     assert errors[0] < 2e-8, errors  # measured 4.7e-9 (substeps 1, refresh 200)
@@ -257,3 +260,50 @@ def test_a_sweep_of_a_genset_scenario_equals_its_runs(tmp_path: Path) -> None:
         res = simulate(build_model(load_scenario("g.yaml", genset_text(0.05, STEP, H=H))))
         line = res.metric_series().line_i_mag.max()
         assert peaks[k] == pytest.approx(line, rel=1e-12)
+
+
+def test_the_network_balances_its_power_with_a_genset() -> None:
+    """At every sample of a transient: the DGs' power into the buses (the genset's at its
+    terminal) is the loads', the lines' losses and the rate of the energy in the capacitors
+    and line inductors; the genset's branch is its stator (closed form)."""
+    model = _model(0.05, STEP)
+    res = simulate(model)
+    pl, lay = model.plant, model.plant.layout
+    xdot = res.x @ pl.net.A.T + res.u @ pl.net.B_u.T + res.i_load @ pl.net.B_L.T
+    sv, sl = lay.indices("v_od", "v_oq"), lay.indices("i_ld", "i_lq")
+    v, vd, il, ild = res.x[:, sv], xdot[:, sv], res.x[:, sl], xdot[:, sl]
+    dW = 1.5 * (np.sum(np.tile(pl.C_f, 2) * v * vd, 1) + np.sum(np.tile(pl.L_l, 2) * il * ild, 1))
+    gap = res.dg_p.sum(1) - res.load_p.sum(1) - res.line_losses.sum(1) - dW / pl.pu.s_base
+    assert np.max(np.abs(gap)) < 1e-9
+    assert np.max(np.abs(dW)) / pl.pu.s_base > 1e-3  # a real transient
+    # the branch that carries the stator: r_a and x'' / W_b on the machine's impedance base
+    m, k = _rotors(model).units[0].machine.data, int(_rotors(model).at[0])
+    z = 3 * pl.pu.v_base**2 / (2 * 4e3)  # S_rated 4 kVA in the test scenario
+    assert pl.r_f[k] == pytest.approx(m.r_a * z, rel=1e-14)
+    assert pl.L_f[k] == pytest.approx(m.x_d_st * z / (2 * np.pi * 60), rel=1e-14)
+
+
+def test_the_two_axis_option_follows_the_sixth_order_with_its_transient_data() -> None:
+    """``model: two_axis`` in the plant (its stator the DG's branch behind e', its own rotor
+    equations) against the sixth order with the same transient data (x'_q = x'_d): they
+    differ by the sub-transient circuits only (T''_d0 = 40 ms), so through a load step the
+    rotor's speed and angle agree within 2 % of their swing (measured 1.1 %), and so do the
+    electromechanical modes (within 1 %; measured 3.922 against 3.928 Hz)."""
+    text = genset_text(0.3, STEP)
+    machine = "machine: {S_rated: 4 kVA, H: 1.0}"
+    six, two = (
+        build_model(load_scenario("g3.yaml", text.replace(machine, machine[:-1] + extra)))
+        for extra in (", x_q_t: 0.302}", ", x_q_t: 0.302, model: two_axis}")
+    )
+    X6, _ = propagate_states(six)
+    X2, _ = propagate_states(two)
+    for name in ("gen_omega", "gen_delta"):
+        a = X6[:, six.plant.layout.index(name, "DG3")]
+        b = X2[:, two.plant.layout.index(name, "DG3")]
+        assert np.max(np.abs(a - b)) < 0.02 * np.ptp(a), name
+    modes = [
+        next(m for m in spectrum(model, 0.0).modes
+             if m.s.imag > 0 and m.participation[0][0].endswith(("gen_omega", "gen_delta")))
+        for model in (six, two)
+    ]  # fmt: skip
+    assert modes[1].frequency_hz == pytest.approx(modes[0].frequency_hz, rel=0.01)

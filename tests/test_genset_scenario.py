@@ -98,7 +98,7 @@ GOOD = "    source: synchronous_generator\n    machine: {}\n"
     ("extra", "sets", "where", "what"),
     [
         ("    source: synchronous_generator\n    machine: {model: two_axis}\n", [],
-         "dgs[2].machine.model", "'two_axis' runs standalone only"),
+         "dgs[2].machine.x_q_t", "the two-axis model needs x_q_t = x_d_t"),
         (GOOD + "    limits: {current: 1.5}\n", [],
          "dgs[2].limits", "inverter limits are for inverters"),
         (GOOD, ["buses.0.load.model=constant_power"],

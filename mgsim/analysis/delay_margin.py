@@ -25,7 +25,7 @@ DELAYS = (0, 1, 2, 3, 4, 5, 6, 8, 10, 15, 20, 30)
 CASES = (
     ex.PROPOSED,
     ex.VARIANT,
-    Case("6-DG, mgsim defaults", "six_dg_inverter.yaml"),
+    Case("6-DG stand-in, mgsim defaults", "six_dg_inverter.yaml"),
 )
 """The controllers and systems of the scan (the PI has no consensus term to delay)."""
 

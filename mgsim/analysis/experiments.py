@@ -181,13 +181,13 @@ def six_dg(horizon: float | None = None) -> list[tuple[Record, Results | None]]:
     """The 6-DG case with DG6 an inverter stand-in (mgsim's defaults, backward difference,
     the variant), then with DG6 the genset (defaults, the variant)."""
     cases = (
-        Case("6-DG, mgsim defaults", "six_dg_inverter.yaml"),
+        Case("6-DG stand-in, mgsim defaults", "six_dg_inverter.yaml"),
         Case(
-            "6-DG, backward difference",
+            "6-DG stand-in, backward difference",
             "six_dg_inverter.yaml",
             ("controller.di_ref_dt=backward_difference",),
         ),
-        Case("6-DG, variant: two-sample difference", "six_dg_inverter.yaml", (TWO_SAMPLE,)),
+        Case("6-DG stand-in, variant", "six_dg_inverter.yaml", (TWO_SAMPLE,)),
         Case("6-DG with its genset, mgsim defaults", "six_dg.yaml"),
         Case("6-DG with its genset, variant", "six_dg.yaml", (TWO_SAMPLE,)),
     )

@@ -27,7 +27,7 @@ CASES = (
     ex.PROPOSED,
     ex.PI,
     ex.VARIANT,
-    Case("6-DG, mgsim defaults", "six_dg_inverter.yaml"),
+    Case("6-DG stand-in, mgsim defaults", "six_dg_inverter.yaml"),
 )
 """The controllers and systems of the relay check."""
 

@@ -90,7 +90,7 @@ def reproduce(
         figs += [
             fg.save(compare_figure(c), figure_dir / f"switch_{c.scenario.name}.png")
             for label, carriers, c in st.switching
-            if carriers == 1 and label in (ex.PI.label, "6-DG, mgsim defaults")
+            if carriers == 1 and label in (ex.PI.label, "6-DG stand-in, mgsim defaults")
         ]
     return Outcome("\n".join(section(st) for section in SECTIONS), figs)
 

@@ -26,7 +26,7 @@ CASES = (
     ex.PI,
     ex.PROPOSED,
     ex.VARIANT,
-    Case("6-DG, mgsim defaults", "six_dg_inverter.yaml"),
+    Case("6-DG stand-in, mgsim defaults", "six_dg_inverter.yaml"),
 )
 """The controllers and systems of the switch-level check."""
 

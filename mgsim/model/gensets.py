@@ -39,10 +39,11 @@ def machine_current_base(s_rated: float, v_base: float) -> float:
 
 def stator_branch(unit: NetworkGenset, s_rated: float, v_base: float) -> tuple[float, float]:
     """``(r, L)`` [ohm, H] of the inductor branch that carries a genset's stator current:
-    ``r_a`` and ``x'' / W_b`` on the machine's impedance base."""
+    ``r_a`` and ``x'' / W_b`` (``x' / W_b`` for the two-axis model) on the machine's impedance
+    base."""
     m = unit.machine.data
     z = v_base / machine_current_base(s_rated, v_base)
-    return m.r_a * z, m.x_d_st * z / m.omega_b
+    return m.r_a * z, unit.machine.x_branch * z / m.omega_b
 
 
 @dataclass(frozen=True)

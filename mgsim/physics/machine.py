@@ -304,6 +304,11 @@ class StatorCurrentForm:
         if self.data.x_d_st != self.data.x_q_st:
             raise ValueError("the stator-current form needs x''_d = x''_q")
 
+    @property
+    def x_branch(self) -> float:
+        """The reactance of the branch that carries the stator, ``x''`` [pu]."""
+        return self.data.x_d_st
+
     def rates(self, r: Array, i: complex, v_f: float, tau_m: float) -> tuple[Array, complex]:
         """``(rotor dr/dt [pu/s], e'' [pu, common frame])`` at the rotor states ``r``, the
         stator current ``i`` [pu, common frame, out of the machine], field voltage and
@@ -321,3 +326,46 @@ class StatorCurrentForm:
         """Rotor states, field voltage and torque at rest (as :meth:`SixthOrder.steady`)."""
         x, v_f, tau_m = SixthOrder(self.data).steady(v, i)
         return x[2:], v_f, tau_m
+
+
+@dataclass(frozen=True)
+class TwoAxisCurrentForm:
+    """The two-axis machine with a dynamic stator, for a network inductor branch
+    (``x'_d = x'_q = x'`` required): the stator an inductor ``x' / W_b`` behind ``e'`` in the
+    common frame, the lower-order option beside :class:`StatorCurrentForm`::
+
+        (x' / W_b) di/dt = e' - r_a i - j x' i - v
+        e'  = exp(j (delta - pi/2)) (j omega psi_r + dpsi_r/dt / W_b),  psi_r = e'_q - j e'_d
+
+    (from ``psi = -x' i + psi_r``, the two-axis stator flux; at rest it is :class:`TwoAxis`'s
+    algebraic stator). States ``[e'_q, e'_d, delta, omega]``; ``tau_e = e'_q i_q + e'_d i_d``.
+    """
+
+    data: MachineData
+    states: tuple[str, ...] = ("e_q_t", "e_d_t", "delta", "omega")
+
+    def __post_init__(self) -> None:
+        if self.data.x_d_t != self.data.x_q_t:
+            raise ValueError("the two-axis current form needs x'_d = x'_q")
+
+    @property
+    def x_branch(self) -> float:
+        """The reactance of the branch that carries the stator, ``x'`` [pu]."""
+        return self.data.x_d_t
+
+    def rates(self, r: Array, i: complex, v_f: float, tau_m: float) -> tuple[Array, complex]:
+        """``(rotor dr/dt [pu/s], e' [pu, common frame])`` (as
+        :meth:`StatorCurrentForm.rates`)."""
+        m = self.data
+        e_q, e_d, delta, omega = r
+        im = complex(to_machine(i, delta))
+        de_q = (-e_q - (m.x_d - m.x_d_t) * im.real + v_f) / m.T_d0_t
+        de_d = (-e_d + (m.x_q - m.x_q_t) * im.imag) / m.T_q0_t
+        tau_e = e_q * im.imag + e_d * im.real
+        rates = np.array([de_q, de_d, *_shaft(m, np.asarray(omega), np.asarray(tau_m), tau_e)])
+        inner = 1j * omega * complex(e_q, -e_d) + complex(de_q, -de_d) / m.omega_b
+        return rates, complex(to_common(inner, delta))
+
+    def steady(self, v: complex, i: complex) -> tuple[Array, float, float]:
+        """Rotor states, field voltage and torque at rest (:meth:`TwoAxis.steady`)."""
+        return TwoAxis(self.data).steady(v, i)

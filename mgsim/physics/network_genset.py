@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.physics.genset import control_rates, control_steady
-from mgsim.physics.machine import StatorCurrentForm
+from mgsim.physics.machine import StatorCurrentForm, TwoAxisCurrentForm
 from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
 Array = NDArray[np.float64]
@@ -34,7 +34,7 @@ REFERENCES = ("P_ref", "V_ref")
 class NetworkGenset:
     """A machine in stator-current form and its controls (any control may be absent)."""
 
-    machine: StatorCurrentForm
+    machine: StatorCurrentForm | TwoAxisCurrentForm
     governor: TGOV1 | DEGOV1 | None = None
     exciter: SEXS | ST1A | None = None
     pss: LeadLagPSS | None = None
@@ -59,11 +59,12 @@ class NetworkGenset:
         """``(dx/dt [pu/s], e'' [pu, common frame])`` at the states ``x``, the stator current
         ``i`` (out of the machine) and the terminal voltage ``v`` [pu, common frame]."""
         out = np.zeros(len(x))
-        omega = x[5]
+        n = len(self.machine.states)
+        omega = x[n - 1]
         at = self._control_slices
         v_f, tau_m = control_rates(self, x, out, at, omega, abs(v), float(x[-2]), float(x[-1]))
-        rotor, e_st = self.machine.rates(x[:6], i, v_f, tau_m)  # type: ignore[arg-type]
-        out[:6] = rotor
+        rotor, e_st = self.machine.rates(x[:n], i, v_f, tau_m)  # type: ignore[arg-type]
+        out[:n] = rotor
         return out, e_st
 
     def drive(self, x: Array, V_t: float) -> tuple[float, float]:
@@ -71,7 +72,7 @@ class NetworkGenset:
         the terminal voltage magnitude ``V_t`` [pu] (the references themselves where a
         governor or an exciter is absent)."""
         sg, se, _ = self._control_slices
-        omega = np.array(x[5])
+        omega = np.array(x[len(self.machine.states) - 1])
         tau_m = float(x[-2]) if self.governor is None else float(self.governor.torque(x[sg], omega))
         v_f = float(x[-1]) if self.exciter is None else float(self.exciter.field(x[se], V_t))
         return tau_m, v_f

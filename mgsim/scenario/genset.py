@@ -17,7 +17,12 @@ from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Discriminator, Field, Tag
 
-from mgsim.physics.machine import MachineData, StatorCurrentForm, data_problems
+from mgsim.physics.machine import (
+    MachineData,
+    StatorCurrentForm,
+    TwoAxisCurrentForm,
+    data_problems,
+)
 from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 from mgsim.physics.network_genset import NetworkGenset
 from mgsim.scenario.base import Power, StrictModel, Time
@@ -37,7 +42,9 @@ class MachineSettings(StrictModel):
         Literal["sauer_pai_6", "two_axis"],
         Field(
             description="'sauer_pai_6': sixth order with stator fluxes (needs x_d_st = "
-            "x_q_st); 'two_axis': e'_q, e'_d and the shaft, algebraic stator (for comparison)."
+            "x_q_st; its stator the DG's branch behind e''); 'two_axis': e'_q, e'_d and the "
+            "shaft, the lower-order option for comparison (needs x_q_t = x_d_t; its stator "
+            "the DG's branch behind e')."
         ),
     ] = "sauer_pai_6"
     S_rated: Annotated[
@@ -258,8 +265,9 @@ def network_genset(dg: DG, omega_b: float) -> NetworkGenset:
     [rad/s]: its machine in stator-current form and its controls."""
     assert dg.machine is not None
     pss = dg.pss
+    data = dg.machine.data(omega_b)
     return NetworkGenset(
-        StatorCurrentForm(dg.machine.data(omega_b)),
+        StatorCurrentForm(data) if dg.machine.model == "sauer_pai_6" else TwoAxisCurrentForm(data),
         _governor(dg.governor),
         _exciter(dg.exciter),
         None
@@ -298,11 +306,12 @@ def genset_engine_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
         return
     for i in at:
         dg = dgs[i]
-        if dg.machine is not None and dg.machine.model != "sauer_pai_6":
+        machine = dg.machine
+        if machine is not None and machine.model == "two_axis" and machine.x_q_t != machine.x_d_t:
             yield (
-                ("dgs", i, "machine", "model"),
-                f"'{dg.machine.model}' runs standalone only (mgsim.physics.machine); in the "
-                "plant a genset is 'sauer_pai_6' (its stator is a network branch)",
+                ("dgs", i, "machine", "x_q_t"),
+                f"the two-axis model needs x_q_t = x_d_t ({machine.x_d_t}) in the plant: its "
+                "stator is a network branch behind the transient voltage",
             )
         if dg.limits is not None:
             yield (("dgs", i, "limits"), "inverter limits are for inverters, not a genset")
