@@ -296,8 +296,8 @@ def _exciter(e: ExciterSettings | StaticExciterSettings | None) -> SEXS | ST1A |
 
 
 def genset_engine_problems(sc: Scenario) -> Iterator[tuple[Loc, str]]:
-    """What the engine's genset path does not run, located: another machine model than the
-    sixth order, inverter limits or a primary controller on a genset, a plant of gensets
+    """What the engine's genset path does not run, located: a two-axis machine with
+    x'_q != x'_d, inverter limits or a primary controller on a genset, a plant of gensets
     only, and the simulation settings the path does not take (switch level, continuous
     control, the stationary-frame hold, constant-power loads)."""
     dgs = sc.dgs
