@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from mgsim.model.gensets import PREFIX
 
 if TYPE_CHECKING:
+    from mgsim.assembly import Model
     from mgsim.results import Results
     from mgsim.results_file import ScaleWriter
 
@@ -56,18 +57,27 @@ def genset_signals(res: Results) -> dict[str, Array]:
 
 
 def write_gensets(w: ScaleWriter, f: Any, res: Results) -> None:
-    """``/genset`` (nothing without a genset): the :data:`SIGNALS` ``(time, genset)``, each
-    with its ``description``; attributes ``S_rated_VA`` per genset and the state names
-    ``states`` (the plant layout's ``gen_*`` blocks)."""
-    rotors = res.model.plant.gensets
-    if rotors is None:
-        return
+    """``/genset`` of a run held in memory (nothing without a genset):
+    :func:`write_genset_signals` of :func:`genset_signals`."""
+    if res.model.plant.gensets is not None:
+        write_genset_signals(w, f, res.model, res.time, genset_signals(res))
+
+
+def write_genset_signals(
+    w: ScaleWriter, f: Any, model: Model, time: Array, signals: dict[str, Array]
+) -> None:
+    """``/genset``: the :data:`SIGNALS` ``(time, genset)`` at the stored times ``time`` [s],
+    each with its ``description``; attributes ``S_rated_VA`` per genset and the state names
+    ``states`` (the plant layout's ``gen_*`` blocks). A streamed run gathers ``signals``
+    chunk by chunk (:class:`mgsim.stream.sink.StreamSink`)."""
+    rotors = model.plant.gensets
+    assert rotors is not None
     g = f.require_group("genset")
     g.attrs["S_rated_VA"] = np.asarray(rotors.s_rated)
     g.attrs["states"] = [PREFIX + s for s in rotors.names()]
-    w.scale("genset", "time", res.time, "s")
+    w.scale("genset", "time", time, "s")
     w.scale("genset", "genset", list(rotors.ids))
-    for name, values in genset_signals(res).items():
+    for name, values in signals.items():
         unit, meaning = SIGNALS[name]
         w.data("genset", name, values, ("time", "genset"), unit)
         f[f"genset/{name}"].attrs["description"] = meaning

@@ -125,6 +125,7 @@ CASES: dict[str, tuple[str, tuple[str, ...], float | None]] = {
         ),
         0.4,
     ),
+    "genset": ("six_dg", (), 0.7),
     "relays": (
         "three_dg",
         (

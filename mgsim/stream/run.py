@@ -26,6 +26,7 @@ from mgsim.results_file import (
     write_resets,
     write_series_scales,
 )
+from mgsim.results_genset import write_genset_signals
 from mgsim.results_secondary import write_secondary
 from mgsim.series import IntersamplePeaks, MetricSeries
 from mgsim.stream.metrics import series_block, stream_metrics
@@ -160,12 +161,14 @@ def stream_run(
                 report, summary = stream_metrics(model, scratch, every, peaks)
                 scan = sink.protection
                 report = dataclasses.replace(report, trips=scan.trips(), margins=scan.margins())
-                verdict = verdict_of(model, *sink.growth.result())
+                verdict = verdict_of(model, *sink.growth.result(), sink.final)
                 n_bus, group = model.plant.n, FREQUENCY_BUSES
                 blocks = ((b, scratch.read("bus_v_dq", slice(b, b + group)))
                           for b in range(0, n_bus, group))  # fmt: skip
                 write_frequency(w, f, model, blocks, every, stored)
                 write_secondary(w, model)
+                if model.plant.gensets is not None:
+                    write_genset_signals(w, f, model, stored_time, sink.genset_signals())
                 write_metrics(w, model, report)
                 write_resets(w, tuple(sink.discarded))
                 for key, value in {**verdict.attrs(), **(attrs or {})}.items():

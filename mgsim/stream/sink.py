@@ -12,6 +12,7 @@ from mgsim.engine.run import OUTPUT_ROWS, assemble_results
 from mgsim.protection import protection_scan
 from mgsim.results import Discarded, discarded_energy
 from mgsim.results_file import ScaleWriter
+from mgsim.results_genset import genset_signals
 from mgsim.series import metric_series
 from mgsim.stream.growth import GrowthTracker
 from mgsim.stream.scratch import SeriesScratch, series_rows
@@ -64,11 +65,15 @@ class StreamSink:
         self.position = 0  # stored rows written so far
         self.pending: list[tuple[NDArray[np.int64], Array]] = []
         self.waiting = 0  # stored rows pending
+        self.gensets: list[dict[str, Array]] = []  # /genset of each flushed block
+        self.final: Array | None = None  # the state at the last sample so far [SI]
 
     def __call__(self, k: int, rows: Array) -> None:
         t0 = _time.perf_counter()
         model = self.model
         X = rows * model.scale
+        if len(X):
+            self.final = X[-1].copy()
         samples = np.arange(k, k + len(X), dtype=np.int64)
         series = metric_series(model, samples, X)
         for kr, _ in model.schedule.resets:
@@ -103,8 +108,14 @@ class StreamSink:
         if self.writer is None:
             self.writer = StoredSeriesWriter(self.w, self.model, out, len(self.stored))
         self.writer.append(out)
+        if self.model.plant.gensets is not None:
+            self.gensets.append(genset_signals(out))
         self.growth.add(self.position, out.x / self.model.plant.scale)
         self.position += count
+
+    def genset_signals(self) -> dict[str, Array]:
+        """The ``/genset`` signals of every stored sample flushed so far."""
+        return {name: np.concatenate([b[name] for b in self.gensets]) for name in self.gensets[0]}
 
     def finish(self) -> None:
         """Write what the scratch file and the results file still buffer."""
