@@ -184,7 +184,7 @@ def _fake_run(buses: tuple[str, ...], level: float) -> Any:
     i[..., 0] = level
     topology = SimpleNamespace(bus_ids=buses, line_ids=("L12", "L23"))
     model = SimpleNamespace(
-        plant=SimpleNamespace(topology=topology),
+        plant=SimpleNamespace(topology=topology, gensets=None),
         scenario=None,
         T_s=0.01,
         schedule=SimpleNamespace(event_starts=()),
