@@ -198,3 +198,52 @@ def test_inconsistent_machine_data_is_named(change: dict[str, float], field: str
     assert data_problems(GENROU) == []
     problems = data_problems(dataclasses.replace(GENROU, **change))
     assert field in [f for f, _ in problems], problems
+
+
+def test_critical_clearing_time_of_a_terminal_fault_is_the_equal_area_one() -> None:
+    """The two-axis machine as the classical model (``x_d = x'_d = x_q = x'_q``, so ``E'``
+    stays put under any current; ``r_a = D = 0``) behind ``x_e`` on an infinite bus, a bolted
+    terminal fault (``v = 0``: no electrical power) cleared after ``k T_s``: the largest
+    stable ``k`` brackets the equal-area time ``t_cr = sqrt(4 H (delta_cr - delta_0) / (W_b
+    P_m))``, ``cos delta_cr = (pi - 2 delta_0) sin delta_0 - cos delta_0``, within one
+    ``T_s = 100 us`` (the same network before and after the fault)."""
+    import dataclasses
+
+    m = dataclasses.replace(GENROU, x_d=0.302, x_q=0.302, x_q_t=0.302, r_a=0.0, D=0.0)
+    machine, x_e, V, T_s = TwoAxis(m), 0.4, 1.0 + 0j, 1e-4
+    X = m.x_d_t + x_e
+    s = 0.8 + 0.2j  # the machine's output at the infinite bus's side
+    i0 = np.conj(s / V)
+    x0, v_f, tau_m = machine.steady(V + 1j * x_e * i0, i0)
+
+    def terminal(x: Array, faulted: bool) -> complex:
+        if faulted:
+            return 0j
+        e = complex(to_common(complex(x[1], x[0]), x[2]))  # E' behind x'_d, common frame
+        return (x_e * e + m.x_d_t * V) / X  # the divider between E' and the bus
+
+    def rates(x: Array, faulted: bool) -> Array:
+        vm = complex(to_machine(terminal(x, faulted), x[2]))
+        return machine.rates(
+            x, np.array(vm.real), np.array(vm.imag), np.array(v_f), np.array(tau_m)
+        )
+
+    def stable(k: int) -> bool:
+        fault = solve_ivp(lambda t, x: rates(x, True), (0.0, k * T_s), x0, rtol=1e-11,
+                          atol=1e-13)  # fmt: skip
+        after = solve_ivp(lambda t, x: rates(x, False), (0.0, 5.0), fault.y[:, -1], rtol=1e-11,
+                          atol=1e-13, max_step=1e-2)  # fmt: skip
+        return bool(np.max(after.y[2]) < math.pi)
+
+    e0 = complex(to_common(complex(x0[1], x0[0]), x0[2]))
+    delta_0 = float(np.angle(e0) - np.angle(V))
+    P_max = abs(e0) * abs(V) / X
+    assert tau_m == pytest.approx(P_max * math.sin(delta_0), rel=1e-12)
+    delta_cr = math.acos((math.pi - 2 * delta_0) * math.sin(delta_0) - math.cos(delta_0))
+    t_cr = math.sqrt(4 * m.H * (delta_cr - delta_0) / (m.omega_b * tau_m))
+    lo, hi = 1, int(2 * t_cr / T_s)
+    assert stable(lo) and not stable(hi)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    assert lo * T_s <= t_cr < hi * T_s, (lo * T_s, t_cr)  # t_cr = 0.20211 s: in [0.2021, 0.2022)
