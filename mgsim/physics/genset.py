@@ -41,8 +41,7 @@ class Genset:
     @property
     def states(self) -> tuple[str, ...]:
         """State names, in order."""
-        parts = (self.machine, self.governor, self.exciter, self.pss)
-        return tuple(name for p in parts if p is not None for name in p.states)
+        return stacked_states(self.machine, self.governor, self.exciter, self.pss)
 
     def _slices(self) -> tuple[slice, slice, slice, slice]:
         """Where the machine's, governor's, exciter's and stabilizer's states are."""
@@ -76,6 +75,17 @@ class Genset:
         xm, v_f, tau_m = self.machine.steady(v, i)
         controls, P_ref, V_ref = control_steady(self, v_f, tau_m, abs(v))
         return np.concatenate([xm, controls]), P_ref, V_ref
+
+
+class _Part(Protocol):
+    @property
+    def states(self) -> tuple[str, ...]:
+        """State names."""
+
+
+def stacked_states(*parts: _Part | None) -> tuple[str, ...]:
+    """The state names of a genset's parts, those present, in order."""
+    return tuple(name for p in parts if p is not None for name in p.states)
 
 
 class _Controls(Protocol):

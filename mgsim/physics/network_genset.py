@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.physics.genset import control_rates, control_steady
+from mgsim.physics.genset import control_rates, control_steady, stacked_states
 from mgsim.physics.machine import StatorCurrentForm, TwoAxisCurrentForm
 from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
@@ -42,9 +42,7 @@ class NetworkGenset:
     @property
     def states(self) -> tuple[str, ...]:
         """State names, in order (the rotor's, the controls', then :data:`REFERENCES`)."""
-        parts = (self.machine, self.governor, self.exciter, self.pss)
-        own = tuple(name for p in parts if p is not None for name in p.states)
-        return own + REFERENCES
+        return stacked_states(self.machine, self.governor, self.exciter, self.pss) + REFERENCES
 
     @functools.cached_property
     def _control_slices(self) -> tuple[slice, slice, slice]:
