@@ -215,7 +215,7 @@ class DEGOV1:
     (s (1 + T_5 s) (1 + T_6 s))`` whose integrator ``a`` (the throttle) is held in
     ``[T_min, T_max]``; the engine's dead time ``T_D`` by its second-order Pade approximant
     ``(1 - s T_D/2 + (s T_D)^2/12) / (1 + s T_D/2 + (s T_D)^2/12)`` (exact in gain, its
-    phase within 1 degree of the delay's up to ``omega T_D = 1.9``); ``tau_m`` is the
+    phase within 1 degree of the delay's up to ``omega T_D = 1.7``); ``tau_m`` is the
     delayed throttle. (PSS/E's DEGOV1; PowerWorld's block diagram. Defaults: typical values,
     not from a source.)
     """
