@@ -16,7 +16,6 @@ from mgsim.cli import app
 
 ROOT = Path(__file__).resolve().parent.parent
 THREE_DG = ROOT / "scenarios" / "three_dg.yaml"
-SIX_DG = ROOT / "scenarios" / "six_dg_inverter.yaml"
 runner = CliRunner()
 
 
@@ -203,11 +202,13 @@ def test_signals_figure_has_one_panel_per_signal(three_dg_file: Path) -> None:
 
 @pytest.mark.slow
 def test_frequency_figure_is_drawn_from_the_bus_plls(tmp_path: Path) -> None:
+    """The paper's 6-DG system (DG6 the genset): Fig 9(a) from the run, the bus PLLs and the
+    rotor."""
     result = runner.invoke(
         app,
         [
             "run",
-            str(SIX_DG),
+            str(ROOT / "scenarios" / "six_dg.yaml"),
             "-o",
             str(tmp_path),
             "--t-end",
