@@ -217,19 +217,14 @@ def end_growth(model: Model, samples: NDArray[np.int64], x: Array) -> Growth | N
 def _genset_radius(model: Model, final: Array) -> tuple[float | None, str]:
     """Spectral radius of the sampled loop with the gensets linearized at the final state
     ``final`` [SI], and the unstable mode's largest participants ('' when stable)."""
-    from mgsim.analysis.eigen import linearized_matrix, modes_of
+    from mgsim.analysis.eigen import linearized_matrix
 
     k = max(model.n_samples - 1, 0)
     try:
         matrix, names = linearized_matrix(model.at(k), k, final)
-        with np.errstate(all="ignore"):
-            radius = float(np.max(np.abs(np.linalg.eigvals(matrix))))
+        return _largest(matrix, names, model.T_s, continuous=False)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         return None, ""
-    if not np.isfinite(radius) or radius <= 1.0 + RADIUS_TOL:
-        return (radius if np.isfinite(radius) else None), ""
-    worst = max(modes_of(matrix, model.T_s, names, False).modes, key=lambda m: abs(m.lam))
-    return radius, ", ".join(name for name, _ in worst.participation)
 
 
 @blas_limited  # BLAS threads by problem size: on 2 busy cores, 15x faster at 180 states
@@ -245,17 +240,28 @@ def _radius(model: Model, time: float) -> tuple[float | None, str]:
             worst = max(spec.modes, key=lambda m: abs(m.lam))
             unstable = spec.radius > 1.0 + RADIUS_TOL
             return spec.radius, ", ".join(n for n, _ in worst.participation) if unstable else ""
-        with np.errstate(all="ignore"):
-            w = np.linalg.eigvals(closed_loop_matrix(model, time))
-            radius = float(np.max(np.exp(w.real * model.T_s)) if continuous else np.max(np.abs(w)))
-            if not np.isfinite(radius):
-                return None, ""
-            if radius <= 1.0 + RADIUS_TOL:
-                return radius, ""
-            spec = spectrum(model, time)
+        matrix = closed_loop_matrix(model, time)
+        return _largest(matrix, model.layout.names(), model.T_s, continuous)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         return None, ""
-    worst = max(spec.modes, key=lambda m: abs(m.lam))
+
+
+def _largest(
+    matrix: Array, names: list[str], T_s: float, continuous: bool
+) -> tuple[float | None, str]:
+    """Spectral radius of a closed-loop matrix (``Phi``, or ``G`` when ``continuous``, as a
+    one-sample radius) and, when above 1, its largest mode's leading states; None when not
+    finite."""
+    from mgsim.analysis.eigen import modes_of
+
+    with np.errstate(all="ignore"):
+        w = np.linalg.eigvals(matrix)
+        radius = float(np.max(np.exp(w.real * T_s)) if continuous else np.max(np.abs(w)))
+    if not np.isfinite(radius):
+        return None, ""
+    if radius <= 1.0 + RADIUS_TOL:
+        return radius, ""
+    worst = max(modes_of(matrix, T_s, names, continuous).modes, key=lambda m: abs(m.lam))
     return radius, ", ".join(name for name, _ in worst.participation)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.model.gensets import PREFIX
+from mgsim.physics.power import magnitude
 
 if TYPE_CHECKING:
     from mgsim.assembly import Model
@@ -33,16 +34,16 @@ def genset_signals(res: Results) -> dict[str, Array]:
     model = res.model
     rotors = model.plant.gensets
     assert rotors is not None
-    lay, topo = model.plant.layout, model.plant.topology
     f_n = model.scenario.base.f_nominal
     s_base = model.plant.pu.s_base
+    bus_v, p_g = res.bus_v_dq, res.dg_p  # pu; a DG's bus has its index
     out: dict[str, list[Array]] = {name: [] for name in SIGNALS}
-    for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(lay), strict=True)):
+    for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(model.plant.layout),
+                                        strict=True)):  # fmt: skip
         xg = res.x[:, idx]
         omega, delta = xg[:, unit.states.index("omega")], xg[:, unit.states.index("delta")]
         k = int(rotors.at[g])
-        v = res.x[:, [lay.index("v_od", topo.bus_ids[k]), lay.index("v_oq", topo.bus_ids[k])]]
-        V_t = np.hypot(v[:, 0], v[:, 1]) / rotors.v_base
+        V_t = magnitude(bus_v[:, k, 0], bus_v[:, k, 1])
         drive = np.array([unit.drive(row, float(vt)) for row, vt in zip(xg, V_t, strict=True)])
         share = float(rotors.s_rated[g]) / s_base
         out["omega"].append(omega)
@@ -50,9 +51,7 @@ def genset_signals(res: Results) -> dict[str, Array]:
         out["delta"].append(delta)
         out["p_m"].append(drive[:, 0] * omega * share)
         out["v_f"].append(drive[:, 1])
-        i = res.x[:, [lay.index("i_ad", topo.dg_ids[k]), lay.index("i_aq", topo.dg_ids[k])]]
-        pu = model.plant.pu
-        out["p_e"].append(np.sum(v * i, axis=1) / (pu.v_base * pu.i_base))
+        out["p_e"].append(p_g[:, k])
     return {name: np.stack(cols, axis=1) for name, cols in out.items()}
 
 

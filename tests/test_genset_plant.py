@@ -223,6 +223,11 @@ def test_the_results_file_has_the_rotor(tmp_path: Path) -> None:
         assert omega.shape == (len(f["time"]), 1) and abs(omega[0, 0] - 1.0) < 1e-12
         assert np.allclose(f["genset/f_rotor"][()], 60.0 * omega)
         assert f["genset/p_e"][0, 0] == pytest.approx(f["dg/p"][0, 2], abs=1e-12)
+        # at rest the shaft's power is the terminal's plus the stator's r_a losses: r_a |i|^2
+        # on the machine base (r_a 0.02, 4 kVA), in pu of the scenario's 10 kVA
+        i_sys = f["dg/i_a_dq"][0, 2]
+        loss = 0.02 * float(i_sys @ i_sys) * 10e3 / 4e3
+        assert f["genset/p_m"][0, 0] == pytest.approx(f["genset/p_e"][0, 0] + loss, abs=1e-12)
         assert np.max(np.abs(f["genset/omega"][()] - 1)) > 1e-5
         assert "gen_omega" in list(f["genset"].attrs["states"])
     assert (tmp_path / "out" / "g3_frequency.png").stat().st_size > 10_000

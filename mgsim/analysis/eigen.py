@@ -58,10 +58,9 @@ def _operating_map(model: Model, k: int) -> Array:
                 "with a genset the machines are linearized at the initial operating point "
                 "only: use --at 0"
             )
-        from mgsim.engine.genset_field import linearized
         from mgsim.engine.steady import steady_state
 
-        return scaled_map(linearized(model, steady_state(model)), k, ref)
+        return _linearized_map(model, k, steady_state(model))
     if not model.loads.nonlinear:
         return scaled_map(model, k, ref)
     p, q = model.loads.powers(np.array([k]))
@@ -174,11 +173,14 @@ def linearized_matrix(model: Model, k: int, X: Array) -> tuple[Array, list[str]]
     """The scaled one-sample map at sample ``k`` of a model with gensets linearized at the
     closed-loop state ``X`` [SI] (:func:`mgsim.engine.genset_field.linearized`), without the
     reference states, and the state names."""
+    return _without_references(model, _linearized_map(model, k, X)[:-1, :-1])
+
+
+def _linearized_map(model: Model, k: int, X: Array) -> Array:
+    """``Phi~`` (scaled) at sample ``k`` of a model with gensets linearized at ``X`` [SI]."""
     from mgsim.engine.genset_field import linearized
 
-    ref = model.references(np.array([k]))[0]
-    phi = scaled_map(linearized(model, X), k, ref)[:-1, :-1]
-    return _without_references(model, phi)
+    return scaled_map(linearized(model, X), k, model.references(np.array([k]))[0])
 
 
 def mode_table(spec: Spectrum, limit: int | None = 12) -> list[list[str]]:

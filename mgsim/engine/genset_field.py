@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.physics.backend import dense
+from mgsim.physics.exp_rosenbrock import fd_jacobian
 
 Array = NDArray[np.float64]
 Index = NDArray[np.intp]
@@ -71,14 +72,19 @@ class GensetField:
             for g, (k, idx) in enumerate(zip(rotors.at, rotors.indices(lay), strict=True))
         ]
 
+    def terminal(self, x: Array, g: int) -> tuple[complex, complex]:
+        """Genset ``g``'s terminal voltage and stator current [pu, machine base, common
+        frame] at the plant state ``x`` [SI]."""
+        u = self.units[g]
+        v = complex(x[u.voltage[0]], x[u.voltage[1]]) / self.rotors.v_base
+        return v, complex(x[u.current[0]], x[u.current[1]]) / u.current_base
+
     def sub_transient(self, x: Array) -> list[tuple[Array, complex]]:
         """Each genset's ``(rates [pu/s], e'' [pu, common frame])`` at the plant state ``x``."""
         out = []
-        v_b = self.rotors.v_base
-        for unit, g in zip(self.rotors.units, self.units, strict=True):
-            i = complex(x[g.current[0]], x[g.current[1]]) / g.current_base
-            v = complex(x[g.voltage[0]], x[g.voltage[1]]) / v_b
-            out.append(unit.rates(x[g.states], i, v))
+        for g, (unit, at) in enumerate(zip(self.rotors.units, self.units, strict=True)):
+            v, i = self.terminal(x, g)
+            out.append(unit.rates(x[at.states], i, v))
         return out
 
     def __call__(self, x: Array) -> Array:
@@ -100,16 +106,10 @@ class GensetField:
         return out
 
     def jacobian(self, x: Array) -> Array:
-        """``dN/dx`` [SI] at ``x`` by central differences (:data:`DIFFERENCE_STEP`)."""
-        J = np.zeros((self.nx, self.nx))
+        """``dN/dx`` [SI] at ``x`` by central differences (:data:`DIFFERENCE_STEP`), over the
+        states ``N`` reads only."""
         cols = np.unique(np.concatenate([g.reads for g in self.units]))
-        for j in cols:
-            h = DIFFERENCE_STEP * self.scale[j]
-            up, down = x.copy(), x.copy()
-            up[j] += h
-            down[j] -= h
-            J[:, j] = (self(up) - self(down)) / (2.0 * h)
-        return J
+        return fd_jacobian(self, x, self.scale, DIFFERENCE_STEP, cols.tolist())
 
 
 def linearized(model: Model, X: Array) -> Model:

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
+from mgsim.engine.genset_field import GensetField
 from mgsim.engine.rest_point import equilibrium_system, solve_scaled
 from mgsim.model.gensets import GensetRotors
 from mgsim.physics.errors import SteadyStateError
@@ -57,19 +58,11 @@ def genset_operating_point(model: Model) -> Array:
     return with_machines_at_rest(model, rotors, X)
 
 
-def terminal(model: Model, rotors: GensetRotors, X: Array, g: int) -> tuple[complex, complex]:
-    """Genset ``g``'s terminal voltage and stator current [pu, machine base] at ``X`` [SI]."""
-    lay, k = model.plant.layout, int(rotors.at[g])
-    bus, dg = model.plant.topology.bus_ids[k], model.plant.topology.dg_ids[k]
-    v = complex(X[lay.index("v_od", bus)], X[lay.index("v_oq", bus)]) / rotors.v_base
-    i = complex(X[lay.index("i_ad", dg)], X[lay.index("i_aq", dg)])
-    return v, i / float(rotors.current_base()[g])
-
-
 def with_machines_at_rest(model: Model, rotors: GensetRotors, X: Array) -> Array:
     """``X`` [SI] with each genset's states at rest for its terminal conditions there."""
     out = X.copy()
+    field = GensetField(model)
     for g, (unit, idx) in enumerate(zip(rotors.units, rotors.indices(model.plant.layout),
                                         strict=True)):  # fmt: skip
-        out[idx] = unit.steady(*terminal(model, rotors, X, g))
+        out[idx] = unit.steady(*field.terminal(X, g))
     return out

@@ -13,7 +13,7 @@ kHz modes) costs no accuracy.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,16 +24,19 @@ Array = NDArray[np.float64]
 Rates = Callable[[Array], Array]
 
 
-def fd_jacobian(f: Rates, x: Array, scale: Array, rel: float = 1e-7) -> Array:
+def fd_jacobian(
+    f: Rates, x: Array, scale: Array, rel: float = 1e-7, columns: Iterable[int] | None = None
+) -> Array:
     """``df/dx`` at ``x`` by central differences, the step of state ``j`` ``rel scale_j``
-    (``scale``: each state's size, e.g. its per-unit base)."""
+    (``scale``: each state's size, e.g. its per-unit base); only the ``columns`` given (the
+    others zero: states ``f`` does not read), all by default."""
     steps = rel * np.asarray(scale, dtype=np.float64)
-    cols = []
-    for j, h in enumerate(steps):
+    J = np.zeros((len(f(x)), len(x)))
+    for j in range(len(x)) if columns is None else columns:
         e = np.zeros(len(x))
-        e[j] = h
-        cols.append((f(x + e) - f(x - e)) / (2.0 * h))
-    return np.column_stack(cols)
+        e[j] = steps[j]
+        J[:, j] = (f(x + e) - f(x - e)) / (2.0 * steps[j])
+    return J
 
 
 def step(f: Rates, jacobian: Callable[[Array], Array], x: Array, h: float) -> Array:

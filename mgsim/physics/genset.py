@@ -43,14 +43,9 @@ class Genset:
         """State names, in order."""
         return stacked_states(self.machine, self.governor, self.exciter, self.pss)
 
-    def _slices(self) -> tuple[slice, slice, slice, slice]:
+    def _slices(self) -> tuple[slice, ...]:
         """Where the machine's, governor's, exciter's and stabilizer's states are."""
-        sizes = [
-            len(p.states) if p is not None else 0
-            for p in (self.machine, self.governor, self.exciter, self.pss)
-        ]
-        edges = np.cumsum([0, *sizes])
-        return tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(edges))  # type: ignore[return-value]
+        return stacked_slices(self.machine, self.governor, self.exciter, self.pss)
 
     def rates(self, x: Array, v: complex, P_ref: float, V_ref: float) -> tuple[Array, complex]:
         """``(dx/dt [pu/s], stator current [pu, common frame])`` at the states ``x`` with the
@@ -86,6 +81,13 @@ class _Part(Protocol):
 def stacked_states(*parts: _Part | None) -> tuple[str, ...]:
     """The state names of a genset's parts, those present, in order."""
     return tuple(name for p in parts if p is not None for name in p.states)
+
+
+def stacked_slices(*parts: _Part | None) -> tuple[slice, ...]:
+    """Where each part's states lie in :func:`stacked_states` (empty for an absent part)."""
+    sizes = [len(p.states) if p is not None else 0 for p in parts]
+    edges = np.cumsum([0, *sizes])
+    return tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(edges))
 
 
 class _Controls(Protocol):

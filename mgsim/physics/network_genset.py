@@ -14,13 +14,12 @@ can reset them like any other state.
 from __future__ import annotations
 
 import functools
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.physics.genset import control_rates, control_steady, stacked_states
+from mgsim.physics.genset import control_rates, control_steady, stacked_slices, stacked_states
 from mgsim.physics.machine import StatorCurrentForm, TwoAxisCurrentForm
 from mgsim.physics.machine_controls import DEGOV1, SEXS, ST1A, TGOV1, LeadLagPSS
 
@@ -47,10 +46,7 @@ class NetworkGenset:
     @functools.cached_property
     def _control_slices(self) -> tuple[slice, slice, slice]:
         """Where the governor's, exciter's and stabilizer's states are (computed once)."""
-        sizes = [len(p.states) if p is not None else 0
-                 for p in (self.governor, self.exciter, self.pss)]  # fmt: skip
-        edges = np.cumsum([len(self.machine.states), *sizes])
-        a, b, c = (slice(int(lo), int(hi)) for lo, hi in itertools.pairwise(edges))
+        _, a, b, c = stacked_slices(self.machine, self.governor, self.exciter, self.pss)
         return a, b, c
 
     def rates(self, x: Array, i: complex, v: complex) -> tuple[Array, complex]:
