@@ -224,28 +224,6 @@ def test_direct_construction_and_bad_input() -> None:
         taylor_action(A, math.inf)
 
 
-def test_a_floor_truncates_a_deviation_as_the_whole_state() -> None:
-    """The action on a deviation ``B`` from a reference ``R`` with ``floor = ||R||``
-    (balanced): its error against ``expm`` is within the tolerance of ``||R||`` (what the action
-    on ``R + B`` would make), whatever the deviation's size; without the floor the series
-    converges on the deviation's own scale."""
-    A = _physical(200, seed=3)
-    t = 5.0 / _norm1(A)
-    action = taylor_action(A, t, balance=True)
-    rng = np.random.default_rng(4)
-    R = rng.normal(size=(200, 1))
-    E = scipy.linalg.expm(t * A.toarray())
-    floor = action.balanced_norm1(R)
-    for size in (1e-3, 1e-9, 1e-15):
-        B = size * rng.normal(size=(200, 1))
-        got, tail = action.apply(B, with_tail=True, floor=floor)
-        err = float(np.abs(got - E @ B).sum())
-        assert err <= 1e3 * UNIT_ROUNDOFF * float(np.abs(R).sum()), (size, err)
-        exact_stop = action.apply(B)
-        assert np.abs(exact_stop - E @ B).sum() <= 1e-12 * np.abs(E @ B).sum()
-    assert tail < 1e-15 * float(np.abs(R).sum())
-
-
 def test_the_csr_kernel_column_product_equals_the_operator() -> None:
     """The one-column product by scipy's CSR kernel (the series' inner loop) is ``M @ x``,
     bit for bit."""

@@ -63,9 +63,6 @@ class SampleSystem:
     rest: Array | None = None
     """The operating point ``[x; z]`` [SI] of a constant setting, column ``(N, 1)``: the
     unlimited samples advance the deviation from it (None: a ramp's sample)."""
-    floor: float = 0.0
-    """The balanced 1-norm of the operating point's action input ``[x*; u*; 1]``: the
-    deviation's series is truncated as the action on the whole state would be."""
 
 
 class SparseModelTerms:
@@ -197,8 +194,8 @@ def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
     if terms.limited or sys.rest is None:
         uz = limited_law(terms, sys, X) if terms.limited else sys.G @ X + sys.g[:, None]
         return _advance(terms, sys, X, uz, 1.0)
-    dX = X - sys.rest
-    out: Array = sys.rest + _advance(terms, sys, dX, sys.G @ dX, 0.0, sys.floor)
+    dX = X - sys.rest  # its series truncated on its own scale (docs/engine.md, "Large networks")
+    out: Array = sys.rest + _advance(terms, sys, dX, sys.G @ dX, 0.0)
     return out
 
 
@@ -211,12 +208,10 @@ def action_input(terms: SparseModelTerms, X: Array, uz: Array, one: float) -> Ar
     )
 
 
-def _advance(
-    terms: SparseModelTerms, sys: SampleSystem, X: Array, uz: Array, one: float, floor: float = 0.0
-) -> Array:
+def _advance(terms: SparseModelTerms, sys: SampleSystem, X: Array, uz: Array, one: float) -> Array:
     """``[x+; z+]`` from the states ``X``, the law's ``[u; z+]`` and the affine entry ``one``
-    (0 for deviations, truncated against ``floor``)."""
+    (0 for deviations)."""
     nx, nu = terms.nx, 2 * terms.n
     w = action_input(terms, X, uz, one)
-    out: Array = np.vstack([sys.action.apply(w, floor=floor)[:nx] * terms.scale[:, None], uz[nu:]])
+    out: Array = np.vstack([sys.action.apply(w)[:nx] * terms.scale[:, None], uz[nu:]])
     return out

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.equilibrium import operating_point
-from mgsim.engine.sparse import SampleSystem, SparseModelTerms, action_input, step
+from mgsim.engine.sparse import SampleSystem, SparseModelTerms, step
 from mgsim.schedule import Segment
 
 Array = NDArray[np.float64]
@@ -27,8 +27,7 @@ def _with_rest(model: Model, terms: SparseModelTerms, system: SampleSystem, k: i
         rest = operating_point(model, k, terms)[:, None]
     except ArithmeticError:
         return system
-    w = action_input(terms, rest, system.G @ rest + system.g[:, None], 1.0)
-    return dataclasses.replace(system, rest=rest, floor=system.action.balanced_norm1(w))
+    return dataclasses.replace(system, rest=rest)
 
 
 def _always(system: SampleSystem) -> Callable[[int], SampleSystem]:

@@ -341,30 +341,21 @@ class TaylorAction:
         """Relative backward error bound ``||Delta A||_1 / ||A - mu I||_1``: ``max(tol, u)``."""
         return max(self.tol, UNIT_ROUNDOFF)
 
-    def balanced_norm1(self, B: Array) -> float:
-        """The 1-norm of ``B`` in the series' balanced coordinates (:meth:`apply`'s floor)."""
-        F = np.asarray(B, dtype=np.float64).reshape(self.n, -1)
-        return _block_norm1(F / self.d[:, None] if self.d is not None else F)
+    @overload
+    def apply(self, B: Array, with_tail: Literal[False] = ...) -> Array: ...
 
     @overload
-    def apply(self, B: Array, with_tail: Literal[False] = ..., floor: float = ...) -> Array: ...
+    def apply(self, B: Array, with_tail: Literal[True]) -> tuple[Array, float]: ...
 
-    @overload
-    def apply(
-        self, B: Array, with_tail: Literal[True], floor: float = ...
-    ) -> tuple[Array, float]: ...
-
-    def apply(
-        self, B: Array, with_tail: bool = False, floor: float = 0.0
-    ) -> Array | tuple[Array, float]:
+    def apply(self, B: Array, with_tail: bool = False) -> Array | tuple[Array, float]:
         """``exp(t A) B`` for ``B`` of shape ``(n,)`` or ``(n, p)`` (same shape back).
 
         With ``with_tail``, also the 1-norm of the last term added in the last step (in the
-        units of the result): a cheap a-posteriori estimate of the truncation error.
-        ``floor`` (balanced 1-norm, :meth:`balanced_norm1`) makes the stopping test absolute
-        below it: the series stops when its terms fall below ``tol * max(||F||, floor)``. A
-        deviation ``B`` from a reference state ``R`` then gets the truncation error the action
-        on ``R + B`` would have (``tol ||R||``), and a deviation near zero costs few terms.
+        units of the result): a cheap a-posteriori estimate of the truncation error. The
+        series stops when its terms fall below ``tol`` of the result's own norm (a deviation
+        from an operating point is truncated on its own scale: truncated on the whole
+        state's, the error is the same every sample and adds up along a slow mode,
+        docs/engine.md, "Large networks").
         """
         X = np.asarray(B, dtype=np.float64)
         if X.ndim not in (1, 2) or X.shape[0] != self.n:
@@ -383,7 +374,7 @@ class TaylorAction:
                 F += term
                 c2 = _block_norm1(term)
                 bound, small = bound + c2, (c1 + c2) / self.tol
-                if small <= max(bound, floor) and small <= max(_block_norm1(F), floor):
+                if small <= bound and small <= _block_norm1(F):
                     break
                 c1 = c2
             if self._eta != 1.0:
