@@ -15,8 +15,9 @@ The model is deliberately simple and conservative (it over-estimates), calibrate
   with ``S`` control samples, ``N`` closed-loop states, ``C`` metric components (lines, buses,
   DGs), ``n_u`` inverter inputs; the last term only with the peaks between samples.
 * time: ``S (T_SAMPLE + T_STATE N + T_COMPONENT C + t2 N^2)`` (the run and its metrics;
-  ``t2`` = :data:`T_STATE2_SMALL` up to 200 states, :data:`T_STATE2_LARGE` above: blocks of
-  stacked powers against lanes of matrix-matrix products; constant-power loads:
+  ``t2`` = :data:`T_STATE2_SMALL` up to 200 states, :data:`T_STATE2_LARGE` above: one
+  matrix-vector product per sample, whose cost per state^2 falls with size until the matrix
+  leaves the cache (0.3 ns at 200 states, 0.17 ns at 760, 0.44 ns at 3,120); constant-power loads:
   :data:`T_NONLINEAR_SAMPLE` plus :data:`T_PER_SAMPLE_PATH` times that per sample),
   ``T_MAP (N + n_u + 1)^3`` per distinct one-sample map (events, secondary updates,
   Chebyshev nodes of ramps), ``T_BUILD N^3`` to build the model, and ``T_BETWEEN N^2``

@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 
 from mgsim.api import build_model, simulate
 from mgsim.cli import app
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.segments import with_fixed_point
 from mgsim.scenario.errors import InputError
 
@@ -81,7 +81,7 @@ def test_the_faulted_operating_point_obeys_the_phasor_laws() -> None:
     model = build_model(sc)
     k = 2000
     faulted = model.at(k)
-    _, xs = with_fixed_point(scaled_map(faulted, k, model.references(np.array([k]))[0]))
+    _, xs = with_fixed_point(scaled_increment(faulted, k, model.references(np.array([k]))[0]))
     assert xs is not None
     X = xs * model.scale
     lay = model.layout

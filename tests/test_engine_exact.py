@@ -65,7 +65,8 @@ def test_open_loop_plant_with_held_inputs() -> None:
     phis[:, -1, -1] = 1.0
     x0 = rng.normal(size=pl.nx) * 0.3 * pl.scale
     stored = np.arange(K + 1, dtype=np.int64)
-    ours, _ = advance_varying(lambda a, b: phis[a:b], np.append(x0, 1.0), 0, K, stored, chunk=16)
+    deltas = phis - np.eye(pl.nx + 1)  # the engine advances X + (Phi - I) X
+    ours, _ = advance_varying(lambda a, b: deltas[a:b], np.append(x0, 1.0), 0, K, stored, chunk=16)
     x = x0
     worst = 0.0
     for k in range(K):
@@ -100,7 +101,7 @@ def test_closed_loop_with_continuous_time_controller() -> None:
     x0 = xe + rng.normal(size=nx) * 0.02 * pl.scale
     K, stride = 200, 7
     stored = np.arange(0, K + 1, stride, dtype=np.int64)
-    ours, _ = advance_constant(phi, np.append(x0, 1.0), 0, K, stored)
+    ours, _ = advance_constant(phi - np.eye(nx + 1), np.append(x0, 1.0), 0, K, stored)
     sol = solve_ivp(
         closed,
         (0.0, K * model.T_s),

@@ -107,27 +107,28 @@ def test_open_loop_plant_with_stationary_hold_matches_radau(sets: tuple[str, ...
     p = np.array([0.51, 0.51, 0.60])
     ref = model.references(np.array([0]))[0]
     Y, i0 = model.loads.linear_terms(p, np.zeros(3), ref_angle(model, ref))
-    Ad, Bu, bd, _, _ = plant_terms(model, Y, i0, ref)
+    terms = plant_terms(model, Y, i0, ref)
     rng = np.random.default_rng(7)
     K = 12
     u = rng.normal(size=(K, 2 * pl.n)) * 0.5 * pl.pu.v_base
     x = x_ref = rng.normal(size=pl.nx) * 0.3 * pl.scale
     worst = 0.0
     for k in range(K):
-        x = Ad @ x + Bu @ u[k] + bd
+        x = terms.step(x, u[k])
         x_ref = _advance(sc, x_ref, u[k], p, theta, T, pl.scale)
         worst = max(worst, float(np.max(np.abs(x - x_ref) / pl.scale)))
     assert worst < 1e-9, worst
     # and the hold matters at this size: the rotating-frame map is far off
-    Ad0, Bu0, bd0, _, _ = plant_terms(build_model(_scenario(), fake_secondary()), Y, i0, ref)
+    rotating = plant_terms(build_model(_scenario(), fake_secondary()), Y, i0, ref)
     x0 = rng.normal(size=pl.nx) * 0.3 * pl.scale
-    gap = (Ad0 @ x0 + Bu0 @ u[0] + bd0) - (Ad @ x0 + Bu @ u[0] + bd)
+    gap = rotating.step(x0, u[0]) - terms.step(x0, u[0])
     assert np.max(np.abs(gap) / pl.scale) > 1e-4
 
 
-def test_rotating_frame_default_is_the_zero_order_hold_bit_for_bit() -> None:
-    """The default hold computes exactly what the engine computed before the option: one
-    ZOH of ``[B_u, e]``; naming the default changes no bit of a run."""
+def test_rotating_frame_default_is_the_zero_order_hold() -> None:
+    """The default hold is the ZOH of ``[B_u, e]`` (one augmented exponential, to 1e-14 of
+    its entries: the engine's terms are ``Psi``, ``Psi B_u`` and ``Psi e`` with
+    ``exp(A_cl T) - I = Psi A_cl``); naming the default changes no bit of a run."""
     model = build_model(_scenario(), secondary=fake_secondary())
     assert input_hold(model) is None
     p, ref = np.array([0.51, 0.61, 0.6]), model.references(np.array([0]))[0]
@@ -135,9 +136,13 @@ def test_rotating_frame_default_is_the_zero_order_hold_bit_for_bit() -> None:
     A_cl, e, _, _ = load_terms(model, Y, i0, ref)
     Ad, Bd = zoh(A_cl, np.hstack([model.plant.net.B_u, e[:, None]]), model.T_s)
     got = plant_terms(model, Y, i0, ref)
-    assert np.array_equal(got[0], Ad)
-    assert np.array_equal(got[1], Bd[:, :-1])
-    assert np.array_equal(got[2], Bd[:, -1])
+    assert got.held_in_dq
+    for mine, want in (
+        (np.eye(len(A_cl)) + got.psi @ A_cl, Ad),
+        (got.B_d, Bd[:, :-1]),
+        (got.psi @ e, Bd[:, -1]),
+    ):
+        np.testing.assert_allclose(mine, want, rtol=0, atol=1e-14 * np.abs(want).max())
     a = simulate(build_model(bundled("three_dg_pi.yaml", "simulation.horizon=0.52")))
     b = simulate(
         build_model(

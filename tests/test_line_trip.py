@@ -25,7 +25,7 @@ from mgsim.analysis.eigen import spectrum
 from mgsim.api import build_model, simulate
 from mgsim.assembly import Model
 from mgsim.cli import app
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.segments import with_fixed_point
 from mgsim.engine.steady import steady_state
 from mgsim.results import results_metrics
@@ -85,7 +85,7 @@ def test_after_a_trip_the_loop_settles_where_the_network_without_the_line_does()
     tripped = build_model(bundled("three_dg_pi.yaml", *sets))
     k = 2000
     after = tripped.at(k)
-    _phi, xs = with_fixed_point(scaled_map(after, k, tripped.references(np.array([k]))[0]))
+    _phi, xs = with_fixed_point(scaled_increment(after, k, tripped.references(np.array([k]))[0]))
     assert xs is not None
     X_trip = xs * tripped.scale
     reduced = build_model(

@@ -16,7 +16,7 @@ from mgsim.assembly import Model, build_model
 from mgsim.cli import app
 from mgsim.engine.closed_loop import measure
 from mgsim.engine.equilibrium import operating_point
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.rest_point import operating_point_at
 from mgsim.engine.run import propagate_states, simulate
 from mgsim.engine.segments import run_segments
@@ -52,23 +52,24 @@ def _trajectory(model: Model, X0: Array) -> Array:
     def no_check(a: int, b: int, X: Array) -> None:
         del a, b, X
 
-    out = run_segments(model, X0 / model.scale, stored, no_check, scaled_map)
+    out = run_segments(model, X0 / model.scale, stored, no_check, scaled_increment)
     assert out is not None
     return out
 
 
 def _plain_iteration(model: Model, X0: Array) -> Array:
     """The reference: scaled states at every sample by plain iteration of the dense exact
-    homogeneous map of each sample, ``[X; 1] <- Phi~ [X; 1]`` (rebuilt at every sample of a
-    ramp, no fixed point and no powers: rounding grows with the sample count only)."""
+    homogeneous map of each sample by its increment, ``[X; 1] <- [X; 1] + (Phi~ - I) [X; 1]``
+    (rebuilt at every sample of a ramp, no fixed point, no powers and no chunks)."""
     out = np.empty((model.n_samples + 1, model.size + 1))
     out[0] = np.append(X0 / model.scale, 1.0)
     for seg in model.schedule.segments():
         assert seg.reset is None
         ref = model.references(np.array([seg.first]))[0]
-        phi = None if seg.ramp else scaled_map(model, seg.first, ref)
+        delta = None if seg.ramp else scaled_increment(model, seg.first, ref)
         for k in range(seg.first, seg.last):
-            out[k + 1] = (scaled_map(model, k, ref) if phi is None else phi) @ out[k]
+            d = scaled_increment(model, k, ref) if delta is None else delta
+            out[k + 1] = out[k] + d @ out[k]
     return out[:, :-1]
 
 
@@ -157,12 +158,13 @@ def _extended_reference(model: Model) -> Array:
 def test_sparse_and_dense_runs_against_an_extended_precision_reference(name: str) -> None:
     """The proposed controller through its load step (2.5 s). Its sampled loop has a slow
     sharing mode (|lambda| = 1 - 1.1e-4 per sample, eigenvector condition 4e2), along which a
-    rounding error of a formed one-sample map (a few 1e-15 projected) is repeated every
-    sample and builds up over the mode's 1e4 samples: the dense path, whose maps and powers
-    are formed matrices, is 5e-10 to 7e-10 pu off the reference; the sparse path forms no map (its
-    rounding falls on the state, differently every sample) and is 1e-11 pu off."""
+    rounding error of a formed one-sample map (a few 1e-15 projected) would be repeated every
+    sample and build up over the mode's 1e4 samples (formed maps and their powers were 5e-10
+    to 7e-10 pu off). The sparse path forms no map, and the dense path advances ``X + (Phi -
+    I) X`` with the increment formed from the loop's continuous-time rate: both are about
+    1e-11 pu off (their rounding falls on the state, differently every sample)."""
     dense, sparse = _pair(name)
-    for model, tol in ((sparse, 1e-10), (dense, 2e-9)):
+    for model, tol in ((sparse, 1e-10), (dense, 1e-10)):
         ref = _extended_reference(model)  # from the model's own operating points
         assert np.max(np.abs(ref - ref[0]) / model.scale) > 1e-3  # the step moves the state
         X = propagate_states(model)[0]
@@ -197,13 +199,30 @@ def test_both_engines_build_the_same_law_and_rest_at_the_same_point() -> None:
 @pytest.mark.slow
 def test_sparse_path_follows_the_ramp_and_the_periodic_updates() -> None:
     """six_dg over its 3 s: a load step, a load ramp (the sample systems rebuilt at every
-    sample) and the periodic secondary updates, against plain iteration: the maps' fixed
-    points differ by about 1e-9 pu here (the proposed controller's slow sharing mode, as in
-    the test above), and the runs drift apart by that over the 3 s."""
+    sample) and the periodic secondary updates, against plain iteration of the whole
+    homogeneous state (5.0e-10 pu measured) and against the dense engine (3.5e-10 pu). Where
+    the whole state is advanced (the plain iteration; both engines during the ramp, which has
+    no fixed point) ``(Phi - I) X`` and the offset cancel at rest, and their rounding, nearly
+    the same every sample, adds up along the slow sharing mode."""
     dense, sparse = _pair("six_dg_inverter.yaml")
     X0 = steady_state(dense)
     ref, b = _plain_iteration(dense, X0), _trajectory(sparse, X0)
-    assert np.max(np.abs(ref - b)) < 3e-9, np.max(np.abs(ref - b))
+    assert np.max(np.abs(ref - b)) < 2e-9, np.max(np.abs(ref - b))
+    X_dense = propagate_states(dense)[0] / dense.scale
+    assert np.max(np.abs(X_dense - b)) < 2e-9, np.max(np.abs(X_dense - b))
+
+
+@pytest.mark.slow
+def test_the_engines_agree_on_the_100_dg_grid() -> None:
+    """The generated 10 x 10 meshed grid (760 states) through its load step, 2.5 s: the
+    dense engine (``X + (Phi - I) X`` per sample) and the sparse one (the Taylor action) agree
+    to 1e-10 pu at every sample (7.3e-11 measured; 5.6e-10 when the dense engine iterated
+    formed maps and their powers)."""
+    dense, sparse = _grid_pair(10)
+    a = propagate_states(dense)[0] / dense.scale
+    b = propagate_states(sparse)[0] / sparse.scale
+    assert np.max(np.abs(a - a[0])) > 1e-2  # the step moves the state
+    assert np.max(np.abs(a - b)) < 1e-10, np.max(np.abs(a - b))
 
 
 @pytest.mark.parametrize("name", ["three_dg.yaml", "three_dg_pi.yaml", "six_dg_inverter.yaml"])

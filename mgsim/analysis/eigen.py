@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from mgsim.analysis.modes import Mode, Spectrum
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import affine_load_map, ref_angle
+from mgsim.engine.closed_loop import affine_load_increment, fixed_point, ref_angle, with_identity
 from mgsim.engine.continuous import scaled_generator
 from mgsim.engine.linear import scaled_map
 from mgsim.model.gensets import PREFIX
@@ -69,19 +69,18 @@ def _operating_map(model: Model, k: int) -> Array:
     X[sv] = ref  # start the load linearization at the reference voltages
     sc = np.append(model.scale, 1.0)
     ang = ref_angle(model, ref)
-    phi = np.eye(len(sc))
+    delta = np.zeros((len(sc), len(sc)))
     for _ in range(30):  # Newton on the fixed point, loads linearized at the iterate
         v = X[sv]
         J = model.loads.jacobian(v, p[0], q[0])
         i0 = model.loads.current(v, p[0], q[0], ang) - J @ v
-        phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])
-        N = len(X)
-        X_new = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]) * model.scale
+        delta = affine_load_increment(model, J, i0, ref) * (sc[None, :] / sc[:, None])
+        X_new = fixed_point(delta) * model.scale
         done = bool(np.max(np.abs(X_new - X) / model.scale) < 1e-12)
         X = X_new
         if done:
             break
-    return phi
+    return with_identity(delta)
 
 
 def closed_loop_matrix(model: Model, time: float = 0.0) -> Array:

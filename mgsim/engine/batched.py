@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import PlantTerms, plant_terms, ref_angle, sampled_map, to_scaled
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.rest_point import refined_fixed_point
 from mgsim.engine.run import (
     BOUND_PU,
@@ -191,7 +191,7 @@ def _run_group(
             if ramp:
                 for b, m in enumerate(models):
                     try:
-                        rec, X[b] = ramp_segment(m, scaled_map, X[b], k0, k1, stored)
+                        rec, X[b] = ramp_segment(m, scaled_increment, X[b], k0, k1, stored)
                     except ValueError as exc:  # the Chebyshev fit did not converge
                         t = k0 * m.T_s
                         msg = f"numerical failure at t = {t:.6g} s: {exc}"

@@ -2,10 +2,14 @@
 
 With linear loads (constant impedance or constant current) the closed loop over one sample
 is the affine map ``X_{k+1} = Phi X_k + c`` of ``X = [x; z]``, written homogeneously as
-``[X; 1] -> Phi~ [X; 1]`` with ``Phi~ = [[Phi, c], [0, 1]]``.
+``[X; 1] -> Phi~ [X; 1]`` with ``Phi~ = [[Phi, c], [0, 1]]``. The engines use its increment
+``Phi~ - I`` (:func:`closed_loop_increment`), computed without forming ``Phi``
+(:mod:`mgsim.engine.propagate` says why).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +18,12 @@ from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
 from mgsim.engine.limiter_law import limited_output
 from mgsim.model.load_branches import branch_admittances, branch_terms
-from mgsim.physics.discretize import dq_rotation, dq_rotation_generator, exponential_hold, zoh
+from mgsim.physics.discretize import (
+    dq_rotation,
+    dq_rotation_generator,
+    exponential_hold,
+    hold_integral,
+)
 from mgsim.schedule.network import SWITCHES
 
 Array = NDArray[np.float64]
@@ -124,8 +133,34 @@ def outputs(
     return y, u
 
 
+def with_identity(delta: Array) -> Array:
+    """``I + delta``: the map of an increment (a new array)."""
+    out = delta.copy()
+    out[np.diag_indices(out.shape[-1])] += 1.0
+    return out
+
+
+def fixed_point(delta: Array) -> Array:
+    """The fixed point ``X* = Phi X* + c`` of a homogeneous map given by its increment
+    ``delta = Phi~ - I``: the solve of ``-(Phi - I) X* = c``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``Phi - I`` is singular.
+    """
+    N = delta.shape[-1] - 1
+    out: Array = np.asarray(np.linalg.solve(-delta[:N, :N], delta[:N, N]), dtype=np.float64)
+    return out
+
+
 def closed_loop_map(model: Model, p: Array, q: Array, ref: Array) -> Array:
-    """``Phi~`` of the sampled closed loop for one set of loads and references.
+    """``Phi~`` of the sampled closed loop: ``I +`` :func:`closed_loop_increment`."""
+    return with_identity(closed_loop_increment(model, p, q, ref))
+
+
+def closed_loop_increment(model: Model, p: Array, q: Array, ref: Array) -> Array:
+    """``Phi~ - I`` of the sampled closed loop for one set of loads and references.
 
     Parameters
     ----------
@@ -139,19 +174,50 @@ def closed_loop_map(model: Model, p: Array, q: Array, ref: Array) -> Array:
     Returns
     -------
     NDArray
-        ``(N+1, N+1)`` with ``N = nx + nz``.
+        ``(N+1, N+1)`` with ``N = nx + nz``, its last row zero.
     """
     Y, i0 = model.loads.linear_terms(p, q, ref_angle(model, ref))
-    return affine_load_map(model, Y, i0, ref)
+    return sampled_increment(model, plant_terms(model, Y, i0, ref))
 
 
 LoadTerms = tuple[Array, Array, Array, Array]
 """``(A_cl, e, M_y, m_y)``: plant with the loads closed in, ``dx/dt = A_cl x + B_u u + e``,
 and the measurements ``y = M_y x + m_y``."""
 
-PlantTerms = tuple[Array, Array, Array, Array, Array]
-"""``(A_d, B_u, b_d, M_y, m_y)``: the plant + loads over one sample with the inverter voltage
-held, ``x_{k+1} = A_d x_k + B_u u_k + b_d``, and the measurements."""
+
+@dataclass(frozen=True)
+class PlantTerms:
+    """The plant + loads over one sample with the inverter voltage held,
+    ``x_{k+1} = x_k + Psi (A_cl x_k + e) + B_d u_k``, and the measurements
+    ``y = M_y x + m_y``.
+
+    Attributes
+    ----------
+    psi
+        ``integral_0^T_s exp(A_cl tau) dtau`` [s] (:func:`mgsim.physics.discretize.hold_integral`).
+    A_cl, e
+        The plant with the loads closed in, ``dx/dt = A_cl x + B_u u + e`` [SI].
+    B_d
+        The held voltage's input matrix over the sample [SI].
+    held_in_dq
+        ``B_d = Psi B_u`` (the rotating-frame hold): the sampled loop's increment is then
+        ``Psi`` times its rate, formed in continuous time (:func:`sampled_increment`).
+    M_y, m_y
+        The measurements (:func:`load_terms`).
+    """
+
+    psi: Array
+    A_cl: Array
+    e: Array
+    B_d: Array
+    held_in_dq: bool
+    M_y: Array
+    m_y: Array
+
+    def step(self, x: Array, u: Array) -> Array:
+        """The plant state [SI] at the end of the sample from ``x`` with ``u`` [V] held."""
+        out: Array = x + (self.psi @ (self.A_cl @ x + self.e) + self.B_d @ u)
+        return out
 
 
 def load_terms(
@@ -208,36 +274,51 @@ def input_hold(model: Model) -> InputHold:
 
 
 def plant_terms(model: Model, Y: Array, i0: Array, ref: Array) -> PlantTerms:
-    """:func:`load_terms` discretized over one sample (one augmented matrix exponential),
-    the inverter voltage held as :func:`input_hold` says."""
+    """:func:`load_terms` over one sample (:func:`mgsim.physics.discretize.hold_integral`),
+    the inverter voltage held as :func:`input_hold` says (the stationary-frame hold's input
+    matrix from one augmented matrix exponential)."""
     A_cl, e, My, my = load_terms(model, Y, i0, ref)
-    B = np.hstack([model.plant.net.B_u, e[:, None]])
+    B_u = model.plant.net.B_u
+    psi = hold_integral(A_cl, model.T_s)
     hold = input_hold(model)
     if hold is None:
-        Ad, Bd = zoh(A_cl, B, model.T_s)
-        return Ad, Bd[:, :-1], Bd[:, -1], My, my
+        return PlantTerms(psi, A_cl, e, psi @ B_u, True, My, my)
     W, R = hold
-    nu = W.shape[0]
-    W_all = np.zeros((nu + 1, nu + 1))  # the load offset e stays constant
-    W_all[:nu, :nu] = W
-    Ad, Bd = exponential_hold(A_cl, B, W_all, model.T_s)
-    return Ad, Bd[:, :-1] @ R, Bd[:, -1], My, my
+    _, Bd = exponential_hold(A_cl, B_u, W, model.T_s, increment=True)
+    return PlantTerms(psi, A_cl, e, Bd @ R, False, My, my)
 
 
 def sampled_map(model: Model, terms: PlantTerms) -> Array:
     """``Phi~`` of plant terms closed with the model's sampled control law."""
-    Ad, Bu, bd, My, my = terms
-    law, nx = model.law, model.plant.nx
+    return with_identity(sampled_increment(model, terms))
+
+
+def sampled_increment(model: Model, terms: PlantTerms) -> Array:
+    """``Phi~ - I`` of plant terms closed with the model's sampled control law (its last
+    row zero).
+
+    With the rotating-frame hold the plant rows are ``Psi`` times the closed loop's rate
+    ``[A_cl + B_u D M_y, B_u D_z, B_u D m_y + e]``, formed in continuous time, where the
+    law's cancellations (the feedback linearization's) are exact; formed after the
+    discretization they would cancel rounded products instead (docs/engine.md, "Round-off
+    along the slow modes")."""
+    law, nx, B_u = model.law, model.plant.nx, model.plant.net.B_u
     N = nx + law.nz
+    u_of = np.zeros((B_u.shape[1], N + 1))  # the held voltage as a function of [X; 1]
+    u_of[:, :nx] = law.D @ terms.M_y
+    u_of[:, nx:N] = law.D_z
+    u_of[:, N] = law.D @ terms.m_y
+    rate = np.zeros((nx, N + 1))
+    rate[:, :nx] = terms.A_cl
+    rate[:, N] = terms.e
     out = np.zeros((N + 1, N + 1))
-    DM = law.D @ My
-    out[:nx, :nx] = Ad + Bu @ DM
-    out[:nx, nx:N] = Bu @ law.D_z
-    out[:nx, N] = Bu @ (law.D @ my) + bd
-    out[nx:N, :nx] = law.F @ My
-    out[nx:N, nx:N] = law.F_z
-    out[nx:N, N] = law.F @ my
-    out[N, N] = 1.0
+    if terms.held_in_dq:
+        out[:nx] = terms.psi @ (rate + B_u @ u_of)
+    else:
+        out[:nx] = terms.psi @ rate + terms.B_d @ u_of
+    out[nx:N, :nx] = law.F @ terms.M_y
+    out[nx:N, nx:N] = law.F_z - np.eye(law.nz)
+    out[nx:N, N] = law.F @ terms.m_y
     return out
 
 
@@ -249,7 +330,8 @@ def to_scaled(model: Model, phi: Array) -> Array:
     return out
 
 
-def affine_load_map(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
-    """``Phi~`` of the sampled closed loop with the loads ``i_L = Y v + i_0`` [S, A] (see
-    :func:`closed_loop_map`); also used with the linearization of constant-power loads."""
-    return sampled_map(model, plant_terms(model, Y, i0, ref))
+def affine_load_increment(model: Model, Y: Array, i0: Array, ref: Array) -> Array:
+    """``Phi~ - I`` of the sampled closed loop with the loads ``i_L = Y v + i_0`` [S, A] (see
+    :func:`closed_loop_increment`); also used with the linearization of constant-power
+    loads."""
+    return sampled_increment(model, plant_terms(model, Y, i0, ref))

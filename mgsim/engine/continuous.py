@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import load_terms, ref_angle, to_scaled
-from mgsim.physics.expm import expm
+from mgsim.engine.closed_loop import load_terms, ref_angle, to_scaled, with_identity
+from mgsim.physics.expm import expm_increment
 
 Array = NDArray[np.float64]
 
@@ -54,7 +54,12 @@ def scaled_generator(model: Model, k: float, ref: Array) -> Array:
     return to_scaled(model, continuous_generator(model, p[0], q[0], ref))
 
 
+def continuous_scaled_increment(model: Model, k: float, ref: Array) -> Array:
+    """``exp(G~ T_s) - I``: the continuous loop over one output sample, on the scaled state,
+    as an increment (what the engine advances with, :mod:`mgsim.engine.propagate`)."""
+    return expm_increment(scaled_generator(model, k, ref) * model.T_s)
+
+
 def continuous_scaled_map(model: Model, k: float, ref: Array) -> Array:
     """``exp(G~ T_s)``: the continuous loop over one output sample, on the scaled state."""
-    out: Array = expm(scaled_generator(model, k, ref) * model.T_s)
-    return out
+    return with_identity(continuous_scaled_increment(model, k, ref))

@@ -85,8 +85,7 @@ def limited_step(
         terms = plant_terms(model, Y, i0, ref[0])
         if cache is not None:
             cache[key] = terms
-    Ad, Bu, bd, _, _ = terms
-    x1 = Ad @ si[:nx] + Bu @ out.u[0] + bd
+    x1 = terms.step(si[:nx], out.u[0])
     return np.concatenate([x1, z1])
 
 

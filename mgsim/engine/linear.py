@@ -14,14 +14,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import closed_loop_map, to_scaled
+from mgsim.engine.closed_loop import closed_loop_increment, to_scaled, with_identity
 
 Array = NDArray[np.float64]
 
-__all__ = ["scaled_map"]
+__all__ = ["scaled_increment", "scaled_map"]
+
+
+def scaled_increment(model: Model, k: float, ref: Array) -> Array:
+    """``Phi~ - I`` on the scaled state for the loads at (possibly fractional) sample ``k``:
+    what the engine advances with (:mod:`mgsim.engine.propagate`)."""
+    p, q = model.loads.powers(np.array([k]))
+    return to_scaled(model, closed_loop_increment(model, p[0], q[0], ref))
 
 
 def scaled_map(model: Model, k: float, ref: Array) -> Array:
     """``Phi~`` on the scaled state for the loads at (possibly fractional) sample ``k``."""
-    p, q = model.loads.powers(np.array([k]))
-    return to_scaled(model, closed_loop_map(model, p[0], q[0], ref))
+    return with_identity(scaled_increment(model, k, ref))

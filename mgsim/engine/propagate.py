@@ -1,7 +1,23 @@
 """Advance homogeneous affine recurrences ``X~_{k+1} = Phi~_k X~_k`` with strided storage.
 
-Pure array code shared by the linear engine: constant maps are advanced by cached matrix
-powers (one product per stored sample), sample-varying maps one product per sample.
+Pure array code shared by the linear engine. Every map is given by its increment
+``Delta = Phi - I`` and every sample advances the state as ``X + Delta X``, one product
+per sample. A sampled loop's map is the identity plus a small increment along its slow
+modes; a formed ``Phi`` rounds its entries near 1 to ``2^-53``, and a formed power
+``Phi^m`` (even as an increment ``Phi^m - I``) carries the roundings of the products that
+made it. Either rounding, applied again at every sample or block, builds up along a mode
+that takes ``1e4`` samples to decay; the rounding of ``Delta X`` falls on the state,
+differently at every sample, and does not (the delta-operator form of sampled systems:
+R. H. Middleton and G. C. Goodwin, IEEE Trans. Autom. Control 31(11), 1986; docs/engine.md,
+"Round-off along the slow modes").
+
+Small loops (at most :data:`BLOCK_MAX_STATES` states), where a product per sample would be
+mostly call overhead, go in blocks of :data:`BLOCK` samples instead: ``X_{k+j} = X_k +
+(Phi^j - I) X_k`` inside a block, one stacked product (:func:`block_powers`). The increments
+inside a block are composed in double precision: their rounding stays in the block. The step
+from block to block, ``Phi^BLOCK - I``, is composed in extended precision (``np.longdouble``)
+and rounded once, so that repeating it adds no more than one increment's rounding (composed
+in double it took three_dg 3e-10 pu off an extended-precision reference, against 1.3e-11).
 """
 
 from __future__ import annotations
@@ -14,29 +30,68 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def step_into(delta: Array, X0: Array, out: Array) -> None:
+    """Fill ``out`` ``(K, N)`` with the states of the ``K`` samples after ``X0``:
+    ``X_{k+1} = X_k + delta X_k``, written in place (no temporaries per sample)."""
+    prev = X0
+    for row in out:
+        np.matmul(delta, prev, out=row)
+        row += prev
+        prev = row
+
+
+BLOCK = 64
+"""Samples per block of a small loop (a power of 2)."""
+BLOCK_MAX_STATES = 64
+"""Loops of at most this many states advance in blocks (the extended-precision step costs
+six products in ``np.longdouble``: 2 ms at 36 states)."""
+
+
+def combine(a: Array, b: Array) -> Array:
+    """``Phi^(i + j) - I`` from ``a = Phi^i - I`` and ``b = Phi^j - I``."""
+    out: Array = a + b + a @ b
+    return out
+
+
+def block_powers(delta: Array, count: int = BLOCK) -> tuple[Array, Array]:
+    """``(stack, step)``: ``Phi^j - I`` for ``j = 1 .. count``, ``(count, N, N)``, composed
+    in double precision from ``delta = Phi - I``, and ``Phi^count - I`` (``count`` a power
+    of 2) from ``log2(count)`` squarings ``(Phi^2j - I) = 2 (Phi^j - I) + (Phi^j - I)^2`` in
+    extended precision, rounded once."""
+    stack = np.empty((count, *delta.shape))
+    stack[0] = delta
+    for j in range(1, count):
+        stack[j] = combine(delta, stack[j - 1])
+    power = delta.astype(np.longdouble)
+    for _ in range(count.bit_length() - 1):
+        power = combine(power, power)
+    return stack, np.asarray(power, dtype=np.float64)
+
+
 def advance_constant(
-    phi: Array,
+    delta: Array,
     X0: Array,
     k0: int,
     k1: int,
     stored: NDArray[np.int64],
-    powers: dict[int, Array] | None = None,
+    cache: dict[str, Array] | None = None,
 ) -> tuple[Array, Array]:
-    """Advance ``X~`` from sample ``k0`` to ``k1`` under one constant map.
+    """Advance ``X~`` from sample ``k0`` to ``k1`` under one constant map, given by its
+    increment.
 
     Parameters
     ----------
-    phi
-        ``(N+1, N+1)`` homogeneous map.
+    delta
+        ``(N+1, N+1)`` increment ``Phi~ - I`` of the homogeneous map (its last row zero), or
+        ``(N, N)`` of a linear one.
     X0
-        ``(N+1,)`` state at ``k0``.
+        ``(N+1,)`` (or ``(N,)``) state at ``k0``.
     k0, k1
         First and last sample of the segment.
     stored
         Sorted sample indices to record; those in ``(k0, k1]`` are returned.
-    powers
-        Cache of ``phi ** steps`` by ``steps`` (and of stacks of them, see
-        :func:`_power_stack`), shared between calls with the same ``phi`` (filled as needed).
+    cache
+        Keeps the block powers (:func:`block_powers`) of ``delta`` between calls.
 
     Returns
     -------
@@ -45,93 +100,38 @@ def advance_constant(
     """
     lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
     targets = stored[lo:hi]
-    if powers is None:
-        powers = {}
     out = np.empty((len(targets), len(X0)))
-    X, k, j = X0, k0, 0
-    while j < len(targets):
-        steps = int(targets[j] - k)
-        run = _uniform_run(targets, j, steps)
-        if run >= 2 * BLOCK and len(X0) <= BLOCK_MAX_STATES:
-            # many stored samples at one stride: advance a block of them with one batched
-            # product of the stacked powers phi^steps, phi^(2 steps), ... (same math,
-            # fewer sequential steps, so less Python overhead and round-off)
-            stack = _power_stack(phi, steps, powers)
-            while run >= BLOCK:
-                block = stack @ X
-                out[j : j + BLOCK] = block
-                X, j, run = block[-1], j + BLOCK, run - BLOCK
-            k = int(targets[j - 1])
-            continue
-        if run >= 2 * LANES and len(X0) > BLOCK_MAX_STATES:
-            out[j : j + run] = _advance_lanes(phi, X, steps, run, powers)
-            X, j = out[j + run - 1], j + run
-            k = int(targets[j - 1])
-            continue
-        P = powers.get(steps)
-        if P is None:
-            P = powers[steps] = np.linalg.matrix_power(phi, steps)
-        X = P @ X
-        out[j] = X
-        k, j = int(targets[j]), j + 1
-    if k != k1:
-        X = np.linalg.matrix_power(phi, k1 - k) @ X
+    if len(targets) == k1 - k0:  # every sample stored: straight into the records
+        # whole blocks, at least one sample after them: the end state always comes from the
+        # accurate block steps and single samples, never from inside a block
+        blocks = max(0, k1 - k0 - 1) // BLOCK if len(X0) <= BLOCK_MAX_STATES else 0
+        if blocks:
+            cache = {} if cache is None else cache
+            if "stack" not in cache:
+                cache["stack"], cache["step"] = block_powers(delta)
+            stack, jump = cache["stack"], cache["step"]
+            X = X0
+            for b in range(blocks):
+                block = out[b * BLOCK : (b + 1) * BLOCK]
+                np.matmul(stack, X, out=block)
+                block += X
+                X = X + jump @ X  # the next block's start: Phi^BLOCK composed accurately
+            step_into(delta, X, out[blocks * BLOCK :])
+        else:
+            step_into(delta, X0, out)
+        return out, (out[-1] if len(out) else X0).copy()
+    X, step, j = X0.copy(), np.empty_like(X0), 0
+    for k in range(k0 + 1, k1 + 1):
+        np.matmul(delta, X, out=step)
+        X += step
+        if j < len(targets) and targets[j] == k:
+            out[j] = X
+            j += 1
     return out, X
 
 
-BLOCK = 64
-"""Stored samples advanced together by :func:`advance_constant` when they share a stride."""
-BLOCK_MAX_STATES = 200
-"""Above this many states the stacked powers cost more than they save."""
-
-
-LANES = 16
-"""Large systems: a run of equally spaced stored samples is advanced in this many lanes."""
-
-
-def _advance_lanes(phi: Array, X: Array, steps: int, run: int, powers: dict[int, Array]) -> Array:
-    """``phi^(steps (t + 1)) X`` for ``t = 0 .. run - 1`` on a large system, as matrix-matrix
-    products: the anchors ``phi^(steps LANES a) X`` one after the other, then every lane
-    ``o = 1 .. LANES`` from all anchors at once (``phi^(steps o)`` times the anchor matrix):
-    the same powers as the sequential products, at the speed of BLAS-3."""
-    stack = _power_stack(phi, steps, powers, LANES)
-    n_anchor = -(-run // LANES)
-    anchors = np.empty((n_anchor, len(X)))
-    anchors[0] = X
-    for a in range(1, n_anchor):
-        anchors[a] = stack[LANES - 1] @ anchors[a - 1]
-    lanes = np.matmul(stack, anchors.T)  # (LANES, N, anchors): lane o, anchor a
-    out: Array = lanes.transpose(2, 0, 1).reshape(n_anchor * LANES, len(X))[:run]
-    return out
-
-
-def _uniform_run(targets: NDArray[np.int64], j: int, steps: int) -> int:
-    """How many targets from ``j`` on follow each other at ``steps`` samples."""
-    gaps = np.diff(targets[j:])
-    bad = np.flatnonzero(gaps != steps)
-    return int(bad[0]) + 1 if bad.size else len(targets) - j
-
-
-def _power_stack(phi: Array, steps: int, powers: dict[int, Array], count: int = BLOCK) -> Array:
-    """``(count, N, N)`` stack of ``phi^(steps i)``, i = 1..count, cached in ``powers`` under
-    a negative key (plain powers use positive keys): ``-steps`` for a :data:`BLOCK` stack,
-    ``-(count 10^9 + steps)`` for another count."""
-    key = -steps if count == BLOCK else -(count * 10**9 + steps)
-    stack = powers.get(key)
-    if stack is None:
-        P = powers.get(steps)
-        if P is None:
-            P = powers[steps] = np.linalg.matrix_power(phi, steps)
-        stack = np.empty((count, *phi.shape))
-        stack[0] = P
-        for i in range(1, count):
-            stack[i] = P @ stack[i - 1]
-        powers[key] = stack
-    return stack
-
-
 def advance_varying(
-    maps: Callable[[int, int], Array],
+    increments: Callable[[int, int], Array],
     X0: Array,
     k0: int,
     k1: int,
@@ -140,8 +140,9 @@ def advance_varying(
 ) -> tuple[Array, Array]:
     """Advance ``X~`` from ``k0`` to ``k1`` with a different map at every sample.
 
-    ``maps(a, b)`` returns the maps of samples ``a .. b-1``, shape ``(b-a, N+1, N+1)``; it is
-    called in chunks of at most ``chunk`` samples to bound memory.
+    ``increments(a, b)`` returns the increments ``Phi~ - I`` of the maps of samples
+    ``a .. b-1``, shape ``(b-a, N+1, N+1)``; it is called in chunks of at most ``chunk``
+    samples to bound memory.
     """
     lo, hi = np.searchsorted(stored, [k0 + 1, k1 + 1])
     targets = set(int(t) for t in stored[lo:hi])
@@ -149,9 +150,9 @@ def advance_varying(
     X, j = X0, 0
     for a in range(k0, k1, chunk):
         b = min(a + chunk, k1)
-        phis = maps(a, b)
+        deltas = increments(a, b)
         for i in range(b - a):
-            X = phis[i] @ X
+            X = X + deltas[i] @ X
             if a + i + 1 in targets:
                 out[j] = X
                 j += 1

@@ -12,10 +12,10 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.control import MeasurementIndex
 from mgsim.engine.closed_loop import outputs
-from mgsim.engine.continuous import continuous_scaled_map
+from mgsim.engine.continuous import continuous_scaled_increment
 from mgsim.engine.intersample import intersample_peaks
 from mgsim.engine.limited import LimitedStartError
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.nonlinear import ConvergenceError
 from mgsim.engine.periodic import PeriodicStartError, periodic_start
 from mgsim.engine.segments import CHUNK_SAMPLES, Check, Sink, run_segments
@@ -248,7 +248,7 @@ def _propagate(
         except PeriodicStartError as exc:
             raise SimulationError(str(exc), 0.0, "switching") from None
     path = engine_path(model)
-    segment_map = continuous_scaled_map if path == "continuous" else scaled_map
+    segment_map = continuous_scaled_increment if path == "continuous" else scaled_increment
     # continuous control: constant segments whole (the numbers of single-segment stepping)
     chunk = None if path == "continuous" else CHUNK_SAMPLES
     with np.errstate(over="ignore", invalid="ignore"):

@@ -4,8 +4,9 @@ The engine sees the model's segments (:meth:`mgsim.schedule.Schedule.segments`) 
 state layout, never the scenario. Each segment applies its state reset on entry, then
 advances by the path its system needs:
 
-* linear, constant: the deviation from the segment's fixed point is advanced by cached
-  powers of the exact one-sample map (maps, fixed points and powers are cached by loads and
+* linear, constant: the deviation from the segment's fixed point is advanced sample by
+  sample by the increment ``Phi - I`` of the exact one-sample map (``X + (Phi - I) X``,
+  :mod:`mgsim.engine.propagate`; increments and fixed points are cached by loads and
   references, so chunks of one segment and repeated settings share them);
 * linear, ramp: the maps of the samples come from a Chebyshev interpolant of the family;
 * sparse (large networks, ``simulation.engine``): :class:`mgsim.engine.sparse.SparsePath`,
@@ -33,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgsim.assembly import Model
+from mgsim.engine.closed_loop import fixed_point
 from mgsim.engine.limited import LimitedPath
 from mgsim.engine.propagate import advance_constant, advance_varying, chebyshev_family
 from mgsim.engine.rest_point import refined_fixed_point
@@ -45,8 +47,9 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 SegmentMap = Callable[[Model, float, Array], Array]
-"""``segment_map(model, k, ref)``: the homogeneous scaled map of one sample at (fractional)
-sample ``k`` with the references ``ref`` [V]."""
+"""``segment_map(model, k, ref)``: the increment ``Phi~ - I`` of the homogeneous scaled map of
+one sample at (fractional) sample ``k`` with the references ``ref`` [V]
+(:func:`mgsim.engine.linear.scaled_increment`)."""
 Check = Callable[[int, int, Array], None]
 Sink = Callable[[int, Array], None]
 """``sink(k, X)``: the scaled states ``X`` ``(rows, size)`` of the samples ``k, k + 1, ...``
@@ -89,16 +92,13 @@ def split(segs: list[Segment], size: int | None, per_sample: bool = False) -> li
     return out
 
 
-def with_fixed_point(phi: Array) -> tuple[Array, Array | None]:
-    """The map and its fixed point ``X* = Phi X* + c`` (None if ``I - Phi`` is singular)."""
-    N = phi.shape[0] - 1
+def with_fixed_point(delta: Array) -> tuple[Array, Array | None]:
+    """The increment ``Phi~ - I`` and its map's fixed point ``X* = Phi X* + c``
+    (:func:`mgsim.engine.closed_loop.fixed_point`; None if ``I - Phi`` is singular)."""
     try:
-        xs: Array = np.asarray(
-            np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]), dtype=np.float64
-        )
+        return delta, fixed_point(delta)
     except np.linalg.LinAlgError:
-        return phi, None
-    return phi, xs
+        return delta, None
 
 
 DIRECT_RAMP_SAMPLES = 8
@@ -130,26 +130,29 @@ def ramp_segment(
 
 
 class LinearPath:
-    """The exact linear path: cached one-sample maps, fixed points and matrix powers.
+    """The exact linear path: cached one-sample maps (as increments,
+    :mod:`mgsim.engine.propagate`) and fixed points.
 
-    ``segment_map(model, k, ref)`` gives the homogeneous scaled map of one sample at
-    (possibly fractional) sample ``k`` (:data:`SegmentMap`).
+    ``segment_map(model, k, ref)`` gives the increment of the homogeneous scaled map of one
+    sample at (possibly fractional) sample ``k`` (:data:`SegmentMap`).
     """
 
     def __init__(self, model: Model, segment_map: SegmentMap) -> None:
         self.model = model
         self.segment_map = segment_map
         self.maps: dict[bytes, tuple[Array, Array | None]] = {}
-        self.powers: dict[bytes, dict[int, Array]] = {}
+        self.stacks: dict[bytes, dict[str, Array]] = {}
 
     def _map_and_fixed_point(self, k0: int, ref: Array) -> tuple[Array, Array | None]:
-        """The scaled map at sample ``k0`` and its scaled fixed point: the operating point
-        where it is the map's (:func:`mgsim.engine.rest_point.refined_fixed_point`)."""
-        phi, xs = with_fixed_point(self.segment_map(self.model, k0, ref))
+        """The scaled increment at sample ``k0`` and its scaled fixed point: the operating
+        point where it is the map's (:func:`mgsim.engine.rest_point.refined_fixed_point`),
+        the increment then that of the deviation from it (no homogeneous row)."""
+        delta, xs = with_fixed_point(self.segment_map(self.model, k0, ref))
         if xs is None:
-            return phi, None
-        scale = self.model.scale
-        return phi, refined_fixed_point(self.model, k0, xs * scale) / scale
+            return delta, None
+        scale = self.model.scale  # the deviation's increment, contiguous for the products
+        deviation = np.ascontiguousarray(delta[:-1, :-1])
+        return deviation, refined_fixed_point(self.model, k0, xs * scale) / scale
 
     def advance(self, X: Array, seg: Segment, stored: NDArray[np.int64]) -> tuple[Array, Array]:
         """Advance the scaled homogeneous state through one segment (or chunk of one)."""
@@ -162,13 +165,13 @@ class LinearPath:
         entry = self.maps.get(key)
         if entry is None:
             entry = self.maps[key] = self._map_and_fixed_point(k0, ref)
-        phi, xs = entry
-        powers = self.powers.setdefault(key, {})
+        delta, xs = entry
+        stack = self.stacks.setdefault(key, {})
         if xs is None:
-            return advance_constant(phi, X, k0, k1, stored, powers)
+            return advance_constant(delta, X, k0, k1, stored, stack)
         # propagate the deviation from the segment's fixed point: a run at rest stays
         # exactly at rest, and round-off scales with the deviation
-        rec, dX = advance_constant(phi[:-1, :-1], X[:-1] - xs, k0, k1, stored, powers)
+        rec, dX = advance_constant(delta, X[:-1] - xs, k0, k1, stored, stack)
         return np.hstack([rec + xs, np.ones((len(rec), 1))]), np.append(dX + xs, 1.0)
 
 

@@ -21,9 +21,9 @@ from numpy.typing import NDArray
 
 from mgsim.assembly import Model
 from mgsim.control.base import MeasurementIndex
-from mgsim.engine.closed_loop import affine_load_map, ref_angle
+from mgsim.engine.closed_loop import affine_load_increment, fixed_point, ref_angle
 from mgsim.engine.limited import LimitedStartError, active, limited_fixed_point
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.rest_point import refined_fixed_point
 from mgsim.physics.errors import SteadyStateError as SteadyStateError  # re-exported
 
@@ -126,9 +126,8 @@ def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int =
         v = X[sv]
         J = model.loads.jacobian(v, p, q)
         i0 = model.loads.current(v, p, q, ang) - J @ v
-        phi = affine_load_map(model, J, i0, ref) * (sc[None, :] / sc[:, None])
-        N = len(X)
-        X = np.linalg.solve(np.eye(N) - phi[:N, :N], phi[:N, N]) * model.scale
+        delta = affine_load_increment(model, J, i0, ref) * (sc[None, :] / sc[:, None])
+        X = fixed_point(delta) * model.scale
     return X
 
 
@@ -142,11 +141,8 @@ def _linear_fixed_point(model: Model, ref: Array) -> Array:
             raise SteadyStateError(
                 "the closed loop has no unique operating point (a singular equilibrium)"
             ) from None
-    phi = scaled_map(model, 0, ref)
-    N = phi.shape[0] - 1
-    lhs = np.eye(N) - phi[:N, :N]
     try:
-        Xs = np.linalg.solve(lhs, phi[:N, N])
+        Xs = fixed_point(scaled_increment(model, 0, ref))
     except np.linalg.LinAlgError:
         raise SteadyStateError(
             "the sampled closed loop has no unique fixed point (an eigenvalue at 1)"

@@ -4,25 +4,29 @@ held inputs (zero-order hold), ramps (first-order hold) and inputs that rotate o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.physics.expm import expm
+from mgsim.physics.expm import expm, expm_increment
 
 Array = NDArray[np.float64]
 
 
-def zoh(A: Array, B: Array, T: float) -> tuple[Array, Array]:
+def zoh(A: Array, B: Array, T: float, increment: bool = False) -> tuple[Array, Array]:
     """Zero-order-hold discretization of ``dx/dt = A x + B u`` over ``T`` [s].
 
     Returns ``(A_d, B_d)`` with ``x(T) = A_d x(0) + B_d u`` for ``u`` held constant, from one
-    matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``.
+    matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``; with ``increment``,
+    ``(A_d - I, B_d)`` from :func:`mgsim.physics.expm.expm_increment` (no rounding against
+    the identity).
     """
     nx, nu = B.shape
     M = np.zeros((nx + nu, nx + nu))
     M[:nx, :nx] = A
     M[:nx, nx:] = B
-    E = expm(M * T)
+    E = expm_increment(M * T) if increment else expm(M * T)
     return E[:nx, :nx], E[:nx, nx:]
 
 
@@ -41,14 +45,16 @@ def foh(A: Array, B: Array, T: float) -> tuple[Array, Array, Array]:
     return E[:nx, :nx], E[:nx, nx : nx + nw], E[:nx, nx + nw :]
 
 
-def exponential_hold(A: Array, B: Array, W: Array, T: float) -> tuple[Array, Array]:
+def exponential_hold(
+    A: Array, B: Array, W: Array, T: float, increment: bool = False
+) -> tuple[Array, Array]:
     """Exact discretization of ``dx/dt = A x + B w(t)`` over ``T`` [s] for an input that
     moves by ``dw/dt = W w`` from its sampled value ``w(0)``.
 
     Returns ``(A_d, B_d)`` with ``x(T) = A_d x(0) + B_d w(0)``, from one matrix exponential
-    of the augmented matrix ``[[A, B], [0, W]] T``. ``W = 0`` is the zero-order hold
-    (:func:`zoh`); a rotation generator (:func:`dq_rotation_generator`) holds a dq input
-    constant in the stationary frame.
+    of the augmented matrix ``[[A, B], [0, W]] T`` (``(A_d - I, B_d)`` with ``increment``, as
+    :func:`zoh`). ``W = 0`` is the zero-order hold (:func:`zoh`); a rotation generator
+    (:func:`dq_rotation_generator`) holds a dq input constant in the stationary frame.
 
     Parameters
     ----------
@@ -66,8 +72,56 @@ def exponential_hold(A: Array, B: Array, W: Array, T: float) -> tuple[Array, Arr
     M[:nx, :nx] = A
     M[:nx, nx:] = B
     M[nx:, nx:] = W
-    E = expm(M * T)
+    E = expm_increment(M * T) if increment else expm(M * T)
     return E[:nx, :nx], E[:nx, nx:]
+
+
+HOLD_THETA = 0.25
+"""The integral's series is summed for ``||A T / 2^s||_1 <= HOLD_THETA``."""
+HOLD_DEGREE = 12
+"""Terms of the series of ``phi_1``: the remainder is below ``HOLD_THETA^13 / 14!``
+(2e-19) of the sum."""
+
+
+def hold_integral(A: Array, T: float) -> Array:
+    """``Psi = integral_0^T exp(A tau) dtau`` [s]: what a held input and a constant rate
+    move the state by over ``T`` [s] (``exp(A T) - I = Psi A``, ``B_d = Psi B``).
+
+    Scaling and squaring on ``Psi`` itself: ``h = T / 2^s`` with ``||A h||_1 <=``
+    :data:`HOLD_THETA`, ``Psi(h) = h phi_1(A h)`` from :data:`HOLD_DEGREE` terms of its
+    Taylor series (Horner), ``exp(A h) - I = A Psi(h)``, then ``s`` doublings
+    ``Psi(2h) = Psi(h) (2 I + exp(A h) - I)`` and ``exp(2 A h) - I = (exp(A h) - I)
+    (exp(A h) + I)``, two products each (no matrix near the identity is ever rounded). The
+    sampled engine writes the closed loop's increment as ``Psi`` times the rate of the
+    closed loop with the voltage held, formed in continuous time (docs/engine.md,
+    "Round-off along the slow modes").
+
+    Parameters
+    ----------
+    A
+        ``(n, n)`` [1/s].
+    T
+        Interval [s].
+    """
+    A = np.asarray(A, dtype=np.float64)
+    n = len(A)
+    if not np.isfinite(A).all():
+        return np.full_like(A, np.nan)
+    norm = float(np.abs(A).sum(axis=0).max()) * T if n else 0.0
+    s = max(0, int(np.ceil(np.log2(norm / HOLD_THETA)))) if norm > 0.0 else 0
+    h = T / 2.0**s
+    X = A * h
+    eye = np.eye(n)
+    series = eye / math.factorial(HOLD_DEGREE + 1)
+    for k in range(HOLD_DEGREE - 1, -1, -1):  # phi_1(X) = sum X^k / (k + 1)!
+        series = X @ series + eye / math.factorial(k + 1)
+    psi: Array = series * h
+    increment = X @ series
+    for j in range(s):
+        psi = 2.0 * psi + psi @ increment
+        if j < s - 1:
+            increment = 2.0 * increment + increment @ increment
+    return psi
 
 
 def dq_rotation_generator(n: int, omega: float) -> Array:

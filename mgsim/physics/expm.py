@@ -90,35 +90,40 @@ def _solve(P: Array, Q: Array) -> Array:
     return np.asarray(np.linalg.solve(P, Q), dtype=np.float64)
 
 
-def _low_degree(A: Array, powers: dict[int, Array], norms: _AbsPowerNorms) -> Array | None:
-    """``r_m(A)`` for the lowest degree ``m <= 9`` that is accurate enough, or None."""
+def _low_degree(
+    A: Array, powers: dict[int, Array], norms: _AbsPowerNorms, increment: bool
+) -> Array | None:
+    """``r_m(A)`` (``r_m(A) - I`` with ``increment``) for the lowest degree ``m <= 9`` that is
+    accurate enough, or None."""
     d = {k: _norm1(powers[k]) ** (1.0 / k) for k in (4, 6)}
     eta = max(d[4], d[6])
     for m in (3, 5):
         if eta <= THETA[m] and norms.ell(m) == 0:
-            return _solve(*_minus_plus(*_pade(powers, A, m)))
+            return _solve(*_minus_plus(*_pade(powers, A, m), increment))
     powers[8] = powers[4] @ powers[4]
     eta = max(d[6], _norm1(powers[8]) ** 0.125)
     for m in (7, 9):
         if eta <= THETA[m] and norms.ell(m) == 0:
-            return _solve(*_minus_plus(*_pade(powers, A, m)))
+            return _solve(*_minus_plus(*_pade(powers, A, m), increment))
     return None
 
 
-def _minus_plus(U: Array, V: Array) -> tuple[Array, Array]:
-    return V - U, V + U
+def _minus_plus(U: Array, V: Array, increment: bool = False) -> tuple[Array, Array]:
+    """``(V - U, V + U)``: ``r = (V - U)^-1 (V + U)``; with ``increment`` ``(V - U, 2 U)``,
+    since ``r - I = (V - U)^-1 (V + U - (V - U))``, with no cancellation against ``I``."""
+    return V - U, 2.0 * U if increment else V + U
 
 
-def _expm_one(A: Array) -> Array:
+def _expm_one(A: Array, increment: bool = False) -> Array:
     if not np.isfinite(A).all():
         return np.full_like(A, np.nan)
     if not A.any():
-        return np.eye(len(A))
+        return np.zeros_like(A) if increment else np.eye(len(A))
     powers = {2: A @ A}
     powers[4] = powers[2] @ powers[2]
     powers[6] = powers[4] @ powers[2]
     norms = _AbsPowerNorms(A)
-    low = _low_degree(A, powers, norms)
+    low = _low_degree(A, powers, norms, increment)
     if low is not None:
         return low
     d6, d8 = _norm1(powers[6]) ** (1 / 6), _norm1(powers[8]) ** 0.125
@@ -127,9 +132,9 @@ def _expm_one(A: Array) -> Array:
     s = max(math.ceil(math.log2(eta / THETA[13])), 0) if eta > 0 else 0
     s += norms.ell(13, 0.5**s)
     scaled = {k: powers[k] * 0.5 ** (k * s) for k in (2, 4, 6)}
-    X = _solve(*_minus_plus(*_pade(scaled, A * 0.5**s, 13)))
-    for _ in range(s):
-        X = X @ X
+    X = _solve(*_minus_plus(*_pade(scaled, A * 0.5**s, 13), increment))
+    for _ in range(s):  # exp(2 A) = exp(A)^2, or exp(2 A) - I = (exp(A) - I) (exp(A) + I)
+        X = X @ X + 2.0 * X if increment else X @ X
     return X
 
 
@@ -146,3 +151,18 @@ def expm(A: Array) -> Array:
         return _expm_one(A)
     flat = A.reshape(-1, *A.shape[-2:])
     return np.stack([_expm_one(a) for a in flat]).reshape(A.shape)
+
+
+def expm_increment(A: Array) -> Array:
+    """``exp(A) - I`` of a square matrix, without forming ``exp(A)``.
+
+    The same degree and scaling as :func:`expm`; the approximant's increment is
+    ``(V - U)^-1 2 U`` and each squaring ``X <- X^2 + 2 X``. Where ``exp(A)`` is near the
+    identity along some directions (the slow modes of a sampled loop), its rounding is then
+    relative to the increment's entries, not to the identity's: the sampled engines advance
+    ``X + (Phi - I) X`` with it (docs/engine.md, "Round-off along the slow modes").
+    """
+    A = np.asarray(A, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"expm_increment needs a square matrix, got shape {A.shape}")
+    return _expm_one(A, increment=True)

@@ -33,7 +33,7 @@ from mgsim.engine.batched import (
     simulate_batch,
 )
 from mgsim.engine.closed_loop import PlantTerms
-from mgsim.engine.linear import scaled_map
+from mgsim.engine.linear import scaled_increment
 from mgsim.engine.projected import BLOCK, CHUNK_BLOCKS, Projection, advance_projected
 from mgsim.engine.run import BOUND_PU, SimulationError, propagate_states
 from mgsim.engine.segments import ramp_segment, segments
@@ -152,7 +152,7 @@ class _Group:
         stored = np.arange(k0 + 1, k1 + 1, dtype=np.int64)
         for b, m in enumerate(self.models):
             try:
-                rec, self.X[b] = ramp_segment(m, scaled_map, self.X[b], k0, k1, stored)
+                rec, self.X[b] = ramp_segment(m, scaled_increment, self.X[b], k0, k1, stored)
             except ValueError as exc:  # the Chebyshev fit did not converge
                 t = k0 * m.T_s
                 msg = f"numerical failure at t = {t:.6g} s: {exc}"
