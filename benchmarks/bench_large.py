@@ -4,8 +4,9 @@
 For each size, in a fresh process (so the peak memory is the run's own): build time, run time
 (``simulate``: steady state, propagation, metric signals), peak resident memory, and the cost
 per closed-loop state per sample. The dense engine runs the 100- and 400-DG grids in the same
-benchmark for the ratio (``--quick``: 100 and 400 DGs over 0.6 s, no dense 400-DG run). On
-the largest grid the power balance is checked at every sample (:func:`power_balance`).
+benchmark for the ratio and the agreement of the two engines at every stored sample
+(``--quick``: 100 and 400 DGs over 0.6 s, no dense 400-DG run). On the largest grid the power
+balance is checked at every sample (:func:`power_balance`).
 
 Prints a Markdown table (the machine may be shared: compare numbers measured in one run).
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,7 @@ from mgsim.api import build_model, load_scenario, simulate
 from mgsim.scenario.generate import grid_scenario
 from mgsim.scenario.loader import parse_override
 side, engine, horizon, mode = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+balanced, saved = sys.argv[5] == "balance", sys.argv[6]
 sets = (f"simulation.engine={engine}", f"simulation.horizon={horizon}")
 sc = load_scenario("grid.yaml", grid_scenario(side, side),
                    overrides=tuple(parse_override(s) for s in sets))
@@ -47,7 +50,10 @@ else:
 run = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 balance = float("nan")
-if len(sys.argv) > 5:  # the power balance at every sample
+if saved:  # the stored samples' states in per unit, for the engines' agreement
+    import numpy as np
+    np.save(saved, np.hstack([res.x, res.z]) / model.scale)
+if balanced:  # the power balance at every sample
     from mgsim.engine.run import propagate_states
     sys.path.insert(0, "benchmarks")
     from bench_large import power_balance
@@ -100,11 +106,11 @@ def power_balance(model: Any, X: Any, chunk: int = 2000) -> float:
 
 
 def measure(
-    side: int, engine: str, horizon: str, balance: bool, mode: str = "memory"
+    side: int, engine: str, horizon: str, balance: bool, mode: str = "memory", save: str = ""
 ) -> dict[str, float | str]:
     """One run in a fresh interpreter (held in memory, or streamed to a results file); its
-    numbers (and the power balance at every sample)."""
-    args = [str(side), engine, horizon, mode, *(["balance"] * balance)]
+    numbers (and the power balance at every sample; its stored states saved to ``save``)."""
+    args = [str(side), engine, horizon, mode, "balance" if balance else "-", save]
     out = subprocess.run(
         [sys.executable, "-c", CHILD, *args],
         capture_output=True,
@@ -128,15 +134,28 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     rows = {}
-    for side, engine in runs:
-        r = measure(side, engine, horizon, balance=side == max(s for s, _ in runs))
-        rows[(side, engine)] = r
-        _row(r, engine)
-    for side in (10, 20):
-        if (side, "dense") in rows and (side, "sparse") in rows:
-            ratio = float(rows[(side, "dense")]["run"]) / float(rows[(side, "sparse")]["run"])
-            print(f"dense / sparse run time, {side * side} DGs: {ratio:.2f}")
+    with tempfile.TemporaryDirectory() as folder:
+        for side, engine in runs:
+            both = (side, "dense") in runs and (side, "sparse") in runs
+            save = str(Path(folder) / f"{side}_{engine}.npy") if both else ""
+            r = measure(side, engine, horizon, side == max(s for s, _ in runs), save=save)
+            rows[(side, engine)] = r
+            _row(r, engine)
+        for side in (10, 20):
+            if (side, "dense") in rows and (side, "sparse") in rows:
+                ratio = float(rows[(side, "dense")]["run"]) / float(rows[(side, "sparse")]["run"])
+                saved = [Path(folder) / f"{side}_{e}.npy" for e in ("dense", "sparse")]
+                gap = agreement(*saved)
+                print(f"dense / sparse run time, {side * side} DGs: {ratio:.2f}")
+                print(f"  dense against sparse, every stored sample: {gap:.1e} pu")
     streamed(quick, horizon, rows)
+
+
+def agreement(a: Path, b: Path) -> float:
+    """The largest difference [pu] between two runs' saved states."""
+    import numpy as np
+
+    return float(np.max(np.abs(np.load(a, mmap_mode="r") - np.load(b, mmap_mode="r"))))
 
 
 def _row(r: dict[str, float | str], label: str) -> None:

@@ -23,6 +23,7 @@ in double it took three_dg 3e-10 pu off an extended-precision reference, against
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,10 +48,13 @@ BLOCK_MAX_STATES = 64
 six products in ``np.longdouble``: 2 ms at 36 states)."""
 
 
-def combine(a: Array, b: Array) -> Array:
-    """``Phi^(i + j) - I`` from ``a = Phi^i - I`` and ``b = Phi^j - I``."""
-    out: Array = a + b + a @ b
-    return out
+Floats = TypeVar("Floats", bound=NDArray[np.floating[Any]])
+
+
+def combine(a: Floats, b: Floats) -> Floats:
+    """``Phi^(i + j) - I`` from ``a = Phi^i - I`` and ``b = Phi^j - I`` (double or extended
+    precision)."""
+    return cast(Floats, a + b + a @ b)
 
 
 def block_powers(delta: Array, count: int = BLOCK) -> tuple[Array, Array]:
