@@ -284,7 +284,7 @@ def plant_terms(model: Model, Y: Array, i0: Array, ref: Array) -> PlantTerms:
     if hold is None:
         return PlantTerms(psi, A_cl, e, psi @ B_u, True, My, my)
     W, R = hold
-    _, Bd = exponential_hold(A_cl, B_u, W, model.T_s, increment=True)
+    _, Bd = exponential_hold(A_cl, B_u, W, model.T_s)
     return PlantTerms(psi, A_cl, e, Bd @ R, False, My, my)
 
 

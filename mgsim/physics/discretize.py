@@ -9,24 +9,23 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from mgsim.physics.expm import expm, expm_increment
+from mgsim.physics.expm import expm
 
 Array = NDArray[np.float64]
 
 
-def zoh(A: Array, B: Array, T: float, increment: bool = False) -> tuple[Array, Array]:
+def zoh(A: Array, B: Array, T: float) -> tuple[Array, Array]:
     """Zero-order-hold discretization of ``dx/dt = A x + B u`` over ``T`` [s].
 
     Returns ``(A_d, B_d)`` with ``x(T) = A_d x(0) + B_d u`` for ``u`` held constant, from one
-    matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``; with ``increment``,
-    ``(A_d - I, B_d)`` from :func:`mgsim.physics.expm.expm_increment` (no rounding against
-    the identity).
+    matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T`` (the engine itself
+    uses :func:`hold_integral`).
     """
     nx, nu = B.shape
     M = np.zeros((nx + nu, nx + nu))
     M[:nx, :nx] = A
     M[:nx, nx:] = B
-    E = expm_increment(M * T) if increment else expm(M * T)
+    E = expm(M * T)
     return E[:nx, :nx], E[:nx, nx:]
 
 
@@ -45,16 +44,14 @@ def foh(A: Array, B: Array, T: float) -> tuple[Array, Array, Array]:
     return E[:nx, :nx], E[:nx, nx : nx + nw], E[:nx, nx + nw :]
 
 
-def exponential_hold(
-    A: Array, B: Array, W: Array, T: float, increment: bool = False
-) -> tuple[Array, Array]:
+def exponential_hold(A: Array, B: Array, W: Array, T: float) -> tuple[Array, Array]:
     """Exact discretization of ``dx/dt = A x + B w(t)`` over ``T`` [s] for an input that
     moves by ``dw/dt = W w`` from its sampled value ``w(0)``.
 
     Returns ``(A_d, B_d)`` with ``x(T) = A_d x(0) + B_d w(0)``, from one matrix exponential
-    of the augmented matrix ``[[A, B], [0, W]] T`` (``(A_d - I, B_d)`` with ``increment``, as
-    :func:`zoh`). ``W = 0`` is the zero-order hold (:func:`zoh`); a rotation generator
-    (:func:`dq_rotation_generator`) holds a dq input constant in the stationary frame.
+    of the augmented matrix ``[[A, B], [0, W]] T``. ``W = 0`` is the zero-order hold
+    (:func:`zoh`); a rotation generator (:func:`dq_rotation_generator`) holds a dq input
+    constant in the stationary frame.
 
     Parameters
     ----------
@@ -72,7 +69,7 @@ def exponential_hold(
     M[:nx, :nx] = A
     M[:nx, nx:] = B
     M[nx:, nx:] = W
-    E = expm_increment(M * T) if increment else expm(M * T)
+    E = expm(M * T)
     return E[:nx, :nx], E[:nx, nx:]
 
 
