@@ -226,9 +226,13 @@ def test_direct_construction_and_bad_input() -> None:
 
 def test_the_csr_kernel_column_product_equals_the_operator() -> None:
     """The one-column product by scipy's CSR kernel (the series' inner loop) is ``M @ x``,
+    bit for bit; and the series on one column (its in-place loop) equals the block loop's,
     bit for bit."""
-    from mgsim.physics.expm_action import _csr_column
+    from mgsim.physics.expm_action import column_product
 
     M = _physical(300, seed=5)
     x = np.random.default_rng(6).normal(size=(300, 1))
-    np.testing.assert_array_equal(_csr_column(M, x), M @ x)
+    np.testing.assert_array_equal(column_product(M, x), M @ x)
+    action = taylor_action(M, 5.0 / _norm1(M), balance=True)
+    block, _ = action.apply(x, with_tail=True)  # with_tail: the block loop
+    np.testing.assert_array_equal(action.apply(x), block)

@@ -56,6 +56,9 @@ def bound_failure(
     sample (then its first bad state), non-finite or a plant state beyond ``bound`` pu; None
     if all are fine."""
     nx = model.plant.nx
+    largest = float(np.max(np.abs(Xs[:, :nx]), initial=0.0))  # NaN if any is
+    if largest <= bound and np.isfinite(Xs[:, nx:]).all():  # the common case: two passes
+        return None
     bad_finite = ~np.isfinite(Xs)
     bad = bad_finite.copy()
     bad[:, :nx] |= np.abs(np.where(bad_finite[:, :nx], 0.0, Xs[:, :nx])) > bound

@@ -31,7 +31,7 @@ from mgsim.assembly import Model
 from mgsim.engine.closed_loop import ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator
-from mgsim.physics.expm_action import TaylorAction, taylor_action
+from mgsim.physics.expm_action import TaylorAction, column_product, taylor_action
 
 Array = NDArray[np.float64]
 Sparse: TypeAlias = sp.csr_array
@@ -195,7 +195,8 @@ def step(terms: SparseModelTerms, sys: SampleSystem, X: Array) -> Array:
         uz = limited_law(terms, sys, X) if terms.limited else sys.G @ X + sys.g[:, None]
         return _advance(terms, sys, X, uz, 1.0)
     dX = X - sys.rest  # its series truncated on its own scale (docs/engine.md, "Large networks")
-    out: Array = sys.rest + _advance(terms, sys, dX, sys.G @ dX, 0.0)
+    uz = column_product(sys.G, dX) if dX.shape[1] == 1 else sys.G @ dX
+    out: Array = sys.rest + _advance(terms, sys, dX, uz, 0.0)
     return out
 
 

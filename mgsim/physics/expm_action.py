@@ -65,8 +65,12 @@ except ImportError:  # pragma: no cover - a scipy without it takes the operator
     _csr_matvec = None
 
 
-def _csr_column(M: Any, x: Array) -> Array:
-    """``M @ x`` for a CSR ``M`` and one column ``x`` ``(n, 1)``, by scipy's kernel."""
+def column_product(M: Any, x: Array) -> Array:
+    """``M @ x`` for a CSR ``M`` and one column ``x`` ``(n, 1)``, by scipy's kernel (no
+    operator dispatch; the same bits)."""
+    if _csr_matvec is None:  # pragma: no cover - a scipy without the kernel
+        out: Array = M @ x
+        return out
     y = np.zeros(M.shape[0])  # the kernel adds to y
     _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x.reshape(-1), y)
     return y[:, None]
@@ -362,14 +366,15 @@ class TaylorAction:
             raise ValueError(f"B must have shape ({self.n},) or ({self.n}, p), got {X.shape}")
         F = X.reshape(self.n, -1)
         F = F / self.d[:, None] if self.d is not None else F.copy()
-        column = _csr_matvec is not None and F.shape[1] == 1 and _is_sparse(self._M)
+        if _csr_matvec is not None and F.shape[1] == 1 and _is_sparse(self._M) and not with_tail:
+            return self._apply_column(F[:, 0]).reshape(X.shape)
         term = F
         for _ in range(self.s):
             term = F
             c1 = _block_norm1(term)
             bound = c1  # ||F|| <= the sum of the terms' norms: ||F|| only when it can pass
             for c in self._coef:
-                term = _csr_column(self._M, term) if column else self._M @ term
+                term = self._M @ term
                 term *= c
                 F += term
                 c2 = _block_norm1(term)
@@ -388,3 +393,30 @@ class TaylorAction:
             return out, 0.0
         last = term * self.d[:, None] if self.d is not None else term
         return out, self._eta * _block_norm1(last)
+
+    def _apply_column(self, F: Array) -> Array:
+        """:meth:`apply`'s series for one balanced column ``F`` ``(n,)`` of a CSR matrix (the
+        engine's every sample), in place on 1-D arrays by scipy's CSR kernel: the same
+        arithmetic as the block loop, without its per-term temporaries."""
+        M, n = self._M, self.n
+        work = np.empty(n)
+        for _ in range(self.s):
+            term = F
+            c1 = float(np.add.reduce(np.abs(term, out=work)))
+            bound = c1
+            for c in self._coef:
+                nxt = np.zeros(n)  # the kernel adds to it
+                _csr_matvec(n, n, M.indptr, M.indices, M.data, term, nxt)
+                nxt *= c
+                F += nxt
+                term = nxt
+                c2 = float(np.add.reduce(np.abs(term, out=work)))
+                bound, small = bound + c2, (c1 + c2) / self.tol
+                if small <= bound and small <= float(np.add.reduce(np.abs(F, out=work))):
+                    break
+                c1 = c2
+            if self._eta != 1.0:
+                F *= self._eta
+        if self.d is not None:
+            F *= self.d
+        return F
