@@ -74,24 +74,31 @@ def exponential_hold(A: Array, B: Array, W: Array, T: float) -> tuple[Array, Arr
 
 
 HOLD_THETA = 0.25
-"""The integral's series is summed for ``||A T / 2^s||_1 <= HOLD_THETA``."""
+"""The integral's series is summed for ``alpha_3(A T / 2^s) <= HOLD_THETA``."""
 HOLD_DEGREE = 12
 """Terms of the series of ``phi_1``: the remainder is below ``HOLD_THETA^13 / 14!``
 (2e-19) of the sum."""
+
+
+def _norm1(X: Array) -> float:
+    return float(np.abs(X).sum(axis=0).max()) if X.size else 0.0
 
 
 def hold_integral(A: Array, T: float) -> Array:
     """``Psi = integral_0^T exp(A tau) dtau`` [s]: what a held input and a constant rate
     move the state by over ``T`` [s] (``exp(A T) - I = Psi A``, ``B_d = Psi B``).
 
-    Scaling and squaring on ``Psi`` itself: ``h = T / 2^s`` with ``||A h||_1 <=``
-    :data:`HOLD_THETA`, ``Psi(h) = h phi_1(A h)`` from :data:`HOLD_DEGREE` terms of its
-    Taylor series (Horner), ``exp(A h) - I = A Psi(h)``, then ``s`` doublings
-    ``Psi(2h) = Psi(h) (2 I + exp(A h) - I)`` and ``exp(2 A h) - I = (exp(A h) - I)
-    (exp(A h) + I)``, two products each (no matrix near the identity is ever rounded). The
-    sampled engine writes the closed loop's increment as ``Psi`` times the rate of the
-    closed loop with the voltage held, formed in continuous time (docs/engine.md,
-    "Round-off along the slow modes").
+    Scaling and squaring on ``Psi`` itself: ``h = T / 2^s`` with
+    ``alpha_3 = max(||X^3||^(1/3), ||X^4||^(1/4)) <=`` :data:`HOLD_THETA` for ``X = A h``
+    (1-norms; the bound of the series' remainder through ``alpha_3`` is Al-Mohy and Higham,
+    SIAM J. Matrix Anal. Appl. 31(3), 2009, Theorem 4.2, which holds for a remainder from
+    power 13 on), ``Psi(h) = h phi_1(X)`` from :data:`HOLD_DEGREE` terms of its Taylor series
+    (Paterson-Stockmeyer in ``X^4``: five products with the powers), ``exp(A h) - I =
+    X phi_1(X)``, then ``s`` doublings ``Psi(2h) = Psi(h) (2 I + exp(A h) - I)`` and
+    ``exp(2 A h) - I = (exp(A h) - I) (exp(A h) + I)``, two products each (no matrix near
+    the identity is ever rounded). The sampled engine writes the closed loop's increment as
+    ``Psi`` times the rate of the closed loop with the voltage held, formed in continuous
+    time (docs/engine.md, "Round-off along the slow modes").
 
     Parameters
     ----------
@@ -104,16 +111,20 @@ def hold_integral(A: Array, T: float) -> Array:
     n = len(A)
     if not np.isfinite(A).all():
         return np.full_like(A, np.nan)
-    norm = float(np.abs(A).sum(axis=0).max()) * T if n else 0.0
-    s = max(0, int(np.ceil(np.log2(norm / HOLD_THETA)))) if norm > 0.0 else 0
-    h = T / 2.0**s
-    X = A * h
-    eye = np.eye(n)
-    series = eye / math.factorial(HOLD_DEGREE + 1)
-    for k in range(HOLD_DEGREE - 1, -1, -1):  # phi_1(X) = sum X^k / (k + 1)!
-        series = X @ series + eye / math.factorial(k + 1)
+    X = A * T
+    X2 = X @ X
+    powers = [np.eye(n), X, X2, X2 @ X, X2 @ X2]
+    alpha = max(_norm1(powers[3]) ** (1 / 3), _norm1(powers[4]) ** 0.25)
+    s = max(0, int(np.ceil(np.log2(alpha / HOLD_THETA)))) if alpha > 0.0 else 0
+    powers = [P * 0.5 ** (k * s) for k, P in enumerate(powers)]
+    a = [1.0 / math.factorial(k + 1) for k in range(HOLD_DEGREE + 1)]
+    blocks = [sum(a[4 * j + i] * powers[i] for i in range(4)) for j in range(3)]
+    series = blocks[2] + a[12] * powers[4]  # phi_1 = B_0 + X^4 (B_1 + X^4 (B_2 + a_12 X^4))
+    for j in (1, 0):
+        series = blocks[j] + powers[4] @ series
+    h = T * 0.5**s
     psi: Array = series * h
-    increment = X @ series
+    increment = powers[1] @ series
     for j in range(s):
         psi = 2.0 * psi + psi @ increment
         if j < s - 1:
