@@ -228,7 +228,7 @@ def test_the_csr_kernel_column_product_equals_the_operator() -> None:
     """The one-column product by scipy's CSR kernel (the series' inner loop) is ``M @ x``,
     bit for bit; and the series on one column (its in-place loop) equals the block loop's,
     bit for bit."""
-    from mgsim.physics.expm_action import column_product
+    from mgsim.physics.csr_column import column_product
 
     M = _physical(300, seed=5)
     x = np.random.default_rng(6).normal(size=(300, 1))

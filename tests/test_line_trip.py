@@ -211,8 +211,10 @@ def test_a_sweep_with_a_trip_gives_the_numbers_of_the_single_run(tmp_path: Path)
             "three_dg_pi.yaml", events, "simulation.horizon=0.4", f"controller.feedforward={ff}"
         )
         single = results_metrics(simulate(build_model(sc))).headline()
+        # the same states; the sweep's reduction takes the magnitudes in another order than
+        # the run's metrics (an ulp apart at most: tests/test_sweep_reduce.py)
         for key in ("peak_line_current_pu", "peak_voltage_deviation_pu", "max_sharing_error_pu"):
-            assert float(row[key]) == single[key], key
+            assert float(row[key]) == pytest.approx(single[key], rel=1e-13, abs=0), key
 
 
 def _grid(engine: str) -> Model:

@@ -30,8 +30,9 @@ from numpy.typing import NDArray
 from mgsim.assembly import Model
 from mgsim.engine.closed_loop import ref_angle
 from mgsim.engine.limiter_law import limited_output, limited_update
+from mgsim.physics.csr_column import column_product
 from mgsim.physics.discretize import dq_rotation, dq_rotation_generator
-from mgsim.physics.expm_action import TaylorAction, column_product, taylor_action
+from mgsim.physics.expm_action import TaylorAction, taylor_action
 
 Array = NDArray[np.float64]
 Sparse: TypeAlias = sp.csr_array

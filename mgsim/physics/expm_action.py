@@ -26,6 +26,8 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
+from mgsim.physics.csr_column import HAS_KERNEL, series_on_column
+
 Array = NDArray[np.float64]
 Matrix = Any
 """A square 2-D numpy array or a scipy sparse matrix/array (kept CSR); scipy is untyped."""
@@ -57,23 +59,6 @@ def _norm1(A: Matrix) -> float:
     else:
         sums = np.abs(A).sum(axis=0)
     return float(np.max(sums, initial=0.0))
-
-
-try:  # scipy's CSR kernel itself: `A @ x` adds its dispatch to every term
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - a scipy without it takes the operator
-    _csr_matvec = None
-
-
-def column_product(M: Any, x: Array) -> Array:
-    """``M @ x`` for a CSR ``M`` and one column ``x`` ``(n, 1)``, by scipy's kernel (no
-    operator dispatch; the same bits)."""
-    if _csr_matvec is None:  # pragma: no cover - a scipy without the kernel
-        out: Array = M @ x
-        return out
-    y = np.zeros(M.shape[0])  # the kernel adds to y
-    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x.reshape(-1), y)
-    return y[:, None]
 
 
 def _block_norm1(X: Array) -> float:
@@ -366,8 +351,11 @@ class TaylorAction:
             raise ValueError(f"B must have shape ({self.n},) or ({self.n}, p), got {X.shape}")
         F = X.reshape(self.n, -1)
         F = F / self.d[:, None] if self.d is not None else F.copy()
-        if _csr_matvec is not None and F.shape[1] == 1 and _is_sparse(self._M) and not with_tail:
-            return self._apply_column(F[:, 0]).reshape(X.shape)
+        if HAS_KERNEL and F.shape[1] == 1 and _is_sparse(self._M) and not with_tail:
+            column = series_on_column(self._M, F[:, 0], self._coef, self.s, self.tol, self._eta)
+            if self.d is not None:
+                column *= self.d
+            return column.reshape(X.shape)
         term = F
         for _ in range(self.s):
             term = F
@@ -393,30 +381,3 @@ class TaylorAction:
             return out, 0.0
         last = term * self.d[:, None] if self.d is not None else term
         return out, self._eta * _block_norm1(last)
-
-    def _apply_column(self, F: Array) -> Array:
-        """:meth:`apply`'s series for one balanced column ``F`` ``(n,)`` of a CSR matrix (the
-        engine's every sample), in place on 1-D arrays by scipy's CSR kernel: the same
-        arithmetic as the block loop, without its per-term temporaries."""
-        M, n = self._M, self.n
-        work = np.empty(n)
-        for _ in range(self.s):
-            term = F
-            c1 = float(np.add.reduce(np.abs(term, out=work)))
-            bound = c1
-            for c in self._coef:
-                nxt = np.zeros(n)  # the kernel adds to it
-                _csr_matvec(n, n, M.indptr, M.indices, M.data, term, nxt)
-                nxt *= c
-                F += nxt
-                term = nxt
-                c2 = float(np.add.reduce(np.abs(term, out=work)))
-                bound, small = bound + c2, (c1 + c2) / self.tol
-                if small <= bound and small <= float(np.add.reduce(np.abs(F, out=work))):
-                    break
-                c1 = c2
-            if self._eta != 1.0:
-                F *= self._eta
-        if self.d is not None:
-            F *= self.d
-        return F
