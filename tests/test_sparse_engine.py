@@ -216,7 +216,7 @@ def test_sparse_path_follows_the_ramp_and_the_periodic_updates() -> None:
 def test_the_engines_agree_on_the_100_dg_grid() -> None:
     """The generated 10 x 10 meshed grid (760 states) through its load step, 2.5 s: the
     dense engine (``X + (Phi - I) X`` per sample) and the sparse one (the Taylor action) agree
-    to 1e-10 pu at every sample (7.3e-11 measured; 5.6e-10 when the dense engine iterated
+    to 1e-10 pu at every sample (4.3e-11 measured; 5.6e-10 when the dense engine iterated
     formed maps and their powers)."""
     dense, sparse = _grid_pair(10)
     a = propagate_states(dense)[0] / dense.scale
