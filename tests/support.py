@@ -444,3 +444,19 @@ def restarted_pi_error(
         x = sol.y[:, -1]
         worst = max(worst, float(np.max(np.abs(x - res.x[k + 1]) / pl.scale)))
     return worst
+
+
+def expm_extended(M: Array) -> NDArray[np.longdouble]:
+    """``exp(M)`` in extended precision (``np.longdouble``, 64-bit mantissa): the Taylor
+    series to degree 30 of ``M / 2^s`` with ``||M / 2^s||_1 <= 1/4``, squared ``s`` times
+    (truncation below 1e-40 of the scaled exponential; independent of mgsim's exponentials)."""
+    norm = float(np.abs(M).sum(axis=0).max())
+    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300) / 0.25))))
+    A = M.astype(np.longdouble) / np.longdouble(2) ** s
+    eye = np.eye(len(M), dtype=np.longdouble)
+    E = eye.copy()
+    for j in range(30, 0, -1):  # Horner: I + A (I + A/2 (I + ...))
+        E = eye + (A @ E) / np.longdouble(j)
+    for _ in range(s):
+        E = E @ E
+    return E

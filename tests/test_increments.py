@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
+from support import expm_extended
 
 from mgsim.physics.discretize import hold_integral
 from mgsim.physics.expm import expm, expm_increment
 
-LD = np.longdouble
 
 
 def _network_like(n: int, seed: int) -> np.ndarray:
@@ -23,20 +23,12 @@ def _network_like(n: int, seed: int) -> np.ndarray:
 
 
 def _augmented_extended(A: np.ndarray, T: float) -> np.ndarray:
-    """``integral_0^T exp(A t) dt`` as the top-right block of ``exp([[A, I], [0, 0]] T)``,
-    from the Taylor series of the scaled matrix in ``np.longdouble``, squared back."""
+    """``integral_0^T exp(A t) dt`` as the top-right block of ``exp([[A, I], [0, 0]] T)`` in
+    extended precision (:func:`support.expm_extended`)."""
     n = len(A)
-    M = np.zeros((2 * n, 2 * n), dtype=LD)
-    M[:n, :n], M[:n, n:] = A.astype(LD) * LD(T), np.eye(n, dtype=LD) * LD(T)
-    s = max(0, int(np.ceil(np.log2(float(np.abs(M).sum(axis=0).max()) / 0.25))))
-    X = M / LD(2) ** s
-    eye = np.eye(2 * n, dtype=LD)
-    E = eye.copy()
-    for j in range(30, 0, -1):
-        E = eye + (X @ E) / LD(j)
-    for _ in range(s):
-        E = E @ E
-    return np.asarray(E[:n, n:].astype(float))
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n], M[:n, n:] = A * T, np.eye(n) * T
+    return np.asarray(expm_extended(M)[:n, n:].astype(float))
 
 
 def test_expm_increment_closed_forms() -> None:

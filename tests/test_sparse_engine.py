@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from numpy.typing import NDArray
-from support import bundled
+from support import bundled, expm_extended
 from typer.testing import CliRunner
 
 from mgsim.assembly import Model, build_model
@@ -103,27 +103,11 @@ def test_sparse_runs_follow_the_dense_maps_of_the_pi_loop() -> None:
 LD = np.longdouble
 
 
-def _expm_extended(M: Array) -> NDArray[np.longdouble]:
-    """``exp(M)`` in extended precision (``np.longdouble``, 64-bit mantissa): the Taylor
-    series to degree 30 of ``M / 2^s`` with ``||M / 2^s||_1 <= 1/4``, squared ``s`` times
-    (truncation below 1e-40 of the scaled exponential; independent of mgsim's exponentials)."""
-    norm = float(np.abs(M).sum(axis=0).max())
-    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300) / 0.25))))
-    A = M.astype(LD) / LD(2) ** s
-    eye = np.eye(len(M), dtype=LD)
-    E = eye.copy()
-    for j in range(30, 0, -1):  # Horner: I + A (I + A/2 (I + ...))
-        E = eye + (A @ E) / LD(j)
-    for _ in range(s):
-        E = E @ E
-    return E
-
-
 def _extended_reference(model: Model) -> Array:
     """SI states at every sample of a run without ramps or resets: the deviation from each
     segment's operating point (:func:`operating_point`, checked against the equilibrium
     equations below) advanced in extended precision by the segment's one-sample map, from
-    :func:`_expm_extended` of the per-unit augmented generator and the law on the state,
+    :func:`support.expm_extended` of the per-unit augmented generator and the law on the state,
     composed in extended precision. (The operating point itself is fixed by the data only
     to about 1e-9 pu: one rounding of the generator's entries moves it that much, the slow
     sharing mode's conditioning; the engines and this reference share it.)"""
@@ -140,7 +124,7 @@ def _extended_reference(model: Model) -> Array:
         ref = model.references(np.array([k]))[0]
         p, q = model.loads.powers(np.array([k]))
         _, _, A_cl, e = terms.closed_loads(p[0], q[0], ref)
-        E = _expm_extended(terms.generator(A_cl, e).toarray() * model.T_s)
+        E = expm_extended(terms.generator(A_cl, e).toarray() * model.T_s)
         G = terms.system(p[0], q[0], ref).G.toarray().astype(LD) * sc[None, :]
         # deviations of the scaled state: x+ = E_xx x + E_xu (u / V_base), z+ from the law
         plant = np.eye(nx, len(sc), dtype=LD)

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from mgsim.analysis.modes import Mode, Spectrum
 from mgsim.assembly import Model
-from mgsim.engine.closed_loop import affine_load_increment, fixed_point, ref_angle, with_identity
+from mgsim.engine.closed_loop import with_identity
 from mgsim.engine.continuous import scaled_generator
 from mgsim.engine.linear import scaled_map
 from mgsim.model.gensets import PREFIX
@@ -63,19 +63,14 @@ def _operating_map(model: Model, k: int) -> Array:
         return _linearized_map(model, k, steady_state(model))
     if not model.loads.nonlinear:
         return scaled_map(model, k, ref)
+    from mgsim.engine.steady import linearized_step
+
     p, q = model.loads.powers(np.array([k]))
-    sv = model.plant.layout.span("v_od", "v_oq")
     X = np.zeros(model.size)
-    X[sv] = ref  # start the load linearization at the reference voltages
-    sc = np.append(model.scale, 1.0)
-    ang = ref_angle(model, ref)
-    delta = np.zeros((len(sc), len(sc)))
+    X[model.plant.layout.span("v_od", "v_oq")] = ref  # the linearization starts at v*
+    delta = np.zeros((model.size + 1, model.size + 1))
     for _ in range(30):  # Newton on the fixed point, loads linearized at the iterate
-        v = X[sv]
-        J = model.loads.jacobian(v, p[0], q[0])
-        i0 = model.loads.current(v, p[0], q[0], ang) - J @ v
-        delta = affine_load_increment(model, J, i0, ref) * (sc[None, :] / sc[:, None])
-        X_new = fixed_point(delta) * model.scale
+        X_new, delta = linearized_step(model, X, ref, p[0], q[0])
         done = bool(np.max(np.abs(X_new - X) / model.scale) < 1e-12)
         X = X_new
         if done:

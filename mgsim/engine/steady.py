@@ -115,19 +115,23 @@ def _unlimited(model: Model, X: Array) -> Array:
     return X
 
 
-def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int = 2) -> Array:
-    """Newton steps on the sampled map itself: linearize the loads at the current voltages
-    (``i_L ~ g(v0) + J (v - v0)``, exact at the fixed point) and solve ``(I - Phi) X = c``,
-    which is far better conditioned than the continuous-time equations."""
-    sv = model.plant.layout.span("v_od", "v_oq")
-    ang = ref_angle(model, ref)
+def linearized_step(model: Model, X: Array, ref: Array, p: Array, q: Array) -> tuple[Array, Array]:
+    """One Newton step on the sampled map itself: the loads linearized at the voltages of
+    ``X`` [SI] (``i_L ~ g(v0) + J (v - v0)``, exact at the fixed point), the fixed point of
+    that map (far better conditioned than the continuous-time equations). Returns ``(the
+    fixed point [SI], the map's scaled increment Phi~ - I)``."""
+    v = X[model.plant.layout.span("v_od", "v_oq")]
+    J = model.loads.jacobian(v, p, q)
+    i0 = model.loads.current(v, p, q, ref_angle(model, ref)) - J @ v
     sc = np.append(model.scale, 1.0)
+    delta = affine_load_increment(model, J, i0, ref) * (sc[None, :] / sc[:, None])
+    return fixed_point(delta) * model.scale, delta
+
+
+def _polish(model: Model, X: Array, ref: Array, p: Array, q: Array, steps: int = 2) -> Array:
+    """``steps`` of :func:`linearized_step` from ``X`` [SI]."""
     for _ in range(steps):
-        v = X[sv]
-        J = model.loads.jacobian(v, p, q)
-        i0 = model.loads.current(v, p, q, ang) - J @ v
-        delta = affine_load_increment(model, J, i0, ref) * (sc[None, :] / sc[:, None])
-        X = fixed_point(delta) * model.scale
+        X, _ = linearized_step(model, X, ref, p, q)
     return X
 
 
