@@ -14,7 +14,6 @@ from mgsim.physics.discretize import hold_integral
 from mgsim.physics.expm import expm, expm_increment
 
 
-
 def _network_like(n: int, seed: int) -> np.ndarray:
     """Fast, lightly damped, strongly coupled blocks (an RLC network's ``A`` [1/s])."""
     rng = np.random.default_rng(seed)
